@@ -1,0 +1,1 @@
+//! topoq client library.

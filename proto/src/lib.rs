@@ -1,0 +1,1 @@
+//! topoq wire protocol: message types, key expressions and error codes.

@@ -1,0 +1,2 @@
+//! topoq learner.
+pub mod learn;
