@@ -1,0 +1,546 @@
+//! The learner's configuration, with the defaults of SPEC.md section 2.
+//!
+//! Every field has a default so that a configuration file only needs the
+//! values it changes (`#[serde(default)]` throughout). [`LearnerConfig::validate`]
+//! is the single gate: a learner is never built from a configuration that
+//! could divide by zero, produce an empty field or a NaN later on.
+
+use serde::{Deserialize, Serialize};
+
+use super::error::ConfigError;
+
+/// Which learner a brain runs. All three share one interface
+/// ([`super::Learner`]), so the simulator, the service and the experiments
+/// treat them alike.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    /// Neural-field topological Q-learning (the paper's method).
+    #[default]
+    Nfq,
+    /// The paper's comparison model: the same state map, 5 x 5 discrete actions.
+    Discrete,
+    /// Uniform random actions in the action box.
+    Random,
+}
+
+impl Method {
+    /// The wire name (`"nfq"`, `"discrete"`, `"random"`).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Method::Nfq => "nfq",
+            Method::Discrete => "discrete",
+            Method::Random => "random",
+        }
+    }
+}
+
+impl std::str::FromStr for Method {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        match s {
+            "nfq" => Ok(Method::Nfq),
+            "discrete" => Ok(Method::Discrete),
+            "random" => Ok(Method::Random),
+            other => Err(format!(
+                "unknown method {other:?}: expected nfq, discrete or random"
+            )),
+        }
+    }
+}
+
+/// One axis of the action box. Cell centres are evenly spaced and include
+/// both ends, so the extreme actions are reachable exactly.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct AxisConfig {
+    pub name: String,
+    pub unit: String,
+    pub min: f64,
+    pub max: f64,
+    pub cells: usize,
+}
+
+/// The whole learner. The defaults are the docking task's: 8 sensors and a
+/// 21 x 21 steering x speed field.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LearnerConfig {
+    pub method: Method,
+    /// The one seed that drives every random draw of this learner.
+    pub seed: u64,
+    pub sensor_dim: usize,
+    pub axes: Vec<AxisConfig>,
+    pub state_map: StateMapConfig,
+    pub motor_map: MotorMapConfig,
+    pub explore: ExploreConfig,
+    pub field: FieldConfig,
+    pub qlearn: QLearnConfig,
+    pub discrete: DiscreteConfig,
+}
+
+impl Default for LearnerConfig {
+    fn default() -> Self {
+        LearnerConfig {
+            method: Method::Nfq,
+            seed: 0,
+            sensor_dim: 8,
+            axes: vec![
+                AxisConfig {
+                    name: "steering".into(),
+                    unit: "rad".into(),
+                    min: -30f64.to_radians(),
+                    max: 30f64.to_radians(),
+                    cells: 21,
+                },
+                AxisConfig {
+                    name: "speed".into(),
+                    unit: "cm/step".into(),
+                    min: 0.0,
+                    max: 4.0,
+                    cells: 21,
+                },
+            ],
+            state_map: StateMapConfig::default(),
+            motor_map: MotorMapConfig::default(),
+            explore: ExploreConfig::default(),
+            field: FieldConfig::default(),
+            qlearn: QLearnConfig::default(),
+            discrete: DiscreteConfig::default(),
+        }
+    }
+}
+
+/// How the state map's reference vectors start.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StateMapInit {
+    /// The first N inputs seen become the reference vectors (the paper
+    /// gives no rule; this one starts every neuron on real data).
+    FirstInputs,
+    /// Uniform in a box, one `[min, max]` pair per sensor dimension.
+    Uniform { min: Vec<f64>, max: Vec<f64> },
+}
+
+/// The Neural Gas state map (SM1/SM2).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct StateMapConfig {
+    pub neurons: usize,
+    pub sigma_initial: f64,
+    pub sigma_final: f64,
+    pub eta_initial: f64,
+    pub eta_final: f64,
+    /// Learning steps over which sigma and eta decay; they stay at their
+    /// final values afterwards, so the map never freezes.
+    pub t_max: u64,
+    /// Per-dimension weights of the distance. Empty means all 1. The docking
+    /// fits are small numbers beside an energy in [0, 1]; unweighted, the
+    /// energy would decide the ranking and the map would cluster time.
+    pub scale: Vec<f64>,
+    /// SM2 over the k nearest neurons only; `None` is the paper's sum over all.
+    pub sm2_nearest: Option<usize>,
+    pub init: StateMapInit,
+}
+
+impl Default for StateMapConfig {
+    fn default() -> Self {
+        StateMapConfig {
+            neurons: 64,
+            sigma_initial: 10.0,
+            sigma_final: 0.5,
+            eta_initial: 0.5,
+            eta_final: 0.01,
+            t_max: 5000,
+            scale: Vec::new(),
+            sm2_nearest: None,
+            init: StateMapInit::FirstInputs,
+        }
+    }
+}
+
+/// The static motor map: the Q-maps' initial "optimum ground level".
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct MotorMapConfig {
+    pub q0: f64,
+    pub q_noise: f64,
+}
+
+impl Default for MotorMapConfig {
+    fn default() -> Self {
+        MotorMapConfig {
+            q0: 0.5,
+            q_noise: 0.05,
+        }
+    }
+}
+
+/// How y^smm is scaled before it enters the field.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Normalisation {
+    /// Min-max to [0, 1]: keeps the field's constants independent of Q's scale.
+    MinMax,
+    None,
+}
+
+/// Exploration (eq. 5) and its temperature schedule.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ExploreConfig {
+    /// Width of the random blob, in cells.
+    pub sigma_stoch: f64,
+    pub t_initial: f64,
+    pub t_min: f64,
+    /// T halves every this many finished learning episodes.
+    pub halving_episodes: f64,
+    pub normalisation: Normalisation,
+    /// At most this many suggestions are active per agent; the oldest goes.
+    pub max_suggestions: usize,
+    /// The longest lifetime a suggestion may ask for, in steps.
+    pub max_suggestion_ttl: u32,
+}
+
+impl Default for ExploreConfig {
+    fn default() -> Self {
+        ExploreConfig {
+            sigma_stoch: 2.0,
+            t_initial: 1.0,
+            t_min: 0.02,
+            halving_episodes: 40.0,
+            normalisation: Normalisation::MinMax,
+            max_suggestions: 64,
+            max_suggestion_ttl: 100,
+        }
+    }
+}
+
+/// The dynamic layer's constants (eq. 8 and 9).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FieldConfig {
+    /// The relaxation rate `a` of eq. (8).
+    pub a: f64,
+    pub w_input: f64,
+    pub w_h: f64,
+    pub w_s: f64,
+    pub w0: f64,
+    /// Kernel width in cells.
+    pub sigma_w: f64,
+    pub h0: f64,
+    pub beta: f64,
+    pub a1: f64,
+    pub a2: f64,
+    pub theta_d: f64,
+    pub k_min: u32,
+    pub k_max: u32,
+    /// The Gaussian part of the kernel is truncated at this radius (cells).
+    pub kernel_radius: usize,
+}
+
+impl Default for FieldConfig {
+    fn default() -> Self {
+        FieldConfig {
+            a: 0.7,
+            w_input: 1.0,
+            w_h: 0.1,
+            w_s: 1.0,
+            w0: 0.8,
+            sigma_w: 1.5,
+            h0: 0.1,
+            beta: 10.0,
+            a1: 0.3,
+            a2: 0.1,
+            theta_d: 0.2,
+            k_min: 5,
+            k_max: 100,
+            kernel_radius: 5,
+        }
+    }
+}
+
+/// The gated Q-learning update (eq. 7).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct QLearnConfig {
+    pub alpha: f64,
+    pub gamma: f64,
+    /// Updates whose gate y^dmm * y^sm2 is below this are skipped.
+    pub gate_cutoff: f64,
+    /// Learn only when the SM1 winner changed between t and t+1 (the
+    /// paper's outlook, after Asada's state-action deviation problem).
+    pub only_on_state_change: bool,
+}
+
+impl Default for QLearnConfig {
+    fn default() -> Self {
+        QLearnConfig {
+            alpha: 0.3,
+            gamma: 0.9,
+            gate_cutoff: 1e-6,
+            only_on_state_change: false,
+        }
+    }
+}
+
+/// Exploration of the discrete baseline.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", tag = "kind")]
+pub enum DiscreteExploration {
+    /// A uniformly random action with probability T.
+    EpsilonGreedy,
+    /// Softmax over Q with temperature `T * scale`.
+    Boltzmann { scale: f64 },
+}
+
+/// The discrete 5 x 5 baseline.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DiscreteConfig {
+    /// Discrete actions per axis, evenly spread over the same action box.
+    pub actions_per_axis: usize,
+    pub exploration: DiscreteExploration,
+}
+
+impl Default for DiscreteConfig {
+    fn default() -> Self {
+        DiscreteConfig {
+            actions_per_axis: 5,
+            exploration: DiscreteExploration::EpsilonGreedy,
+        }
+    }
+}
+
+fn finite(field: &str, v: f64) -> Result<(), ConfigError> {
+    if v.is_finite() {
+        Ok(())
+    } else {
+        Err(ConfigError::new(field, format!("must be finite, got {v}")))
+    }
+}
+
+fn positive(field: &str, v: f64) -> Result<(), ConfigError> {
+    finite(field, v)?;
+    if v > 0.0 {
+        Ok(())
+    } else {
+        Err(ConfigError::new(field, format!("must be > 0, got {v}")))
+    }
+}
+
+fn non_negative(field: &str, v: f64) -> Result<(), ConfigError> {
+    finite(field, v)?;
+    if v >= 0.0 {
+        Ok(())
+    } else {
+        Err(ConfigError::new(field, format!("must be >= 0, got {v}")))
+    }
+}
+
+fn unit_interval(field: &str, v: f64) -> Result<(), ConfigError> {
+    finite(field, v)?;
+    if (0.0..=1.0).contains(&v) {
+        Ok(())
+    } else {
+        Err(ConfigError::new(
+            field,
+            format!("must be in [0, 1], got {v}"),
+        ))
+    }
+}
+
+/// Rates that scale a step towards a target: in (0, 1].
+fn rate(field: &str, v: f64) -> Result<(), ConfigError> {
+    positive(field, v)?;
+    if v <= 1.0 {
+        Ok(())
+    } else {
+        Err(ConfigError::new(
+            field,
+            format!("must be in (0, 1], got {v}"),
+        ))
+    }
+}
+
+/// The largest field we accept: beyond this the per-step cost and the map
+/// memory (neurons x cells) stop being a learner and start being an outage.
+pub const MAX_FIELD_CELLS: usize = 1 << 20;
+
+impl LearnerConfig {
+    /// Number of cells of the action field.
+    pub fn field_cells(&self) -> usize {
+        self.axes.iter().map(|a| a.cells).product()
+    }
+
+    /// Rejects a configuration that cannot run, naming the bad field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        if self.sensor_dim == 0 {
+            return Err(ConfigError::new("sensor_dim", "must be at least 1"));
+        }
+        if self.axes.is_empty() {
+            return Err(ConfigError::new("axes", "need at least one action axis"));
+        }
+        let mut cells: usize = 1;
+        for (i, axis) in self.axes.iter().enumerate() {
+            let f = |name: &str| format!("axes[{i}].{name}");
+            if axis.cells == 0 {
+                return Err(ConfigError::new(f("cells"), "must be at least 1"));
+            }
+            finite(&f("min"), axis.min)?;
+            finite(&f("max"), axis.max)?;
+            if axis.min >= axis.max {
+                return Err(ConfigError::new(
+                    f("min"),
+                    format!("min ({}) must be below max ({})", axis.min, axis.max),
+                ));
+            }
+            cells = cells.saturating_mul(axis.cells);
+        }
+        if cells > MAX_FIELD_CELLS {
+            return Err(ConfigError::new(
+                "axes",
+                format!("the field has {cells} cells, more than the limit {MAX_FIELD_CELLS}"),
+            ));
+        }
+
+        let sm = &self.state_map;
+        if sm.neurons == 0 {
+            return Err(ConfigError::new("state_map.neurons", "must be at least 1"));
+        }
+        positive("state_map.sigma_initial", sm.sigma_initial)?;
+        positive("state_map.sigma_final", sm.sigma_final)?;
+        rate("state_map.eta_initial", sm.eta_initial)?;
+        rate("state_map.eta_final", sm.eta_final)?;
+        if sm.t_max == 0 {
+            return Err(ConfigError::new("state_map.t_max", "must be at least 1"));
+        }
+        if !sm.scale.is_empty() {
+            if sm.scale.len() != self.sensor_dim {
+                return Err(ConfigError::new(
+                    "state_map.scale",
+                    format!(
+                        "has {} entries, expected sensor_dim = {}",
+                        sm.scale.len(),
+                        self.sensor_dim
+                    ),
+                ));
+            }
+            for (i, s) in sm.scale.iter().enumerate() {
+                non_negative(&format!("state_map.scale[{i}]"), *s)?;
+            }
+            if sm.scale.iter().all(|s| *s == 0.0) {
+                return Err(ConfigError::new(
+                    "state_map.scale",
+                    "at least one weight must be > 0",
+                ));
+            }
+        }
+        if sm.sm2_nearest == Some(0) {
+            return Err(ConfigError::new(
+                "state_map.sm2_nearest",
+                "must be at least 1 (or absent for all neurons)",
+            ));
+        }
+        if let StateMapInit::Uniform { min, max } = &sm.init {
+            if min.len() != self.sensor_dim || max.len() != self.sensor_dim {
+                return Err(ConfigError::new(
+                    "state_map.init",
+                    format!("min and max need sensor_dim = {} entries", self.sensor_dim),
+                ));
+            }
+            for (i, (lo, hi)) in min.iter().zip(max).enumerate() {
+                finite(&format!("state_map.init.min[{i}]"), *lo)?;
+                finite(&format!("state_map.init.max[{i}]"), *hi)?;
+                if lo > hi {
+                    return Err(ConfigError::new(
+                        format!("state_map.init.min[{i}]"),
+                        format!("min ({lo}) must not exceed max ({hi})"),
+                    ));
+                }
+            }
+        }
+        if self.method != Method::Random
+            && sm
+                .neurons
+                .saturating_mul(cells.max(self.discrete_actions()))
+                > 1 << 26
+        {
+            return Err(ConfigError::new(
+                "state_map.neurons",
+                "neurons x field cells exceeds 2^26 Q-values",
+            ));
+        }
+
+        finite("motor_map.q0", self.motor_map.q0)?;
+        non_negative("motor_map.q_noise", self.motor_map.q_noise)?;
+
+        let ex = &self.explore;
+        positive("explore.sigma_stoch", ex.sigma_stoch)?;
+        unit_interval("explore.t_initial", ex.t_initial)?;
+        unit_interval("explore.t_min", ex.t_min)?;
+        if ex.t_min > ex.t_initial {
+            return Err(ConfigError::new(
+                "explore.t_min",
+                "must not exceed explore.t_initial",
+            ));
+        }
+        positive("explore.halving_episodes", ex.halving_episodes)?;
+        if ex.max_suggestions == 0 {
+            return Err(ConfigError::new(
+                "explore.max_suggestions",
+                "must be at least 1",
+            ));
+        }
+        if ex.max_suggestion_ttl == 0 {
+            return Err(ConfigError::new(
+                "explore.max_suggestion_ttl",
+                "must be at least 1",
+            ));
+        }
+
+        let f = &self.field;
+        rate("field.a", f.a)?;
+        non_negative("field.w_input", f.w_input)?;
+        non_negative("field.w_h", f.w_h)?;
+        non_negative("field.w_s", f.w_s)?;
+        non_negative("field.w0", f.w0)?;
+        positive("field.sigma_w", f.sigma_w)?;
+        non_negative("field.h0", f.h0)?;
+        positive("field.beta", f.beta)?;
+        rate("field.a1", f.a1)?;
+        rate("field.a2", f.a2)?;
+        positive("field.theta_d", f.theta_d)?;
+        if f.k_max == 0 {
+            return Err(ConfigError::new("field.k_max", "must be at least 1"));
+        }
+        if f.k_min > f.k_max {
+            return Err(ConfigError::new(
+                "field.k_min",
+                "must not exceed field.k_max",
+            ));
+        }
+
+        let q = &self.qlearn;
+        rate("qlearn.alpha", q.alpha)?;
+        unit_interval("qlearn.gamma", q.gamma)?;
+        non_negative("qlearn.gate_cutoff", q.gate_cutoff)?;
+
+        if self.discrete.actions_per_axis == 0 {
+            return Err(ConfigError::new(
+                "discrete.actions_per_axis",
+                "must be at least 1",
+            ));
+        }
+        if let DiscreteExploration::Boltzmann { scale } = self.discrete.exploration {
+            positive("discrete.exploration.scale", scale)?;
+        }
+        Ok(())
+    }
+
+    /// Number of discrete actions of the baseline (actions_per_axis ^ d).
+    pub fn discrete_actions(&self) -> usize {
+        self.axes.iter().fold(1usize, |n, _| {
+            n.saturating_mul(self.discrete.actions_per_axis)
+        })
+    }
+}

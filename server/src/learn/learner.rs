@@ -1,0 +1,534 @@
+//! The learner: the paper's action-perception cycle (section IV, steps 2 to
+//! 17) behind one interface that nf-Q and both baselines implement.
+//!
+//! A brain (one learner) is shared by many agents; what belongs to one
+//! agent's episode (the pending transition and its suggestions) lives in
+//! an [`AgentState`] that the caller owns. Every input is checked before
+//! anything changes, so a rejected step leaves learner and agent as they
+//! were.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use super::action_space::ActionSpace;
+use super::config::{LearnerConfig, Method};
+use super::error::{ConfigError, StepError};
+use super::motor_map::MotorMap;
+use super::nfq::{ActionModel, FieldModel, Gate, TableModel};
+use super::qlearn::{self, End};
+use super::schedule::temperature;
+use super::state_map::{StateActivity, StateMap};
+use super::suggestion::{Suggestion, Suggestions};
+
+/// Inputs beyond this magnitude are refused: squared in distances or added
+/// up in targets they could overflow to infinity and then to NaN.
+pub const MAX_INPUT_MAGNITUDE: f64 = 1e9;
+
+/// Whether a step explores and learns, or acts greedily (T = 0) and learns
+/// nothing: the evaluation mode.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Mode {
+    #[default]
+    Learn,
+    Greedy,
+}
+
+/// One decision, as the service replies it.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Decision {
+    /// The action in action units, one value per axis.
+    pub action: Vec<f64>,
+    /// The cell nearest to the action.
+    pub cell: Vec<usize>,
+    /// The interpolated Q-value y^smm of that cell.
+    pub q: f64,
+    /// Exploration moved the choice off the greedy action.
+    pub explored: bool,
+    /// The field settled before k_max.
+    pub settled: bool,
+    /// Relaxation iterations spent.
+    pub iterations: u32,
+    /// Suggestions were superimposed on this decision's field.
+    pub suggested: bool,
+}
+
+/// Counters of a brain.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Counters {
+    /// Learning updates applied (eq. 6 and 7 once each).
+    pub learner_steps: u64,
+    /// Episodes ended, in any mode.
+    pub episodes: u64,
+    /// Episodes ended in learning mode: these drive the temperature.
+    pub learning_episodes: u64,
+}
+
+/// What one agent's learning step still waits for: x(t), y^sm2(t), the
+/// SM1 winner and the gate of the action taken.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+struct Pending {
+    x: Vec<f64>,
+    sm2: Vec<f64>,
+    winner: usize,
+    gate: Gate,
+}
+
+/// One agent's episode state in a shared brain.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct AgentState {
+    pending: Option<Pending>,
+    suggestions: Suggestions,
+    learning: bool,
+}
+
+impl AgentState {
+    /// Forgets the unfinished transition without learning from it (a new
+    /// episode id abandons the old one).
+    pub fn abandon(&mut self) {
+        self.pending = None;
+        self.learning = false;
+    }
+
+    /// Number of suggestions still active.
+    pub fn active_suggestions(&self) -> usize {
+        self.suggestions.len()
+    }
+
+    /// The cells (and gates y^dmm) that the pending transition will update:
+    /// the winner blob of the last decision.
+    pub fn pending_gate(&self) -> Option<&[(usize, f64)]> {
+        self.pending.as_ref().map(|p| p.gate.as_slice())
+    }
+
+    /// Whether a transition waits for its reward.
+    pub fn has_pending(&self) -> bool {
+        self.pending.is_some()
+    }
+}
+
+/// The interface of every learner: nf-Q, the discrete baseline and random.
+pub trait Learner {
+    fn config(&self) -> &LearnerConfig;
+
+    /// One decision for the sensors x(t+1). When a transition is pending
+    /// and `reward` is r(t+1), it learns first (eq. 6 and 7, bootstrapping
+    /// from x(t+1)); a `None` reward starts an episode and drops whatever
+    /// was pending. Greedy steps use T = 0 and leave nothing to learn.
+    fn step(
+        &mut self,
+        agent: &mut AgentState,
+        sensors: &[f64],
+        reward: Option<f64>,
+        mode: Mode,
+    ) -> Result<Decision, StepError>;
+
+    /// Ends the episode: the last reward and the final sensors. A terminal
+    /// end learns without bootstrap; a truncated one bootstraps from the
+    /// sensors.
+    fn end(
+        &mut self,
+        agent: &mut AgentState,
+        sensors: &[f64],
+        reward: f64,
+        end: End,
+    ) -> Result<(), StepError>;
+
+    fn counters(&self) -> Counters;
+
+    /// The exploration temperature T the next learning step will use.
+    fn temperature(&self) -> f64;
+
+    /// The action cells the Q-maps index (the field, or the discrete grid).
+    fn action_space(&self) -> &ActionSpace;
+
+    fn state_map(&self) -> Option<&StateMap>;
+
+    fn q_maps(&self) -> Option<&MotorMap>;
+
+    /// Adds a suggestion to an agent's field input after checking it.
+    fn suggest(&self, agent: &mut AgentState, mut s: Suggestion) -> Result<(), StepError> {
+        let ex = &self.config().explore;
+        s.validate(self.action_space(), ex.max_suggestion_ttl)?;
+        agent.suggestions.push(s, ex.max_suggestions);
+        Ok(())
+    }
+}
+
+fn check_sensors(x: &[f64], dim: usize) -> Result<(), StepError> {
+    if x.len() != dim {
+        return Err(StepError::BadDimension {
+            expected: dim,
+            got: x.len(),
+        });
+    }
+    if !x
+        .iter()
+        .all(|v| v.is_finite() && v.abs() <= MAX_INPUT_MAGNITUDE)
+    {
+        return Err(StepError::NonFinite {
+            what: "a sensor value (or it exceeds 1e9)",
+        });
+    }
+    Ok(())
+}
+
+fn check_reward(r: f64) -> Result<(), StepError> {
+    if r.is_finite() && r.abs() <= MAX_INPUT_MAGNITUDE {
+        Ok(())
+    } else {
+        Err(StepError::NonFinite {
+            what: "the reward (or it exceeds 1e9)",
+        })
+    }
+}
+
+/// A learner on the state map: nf-Q with [`FieldModel`], the discrete
+/// baseline with [`TableModel`].
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct Tabular<M> {
+    config: LearnerConfig,
+    rng: ChaCha8Rng,
+    counters: Counters,
+    state_map: StateMap,
+    model: M,
+    #[serde(skip)]
+    activity: StateActivity,
+    #[serde(skip)]
+    values: Vec<f64>,
+}
+
+/// The paper's learner.
+pub type NfqLearner = Tabular<FieldModel>;
+/// The paper's discrete 5 x 5 comparison model.
+pub type DiscreteLearner = Tabular<TableModel>;
+
+impl<M: ActionModel> Tabular<M> {
+    pub fn new(config: LearnerConfig) -> Result<Self, ConfigError> {
+        config.validate()?;
+        let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
+        let state_map = StateMap::new(&config.state_map, config.sensor_dim, &mut rng);
+        let model = M::build(&config, &mut rng);
+        Ok(Tabular {
+            config,
+            rng,
+            counters: Counters::default(),
+            state_map,
+            model,
+            activity: StateActivity::default(),
+            values: Vec::new(),
+        })
+    }
+
+    /// Steps 11 to 13 for x(t+1): SM2 activity and the values over the
+    /// action cells, into the scratch buffers.
+    fn perceive(&mut self, x: &[f64]) {
+        self.state_map
+            .activity(x, self.config.state_map.sm2_nearest, &mut self.activity);
+        self.model.values(&self.activity.sm2, &mut self.values);
+    }
+
+    fn max_value(&self) -> f64 {
+        self.values
+            .iter()
+            .copied()
+            .fold(f64::NEG_INFINITY, f64::max)
+    }
+
+    /// Steps 14 and 15: eq. (6) for x(t) and eq. (7) over the gate.
+    fn learn(&mut self, p: Pending, reward: f64, next: Option<(f64, usize)>) {
+        let q = &self.config.qlearn;
+        let target = qlearn::target(reward, q.gamma, next.map(|(v, _)| v));
+        let unchanged = next.is_some_and(|(_, w)| w == p.winner);
+        if !(q.only_on_state_change && unchanged) {
+            qlearn::update(
+                self.model.maps_mut(),
+                &p.sm2,
+                &p.gate,
+                target,
+                q.alpha,
+                q.gate_cutoff,
+            );
+        }
+        self.state_map.adapt(&p.x);
+        self.counters.learner_steps += 1;
+    }
+}
+
+impl<M: ActionModel> Learner for Tabular<M> {
+    fn config(&self) -> &LearnerConfig {
+        &self.config
+    }
+
+    fn step(
+        &mut self,
+        agent: &mut AgentState,
+        sensors: &[f64],
+        reward: Option<f64>,
+        mode: Mode,
+    ) -> Result<Decision, StepError> {
+        check_sensors(sensors, self.config.sensor_dim)?;
+        if let Some(r) = reward {
+            check_reward(r)?;
+        }
+        self.perceive(sensors);
+        if let Some(p) = agent.pending.take() {
+            if let Some(r) = reward {
+                let next = (self.max_value(), self.activity.winner);
+                self.learn(p, r, Some(next));
+            }
+        }
+        let t = match mode {
+            Mode::Learn => self.temperature(),
+            Mode::Greedy => 0.0,
+        };
+        let (decision, gate) = self.model.select(
+            &self.config,
+            &self.values,
+            t,
+            &mut agent.suggestions,
+            &mut self.rng,
+        );
+        agent.learning = mode == Mode::Learn;
+        if mode == Mode::Learn {
+            agent.pending = Some(Pending {
+                x: sensors.to_vec(),
+                sm2: self.activity.sm2.clone(),
+                winner: self.activity.winner,
+                gate,
+            });
+        }
+        Ok(decision)
+    }
+
+    fn end(
+        &mut self,
+        agent: &mut AgentState,
+        sensors: &[f64],
+        reward: f64,
+        end: End,
+    ) -> Result<(), StepError> {
+        check_sensors(sensors, self.config.sensor_dim)?;
+        check_reward(reward)?;
+        if let Some(p) = agent.pending.take() {
+            let next = match end {
+                End::Terminated => None,
+                End::Truncated => {
+                    self.perceive(sensors);
+                    Some((self.max_value(), self.activity.winner))
+                }
+            };
+            self.learn(p, reward, next);
+        }
+        self.counters.episodes += 1;
+        if agent.learning {
+            self.counters.learning_episodes += 1;
+        }
+        agent.learning = false;
+        Ok(())
+    }
+
+    fn counters(&self) -> Counters {
+        self.counters
+    }
+
+    fn temperature(&self) -> f64 {
+        let e = &self.config.explore;
+        temperature(
+            e.t_initial,
+            e.t_min,
+            e.halving_episodes,
+            self.counters.learning_episodes,
+        )
+    }
+
+    fn action_space(&self) -> &ActionSpace {
+        self.model.space()
+    }
+
+    fn state_map(&self) -> Option<&StateMap> {
+        Some(&self.state_map)
+    }
+
+    fn q_maps(&self) -> Option<&MotorMap> {
+        Some(self.model.maps())
+    }
+}
+
+/// Uniform random actions in the action box: the paper's floor.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct RandomLearner {
+    config: LearnerConfig,
+    space: ActionSpace,
+    rng: ChaCha8Rng,
+    counters: Counters,
+}
+
+impl RandomLearner {
+    pub fn new(config: LearnerConfig) -> Result<Self, ConfigError> {
+        config.validate()?;
+        Ok(RandomLearner {
+            space: ActionSpace::new(&config.axes),
+            rng: ChaCha8Rng::seed_from_u64(config.seed),
+            config,
+            counters: Counters::default(),
+        })
+    }
+}
+
+impl Learner for RandomLearner {
+    fn config(&self) -> &LearnerConfig {
+        &self.config
+    }
+
+    fn step(
+        &mut self,
+        agent: &mut AgentState,
+        sensors: &[f64],
+        reward: Option<f64>,
+        mode: Mode,
+    ) -> Result<Decision, StepError> {
+        check_sensors(sensors, self.config.sensor_dim)?;
+        if let Some(r) = reward {
+            check_reward(r)?;
+        }
+        let action: Vec<f64> = self
+            .config
+            .axes
+            .iter()
+            .map(|a| self.rng.random_range(a.min..=a.max))
+            .collect();
+        let cell = self.space.coords_vec(self.space.nearest_cell(&action));
+        agent.learning = mode == Mode::Learn;
+        Ok(Decision {
+            action,
+            cell,
+            q: 0.0,
+            explored: true,
+            settled: true,
+            iterations: 0,
+            suggested: false,
+        })
+    }
+
+    fn end(
+        &mut self,
+        agent: &mut AgentState,
+        sensors: &[f64],
+        reward: f64,
+        _end: End,
+    ) -> Result<(), StepError> {
+        check_sensors(sensors, self.config.sensor_dim)?;
+        check_reward(reward)?;
+        self.counters.episodes += 1;
+        if agent.learning {
+            self.counters.learning_episodes += 1;
+        }
+        agent.learning = false;
+        Ok(())
+    }
+
+    fn counters(&self) -> Counters {
+        self.counters
+    }
+
+    fn temperature(&self) -> f64 {
+        1.0
+    }
+
+    fn action_space(&self) -> &ActionSpace {
+        &self.space
+    }
+
+    fn state_map(&self) -> Option<&StateMap> {
+        None
+    }
+
+    fn q_maps(&self) -> Option<&MotorMap> {
+        None
+    }
+}
+
+/// Any of the three learners, chosen by the configuration's method. This is
+/// what a brain holds and what a state document stores.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AnyLearner {
+    Nfq(NfqLearner),
+    Discrete(DiscreteLearner),
+    Random(RandomLearner),
+}
+
+impl AnyLearner {
+    /// Builds the learner the configuration names.
+    pub fn new(config: LearnerConfig) -> Result<Self, ConfigError> {
+        Ok(match config.method {
+            Method::Nfq => AnyLearner::Nfq(NfqLearner::new(config)?),
+            Method::Discrete => AnyLearner::Discrete(DiscreteLearner::new(config)?),
+            Method::Random => AnyLearner::Random(RandomLearner::new(config)?),
+        })
+    }
+
+    fn inner(&self) -> &dyn Learner {
+        match self {
+            AnyLearner::Nfq(l) => l,
+            AnyLearner::Discrete(l) => l,
+            AnyLearner::Random(l) => l,
+        }
+    }
+
+    fn inner_mut(&mut self) -> &mut dyn Learner {
+        match self {
+            AnyLearner::Nfq(l) => l,
+            AnyLearner::Discrete(l) => l,
+            AnyLearner::Random(l) => l,
+        }
+    }
+}
+
+impl Learner for AnyLearner {
+    fn config(&self) -> &LearnerConfig {
+        self.inner().config()
+    }
+
+    fn step(
+        &mut self,
+        agent: &mut AgentState,
+        sensors: &[f64],
+        reward: Option<f64>,
+        mode: Mode,
+    ) -> Result<Decision, StepError> {
+        self.inner_mut().step(agent, sensors, reward, mode)
+    }
+
+    fn end(
+        &mut self,
+        agent: &mut AgentState,
+        sensors: &[f64],
+        reward: f64,
+        end: End,
+    ) -> Result<(), StepError> {
+        self.inner_mut().end(agent, sensors, reward, end)
+    }
+
+    fn counters(&self) -> Counters {
+        self.inner().counters()
+    }
+
+    fn temperature(&self) -> f64 {
+        self.inner().temperature()
+    }
+
+    fn action_space(&self) -> &ActionSpace {
+        self.inner().action_space()
+    }
+
+    fn state_map(&self) -> Option<&StateMap> {
+        self.inner().state_map()
+    }
+
+    fn q_maps(&self) -> Option<&MotorMap> {
+        self.inner().q_maps()
+    }
+}

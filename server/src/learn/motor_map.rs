@@ -1,0 +1,91 @@
+//! The static layer of the motor map (sMM): one Q-map per state neuron
+//! (the weights W^(2)) and the interpolated field input of eq. (4).
+
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+use super::config::MotorMapConfig;
+
+/// Q-maps, row-major `neurons x cells`: q_s[r] = W^(2)_{r s}.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct MotorMap {
+    neurons: usize,
+    cells: usize,
+    q: Vec<f64>,
+}
+
+impl MotorMap {
+    /// The paper's "random map initialisation at an optimum ground level":
+    /// q = q0 + uniform(-delta, delta).
+    pub fn new(cfg: &MotorMapConfig, neurons: usize, cells: usize, rng: &mut impl Rng) -> Self {
+        let q = (0..neurons * cells)
+            .map(|_| {
+                if cfg.q_noise > 0.0 {
+                    cfg.q0 + rng.random_range(-cfg.q_noise..cfg.q_noise)
+                } else {
+                    cfg.q0
+                }
+            })
+            .collect();
+        MotorMap { neurons, cells, q }
+    }
+
+    pub fn cells(&self) -> usize {
+        self.cells
+    }
+
+    pub fn neurons(&self) -> usize {
+        self.neurons
+    }
+
+    /// The Q-map of one state neuron.
+    pub fn q_map(&self, s: usize) -> &[f64] {
+        &self.q[s * self.cells..(s + 1) * self.cells]
+    }
+
+    pub(crate) fn q_map_mut(&mut self, s: usize) -> &mut [f64] {
+        &mut self.q[s * self.cells..(s + 1) * self.cells]
+    }
+
+    /// Eq. (4): y^smm_r = sum_s q_s[r] * y^sm2_s. Neurons with zero weight
+    /// (the k-nearest option, or a one-hot SM2) cost nothing.
+    pub fn field_input(&self, sm2: &[f64], out: &mut Vec<f64>) {
+        out.clear();
+        out.resize(self.cells, 0.0);
+        for (s, &w) in sm2.iter().enumerate() {
+            if w == 0.0 {
+                continue;
+            }
+            for (o, q) in out.iter_mut().zip(self.q_map(s)) {
+                *o += w * q;
+            }
+        }
+    }
+
+    /// True when the maps have their stated size and every Q-value is
+    /// finite: the guard for a document loaded from outside.
+    pub fn is_consistent(&self) -> bool {
+        self.q.len() == self.neurons * self.cells && self.q.iter().all(|v| v.is_finite())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn ground_level_and_interpolation() {
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let mut mm = MotorMap::new(&MotorMapConfig::default(), 3, 4, &mut rng);
+        for s in 0..3 {
+            assert!(mm.q_map(s).iter().all(|q| (q - 0.5).abs() <= 0.05));
+        }
+        mm.q_map_mut(0).fill(1.0);
+        mm.q_map_mut(1).fill(0.0);
+        let mut out = Vec::new();
+        mm.field_input(&[0.25, 0.75, 0.0], &mut out);
+        assert!(out.iter().all(|v| (v - 0.25).abs() < 1e-12));
+    }
+}

@@ -1,0 +1,197 @@
+//! The two action models that sit on the state map: the neural-field motor
+//! map of the paper (nf-Q) and the discrete 5 x 5 table it is compared to.
+//! [`super::learner::Tabular`] runs either through [`ActionModel`].
+
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+use super::action_space::ActionSpace;
+use super::config::{DiscreteExploration, LearnerConfig};
+use super::discrete::{action_grid, choose};
+use super::explore::{add_exploration, normalise};
+use super::field::{argmax, FieldEnd, NeuralField};
+use super::learner::Decision;
+use super::motor_map::MotorMap;
+use super::suggestion::Suggestions;
+
+/// What a decision hands to learning: the cells that learn, with their gate
+/// y^dmm (for the discrete model, the chosen action with gate 1).
+pub type Gate = Vec<(usize, f64)>;
+
+/// An action model: Q-maps over some action cells, read through SM2, and a
+/// way to choose among them.
+pub trait ActionModel {
+    fn build(cfg: &LearnerConfig, rng: &mut impl Rng) -> Self;
+    /// The action cells the Q-maps are indexed by.
+    fn space(&self) -> &ActionSpace;
+    fn maps(&self) -> &MotorMap;
+    fn maps_mut(&mut self) -> &mut MotorMap;
+    /// Eq. (4): the interpolated values y^smm over the action cells.
+    fn values(&self, sm2: &[f64], out: &mut Vec<f64>) {
+        self.maps().field_input(sm2, out);
+    }
+    /// Chooses an action from the values, the temperature and the agent's
+    /// suggestions (whose lifetimes this spends).
+    fn select(
+        &mut self,
+        cfg: &LearnerConfig,
+        values: &[f64],
+        temperature: f64,
+        suggestions: &mut Suggestions,
+        rng: &mut impl Rng,
+    ) -> (Decision, Gate);
+}
+
+/// The paper's motor map: static layer (Q-maps) plus the dynamic field.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct FieldModel {
+    space: ActionSpace,
+    maps: MotorMap,
+    /// Rebuilt from the configuration after loading: scratch, not state.
+    #[serde(skip)]
+    field: Option<Box<NeuralField>>,
+    #[serde(skip)]
+    u: Vec<f64>,
+}
+
+impl ActionModel for FieldModel {
+    fn build(cfg: &LearnerConfig, rng: &mut impl Rng) -> Self {
+        let space = ActionSpace::new(&cfg.axes);
+        let maps = MotorMap::new(&cfg.motor_map, cfg.state_map.neurons, space.cells(), rng);
+        FieldModel {
+            space,
+            maps,
+            field: None,
+            u: Vec::new(),
+        }
+    }
+
+    fn space(&self) -> &ActionSpace {
+        &self.space
+    }
+
+    fn maps(&self) -> &MotorMap {
+        &self.maps
+    }
+
+    fn maps_mut(&mut self) -> &mut MotorMap {
+        &mut self.maps
+    }
+
+    /// Steps 6 to 8: u = T y^stoch + (1 - T) norm(y^smm) + suggestions (eq.
+    /// 5), relaxed by the field into a winner blob whose centre of gravity
+    /// is the action.
+    fn select(
+        &mut self,
+        cfg: &LearnerConfig,
+        values: &[f64],
+        temperature: f64,
+        suggestions: &mut Suggestions,
+        rng: &mut impl Rng,
+    ) -> (Decision, Gate) {
+        let space = &self.space;
+        let field = self
+            .field
+            .get_or_insert_with(|| Box::new(NeuralField::new(&cfg.field, space)));
+        let u = &mut self.u;
+        u.clear();
+        u.extend_from_slice(values);
+        normalise(cfg.explore.normalisation, u);
+        let greedy = argmax(values);
+        let stoch = add_exploration(space, temperature, cfg.explore.sigma_stoch, rng, u);
+        let suggested = suggestions.apply_and_age(space, u);
+        let outcome = field.relax(u);
+
+        let d = space.dims();
+        let mut action = Vec::with_capacity(d);
+        let mut cell = Vec::with_capacity(d);
+        for (i, c) in outcome.coords.iter().enumerate() {
+            let m = space.axes()[i].cells;
+            let c = c.clamp(0.0, (m - 1) as f64);
+            action.push(space.to_action(i, c));
+            cell.push(c.round() as usize);
+        }
+        let chosen = space.index(&cell);
+        let explored = stoch.is_some()
+            && match outcome.end {
+                FieldEnd::Winner => !outcome.gate.iter().any(|(r, _)| *r == greedy),
+                _ => chosen != greedy,
+            };
+        let decision = Decision {
+            action,
+            cell,
+            q: values[chosen],
+            explored,
+            settled: outcome.settled(),
+            iterations: outcome.iterations,
+            suggested,
+        };
+        (decision, outcome.gate)
+    }
+}
+
+/// The discrete baseline: one Q-value per state neuron and discrete action.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct TableModel {
+    grid: ActionSpace,
+    maps: MotorMap,
+    exploration: DiscreteExploration,
+    #[serde(skip)]
+    u: Vec<f64>,
+}
+
+impl ActionModel for TableModel {
+    fn build(cfg: &LearnerConfig, rng: &mut impl Rng) -> Self {
+        let grid = action_grid(cfg);
+        let maps = MotorMap::new(&cfg.motor_map, cfg.state_map.neurons, grid.cells(), rng);
+        TableModel {
+            grid,
+            maps,
+            exploration: cfg.discrete.exploration,
+            u: Vec::new(),
+        }
+    }
+
+    fn space(&self) -> &ActionSpace {
+        &self.grid
+    }
+
+    fn maps(&self) -> &MotorMap {
+        &self.maps
+    }
+
+    fn maps_mut(&mut self) -> &mut MotorMap {
+        &mut self.maps
+    }
+
+    /// Epsilon-greedy (or Boltzmann) over Q(x, a); suggestions, when
+    /// present, are added to the min-max scaled values like in the field.
+    fn select(
+        &mut self,
+        cfg: &LearnerConfig,
+        values: &[f64],
+        temperature: f64,
+        suggestions: &mut Suggestions,
+        rng: &mut impl Rng,
+    ) -> (Decision, Gate) {
+        let u = &mut self.u;
+        u.clear();
+        u.extend_from_slice(values);
+        let suggested = !suggestions.is_empty();
+        if suggested {
+            normalise(cfg.explore.normalisation, u);
+            suggestions.apply_and_age(&self.grid, u);
+        }
+        let (pick, explored) = choose(self.exploration, u, temperature, rng);
+        let decision = Decision {
+            action: self.grid.cell_center(pick),
+            cell: self.grid.coords_vec(pick),
+            q: values[pick],
+            explored,
+            settled: true,
+            iterations: 0,
+            suggested,
+        };
+        (decision, vec![(pick, 1.0)])
+    }
+}

@@ -1,0 +1,119 @@
+//! Action suggestions: Gaussian blobs in action units that other agents or
+//! higher levels superimpose on an agent's field input (the paper's section
+//! II ii). Excitatory blobs pull the winner towards them, inhibitory ones
+//! push it away; several add up. Each lives for a number of the receiving
+//! agent's decisions.
+
+use serde::{Deserialize, Serialize};
+
+use super::action_space::ActionSpace;
+use super::error::StepError;
+use super::explore::add_gaussian_blob;
+
+/// A suggestion as it arrives: centre and width in action units.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Suggestion {
+    pub center: Vec<f64>,
+    /// Per-axis widths in action units (one value per axis).
+    pub width: Vec<f64>,
+    /// Positive excites, negative inhibits.
+    pub gain: f64,
+    /// Remaining decisions of the receiving agent.
+    pub ttl_steps: u32,
+}
+
+impl Suggestion {
+    /// Checks a suggestion against the field before it may touch an agent.
+    /// A single width is accepted and applied to every axis.
+    pub fn validate(&mut self, space: &ActionSpace, max_ttl: u32) -> Result<(), StepError> {
+        let d = space.dims();
+        if self.center.len() != d {
+            return Err(StepError::BadSuggestionDimension {
+                expected: d,
+                got: self.center.len(),
+            });
+        }
+        if self.width.len() == 1 && d > 1 {
+            self.width = vec![self.width[0]; d];
+        }
+        if self.width.len() != d {
+            return Err(StepError::BadSuggestionDimension {
+                expected: d,
+                got: self.width.len(),
+            });
+        }
+        if !self.center.iter().all(|v| v.is_finite()) {
+            return Err(StepError::NonFinite {
+                what: "suggestion centre",
+            });
+        }
+        if !self.width.iter().all(|v| v.is_finite()) || !self.gain.is_finite() {
+            return Err(StepError::NonFinite {
+                what: "suggestion width or gain",
+            });
+        }
+        if self.width.iter().any(|w| *w <= 0.0) {
+            return Err(StepError::BadSuggestion("width must be > 0".into()));
+        }
+        if self.ttl_steps == 0 || self.ttl_steps > max_ttl {
+            return Err(StepError::BadSuggestion(format!(
+                "ttl_steps must be in 1..={max_ttl}, got {}",
+                self.ttl_steps
+            )));
+        }
+        Ok(())
+    }
+
+    /// Adds this suggestion's blob to the field input.
+    pub fn superimpose(&self, space: &ActionSpace, u: &mut [f64]) {
+        let d = space.dims();
+        let mut centre = Vec::with_capacity(d);
+        let mut widths = Vec::with_capacity(d);
+        for i in 0..d {
+            centre.push(space.to_coord(i, self.center[i]));
+            let cw = space.cell_width(i);
+            widths.push(if cw > 0.0 { self.width[i] / cw } else { 1.0 });
+        }
+        add_gaussian_blob(space, &centre, &widths, self.gain, u);
+    }
+}
+
+/// The suggestions active for one agent, oldest first.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Suggestions {
+    active: Vec<Suggestion>,
+}
+
+impl Suggestions {
+    /// Adds a validated suggestion; beyond `max` the oldest is dropped.
+    pub fn push(&mut self, s: Suggestion, max: usize) {
+        self.active.push(s);
+        while self.active.len() > max {
+            self.active.remove(0);
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.active.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.active.is_empty()
+    }
+
+    /// Superimposes every active suggestion on `u` and spends one step of
+    /// each lifetime. Returns whether any acted.
+    pub fn apply_and_age(&mut self, space: &ActionSpace, u: &mut [f64]) -> bool {
+        let acted = !self.active.is_empty();
+        for s in &self.active {
+            s.superimpose(space, u);
+        }
+        self.active.iter_mut().for_each(|s| s.ttl_steps -= 1);
+        self.active.retain(|s| s.ttl_steps > 0);
+        acted
+    }
+
+    pub fn clear(&mut self) {
+        self.active.clear();
+    }
+}

@@ -1,0 +1,236 @@
+//! The neural field's required behaviour at the default constants (SPEC.md
+//! 2.4): one winner for one blob, the higher of two blobs wins, bounded
+//! winners, settling before k_max on smooth and on noisy input, no NaN, and
+//! suggestions that push and pull the winner. Fixed seeds throughout.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use topoq_server::learn::action_space::ActionSpace;
+use topoq_server::learn::config::{AxisConfig, FieldConfig, Normalisation};
+use topoq_server::learn::explore::{add_gaussian_blob, normalise};
+use topoq_server::learn::field::{FieldEnd, FieldOutcome, NeuralField};
+use topoq_server::learn::suggestion::Suggestion;
+use topoq_server::learn::winner::BLOB_THRESHOLD;
+
+fn space(shape: &[usize]) -> ActionSpace {
+    let axes: Vec<AxisConfig> = shape
+        .iter()
+        .map(|m| AxisConfig {
+            name: "a".into(),
+            unit: "u".into(),
+            min: 0.0,
+            max: (*m - 1) as f64,
+            cells: *m,
+        })
+        .collect();
+    ActionSpace::new(&axes)
+}
+
+fn blob(s: &ActionSpace, centre: &[f64], width: f64, height: f64, u: &mut [f64]) {
+    add_gaussian_blob(s, centre, &vec![width; s.dims()], height, u);
+}
+
+/// Number of connected components of cells above the blob threshold.
+fn components(s: &ActionSpace, y: &[f64]) -> usize {
+    let mut seen = vec![false; y.len()];
+    let mut count = 0;
+    for start in 0..y.len() {
+        if seen[start] || y[start] <= BLOB_THRESHOLD {
+            continue;
+        }
+        count += 1;
+        let mut stack = vec![start];
+        seen[start] = true;
+        while let Some(i) = stack.pop() {
+            let c = s.coords_vec(i);
+            for axis in 0..s.dims() {
+                for dir in [-1i64, 1] {
+                    let n = c[axis] as i64 + dir;
+                    if n < 0 || n >= s.axes()[axis].cells as i64 {
+                        continue;
+                    }
+                    let mut cc = c.clone();
+                    cc[axis] = n as usize;
+                    let j = s.index(&cc);
+                    if !seen[j] && y[j] > BLOB_THRESHOLD {
+                        seen[j] = true;
+                        stack.push(j);
+                    }
+                }
+            }
+        }
+    }
+    count
+}
+
+fn smooth_random(s: &ActionSpace, rng: &mut ChaCha8Rng) -> Vec<f64> {
+    let mut u = vec![0.0; s.cells()];
+    for _ in 0..3 {
+        let c: Vec<f64> = s
+            .shape()
+            .map(|m| rng.random_range(0.0..(m - 1) as f64))
+            .collect();
+        let w = rng.random_range(1.5..4.0);
+        let h = rng.random_range(0.3..1.0);
+        blob(s, &c, w, h, &mut u);
+    }
+    normalise(Normalisation::MinMax, &mut u);
+    u
+}
+
+fn noise(s: &ActionSpace, rng: &mut ChaCha8Rng) -> Vec<f64> {
+    let mut u: Vec<f64> = (0..s.cells()).map(|_| rng.random_range(0.0..1.0)).collect();
+    normalise(Normalisation::MinMax, &mut u);
+    u
+}
+
+fn dist(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).powi(2))
+        .sum::<f64>()
+        .sqrt()
+}
+
+fn relax(s: &ActionSpace, u: &[f64]) -> (FieldOutcome, Vec<f64>) {
+    let mut f = NeuralField::new(&FieldConfig::default(), s);
+    let out = f.relax(u);
+    (out, f.activity().to_vec())
+}
+
+#[test]
+fn one_blob_gives_one_winner_at_its_peak_in_1d_2d_3d() {
+    for shape in [vec![41], vec![21, 21], vec![15, 15, 15]] {
+        let s = space(&shape);
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        for _ in 0..5 {
+            let peak: Vec<f64> = shape
+                .iter()
+                .map(|m| rng.random_range(2..m - 2) as f64)
+                .collect();
+            let mut u = vec![0.0; s.cells()];
+            blob(&s, &peak, 2.0, 1.0, &mut u);
+            let (out, y) = relax(&s, &u);
+            assert_eq!(out.end, FieldEnd::Winner, "shape {shape:?}");
+            assert_eq!(components(&s, &y), 1, "shape {shape:?}");
+            assert!(
+                out.coords
+                    .iter()
+                    .zip(&peak)
+                    .all(|(c, p)| (c - p).abs() <= 1.0),
+                "shape {shape:?}: winner at {:?}, peak {peak:?}",
+                out.coords
+            );
+        }
+    }
+}
+
+#[test]
+fn the_higher_of_two_blobs_wins() {
+    let s = space(&[21, 21]);
+    for (hi, lo) in [([5.0, 5.0], [15.0, 15.0]), ([15.0, 4.0], [4.0, 16.0])] {
+        let mut u = vec![0.0; s.cells()];
+        blob(&s, &hi, 2.0, 1.0, &mut u);
+        blob(&s, &lo, 2.0, 0.8, &mut u);
+        let (out, y) = relax(&s, &u);
+        assert_eq!(out.end, FieldEnd::Winner);
+        assert_eq!(components(&s, &y), 1, "both blobs survived");
+        assert!(dist(&out.coords, &hi) <= 1.0, "winner {:?}", out.coords);
+    }
+}
+
+#[test]
+fn typical_and_noisy_inputs_settle_with_one_bounded_winner() {
+    let s = space(&[21, 21]);
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let mut iterations = Vec::new();
+    for i in 0..40 {
+        let u = if i % 2 == 0 {
+            smooth_random(&s, &mut rng)
+        } else {
+            noise(&s, &mut rng)
+        };
+        let (out, y) = relax(&s, &u);
+        assert!(out.settled(), "input {i} did not settle");
+        assert_eq!(out.end, FieldEnd::Winner, "input {i}: no winner");
+        assert_eq!(components(&s, &y), 1, "input {i}");
+        // Bounded: a winner is about the kernel's size, whatever the input.
+        assert!(out.gate.len() <= 45, "input {i}: {} cells", out.gate.len());
+        for axis in 0..2 {
+            let cs: Vec<usize> = out
+                .gate
+                .iter()
+                .map(|(c, _)| s.coords_vec(*c)[axis])
+                .collect();
+            let extent = cs.iter().max().unwrap() - cs.iter().min().unwrap() + 1;
+            assert!(extent <= 11, "input {i}: extent {extent}");
+        }
+        iterations.push(out.iterations);
+    }
+    iterations.sort();
+    assert!(iterations[iterations.len() - 1] < FieldConfig::default().k_max);
+}
+
+#[test]
+fn wide_input_still_gives_a_bounded_winner() {
+    let s = space(&[21, 21]);
+    let mut u = vec![0.0; s.cells()];
+    blob(&s, &[10.0, 10.0], 8.0, 1.0, &mut u);
+    let (out, _) = relax(&s, &u);
+    assert_eq!(out.end, FieldEnd::Winner);
+    assert!(out.gate.len() <= 45, "{} cells", out.gate.len());
+}
+
+#[test]
+fn flat_input_gives_no_nan() {
+    let s = space(&[21, 21]);
+    for level in [0.0, 0.5, 1.0] {
+        let u = vec![level; s.cells()];
+        let (out, y) = relax(&s, &u);
+        assert!(y.iter().all(|v| v.is_finite()));
+        assert!(out.coords.iter().all(|v| v.is_finite()));
+        assert!(out.gate.iter().all(|(_, g)| g.is_finite()));
+    }
+}
+
+#[test]
+fn an_inhibitory_suggestion_on_the_best_cell_moves_the_winner_away() {
+    let s = space(&[21, 21]);
+    let best = [6.0, 6.0];
+    let mut u = vec![0.0; s.cells()];
+    blob(&s, &best, 2.0, 1.0, &mut u);
+    blob(&s, &[15.0, 14.0], 2.0, 0.8, &mut u);
+    let (before, _) = relax(&s, &u);
+    assert!(dist(&before.coords, &best) <= 1.0);
+    Suggestion {
+        center: best.to_vec(),
+        width: vec![2.0, 2.0],
+        gain: -1.0,
+        ttl_steps: 1,
+    }
+    .superimpose(&s, &mut u);
+    let (after, _) = relax(&s, &u);
+    assert!(
+        dist(&after.coords, &best) > 3.0,
+        "winner stayed at {:?}",
+        after.coords
+    );
+}
+
+#[test]
+fn a_strong_excitatory_suggestion_pulls_the_winner_to_it() {
+    let s = space(&[21, 21]);
+    let mut u = vec![0.0; s.cells()];
+    blob(&s, &[5.0, 5.0], 2.0, 1.0, &mut u);
+    let target = [16.0, 12.0];
+    Suggestion {
+        center: target.to_vec(),
+        width: vec![1.5, 1.5],
+        gain: 2.0,
+        ttl_steps: 1,
+    }
+    .superimpose(&s, &mut u);
+    let (out, _) = relax(&s, &u);
+    assert_eq!(out.end, FieldEnd::Winner);
+    assert!(dist(&out.coords, &target) <= 1.0, "winner {:?}", out.coords);
+}

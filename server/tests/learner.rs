@@ -1,0 +1,405 @@
+//! The learner through its public interface: learning on a toy task, the
+//! gated update, terminal versus truncated targets, determinism, resuming
+//! from a document, d-dimensional fields, and refusing bad input and bad
+//! configurations. Fixed seeds throughout.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use topoq_server::learn::config::{AxisConfig, LearnerConfig, Method};
+use topoq_server::learn::learner::{AgentState, AnyLearner, Decision, Learner, Mode};
+use topoq_server::learn::qlearn::End;
+use topoq_server::learn::state::{from_document, to_document};
+use topoq_server::learn::suggestion::Suggestion;
+
+fn toy_config(method: Method, seed: u64) -> LearnerConfig {
+    let mut c = LearnerConfig {
+        method,
+        seed,
+        sensor_dim: 2,
+        ..LearnerConfig::default()
+    };
+    c.state_map.neurons = 4;
+    c
+}
+
+/// The paying region of the toy task: steering above +0.2 rad and speed
+/// above 2.5 (a corner of the box, about 15 % of it).
+fn pays(a: &[f64]) -> bool {
+    a[0] > 0.2 && a[1] > 2.5
+}
+
+/// One-state bandit episodes: act once, get 1 in the paying region and 0
+/// elsewhere, terminal.
+fn train_bandit(l: &mut AnyLearner, episodes: usize) {
+    let x = [0.3, 0.7];
+    let mut agent = AgentState::default();
+    for _ in 0..episodes {
+        let d = l.step(&mut agent, &x, None, Mode::Learn).unwrap();
+        let r = if pays(&d.action) { 1.0 } else { 0.0 };
+        l.end(&mut agent, &x, r, End::Terminated).unwrap();
+    }
+}
+
+fn greedy(l: &mut AnyLearner, x: &[f64]) -> Decision {
+    l.step(&mut AgentState::default(), x, None, Mode::Greedy)
+        .unwrap()
+}
+
+#[test]
+fn nfq_finds_the_paying_region_within_a_few_hundred_steps() {
+    for seed in [1, 2, 3] {
+        let mut l = AnyLearner::new(toy_config(Method::Nfq, seed)).unwrap();
+        train_bandit(&mut l, 300);
+        let d = greedy(&mut l, &[0.3, 0.7]);
+        assert!(d.settled);
+        assert!(pays(&d.action), "seed {seed}: greedy action {:?}", d.action);
+    }
+}
+
+#[test]
+fn discrete_baseline_learns_the_toy_task_too() {
+    let mut l = AnyLearner::new(toy_config(Method::Discrete, 4)).unwrap();
+    train_bandit(&mut l, 300);
+    let d = greedy(&mut l, &[0.3, 0.7]);
+    assert!(pays(&d.action), "greedy action {:?}", d.action);
+}
+
+#[test]
+fn the_update_touches_only_the_winner_blob() {
+    let mut l = AnyLearner::new(toy_config(Method::Nfq, 9)).unwrap();
+    train_bandit(&mut l, 5);
+    let mut agent = AgentState::default();
+    let x = [0.1, 0.9];
+    l.step(&mut agent, &x, None, Mode::Learn).unwrap();
+    let gate: Vec<usize> = agent.pending_gate().unwrap().iter().map(|g| g.0).collect();
+    assert!(!gate.is_empty() && gate.len() < l.action_space().cells() / 4);
+    let before = l.q_maps().unwrap().clone();
+    l.end(&mut agent, &x, 1.0, End::Terminated).unwrap();
+    let after = l.q_maps().unwrap();
+    for s in 0..before.neurons() {
+        for r in 0..before.cells() {
+            let changed = before.q_map(s)[r] != after.q_map(s)[r];
+            if changed {
+                assert!(
+                    gate.contains(&r),
+                    "neuron {s} cell {r} outside the winner blob"
+                );
+            }
+        }
+    }
+    assert!((0..before.neurons()).any(|s| before.q_map(s) != after.q_map(s)));
+}
+
+fn exact_config() -> LearnerConfig {
+    let mut c = toy_config(Method::Nfq, 0);
+    c.state_map.neurons = 1;
+    c.motor_map.q_noise = 0.0;
+    c.qlearn.alpha = 1.0;
+    c.qlearn.gamma = 1.0;
+    c
+}
+
+#[test]
+fn terminal_targets_do_not_bootstrap_and_truncated_ones_do() {
+    for end in [End::Terminated, End::Truncated] {
+        let mut l = AnyLearner::new(exact_config()).unwrap();
+        let mut agent = AgentState::default();
+        l.step(&mut agent, &[0.0, 0.0], None, Mode::Learn).unwrap();
+        let gate = agent.pending_gate().unwrap().to_vec();
+        l.end(&mut agent, &[0.0, 0.0], 0.0, end).unwrap();
+        let q = l.q_maps().unwrap().q_map(0);
+        for (r, g) in gate {
+            // One neuron, so y^sm2 = 1; alpha = 1: q = 0.5 + g (target - 0.5).
+            let target = match end {
+                End::Terminated => 0.0,
+                End::Truncated => 0.5, // r = 0 plus gamma * max Q (still 0.5)
+            };
+            let expected = 0.5 + g * (target - 0.5);
+            assert!(
+                (q[r] - expected).abs() < 1e-12,
+                "{end:?}: {} vs {expected}",
+                q[r]
+            );
+        }
+    }
+}
+
+/// Drives a learner with a seeded stream of inputs; rewards and ends come
+/// from the stream too, so two runs see identical inputs.
+fn drive(
+    l: &mut AnyLearner,
+    agent: &mut AgentState,
+    inputs: &mut ChaCha8Rng,
+    steps: usize,
+) -> Vec<Decision> {
+    let dim = l.config().sensor_dim;
+    let mut out = Vec::new();
+    let mut reward = None;
+    for _ in 0..steps {
+        let x: Vec<f64> = (0..dim).map(|_| inputs.random_range(0.0..1.0)).collect();
+        if inputs.random_range(0..8) == 0 {
+            let end = if inputs.random_bool(0.5) {
+                End::Terminated
+            } else {
+                End::Truncated
+            };
+            l.end(agent, &x, inputs.random_range(0.0..1.0), end)
+                .unwrap();
+            reward = None;
+            continue;
+        }
+        out.push(l.step(agent, &x, reward, Mode::Learn).unwrap());
+        reward = Some(inputs.random_range(0.0..1.0));
+    }
+    out
+}
+
+#[test]
+fn same_seed_same_inputs_bit_identical_actions() {
+    for method in [Method::Nfq, Method::Discrete, Method::Random] {
+        let cfg = LearnerConfig {
+            method,
+            seed: 42,
+            ..LearnerConfig::default()
+        };
+        let mut a = AnyLearner::new(cfg.clone()).unwrap();
+        let mut b = AnyLearner::new(cfg).unwrap();
+        let da = drive(
+            &mut a,
+            &mut AgentState::default(),
+            &mut ChaCha8Rng::seed_from_u64(1),
+            300,
+        );
+        let db = drive(
+            &mut b,
+            &mut AgentState::default(),
+            &mut ChaCha8Rng::seed_from_u64(1),
+            300,
+        );
+        assert_eq!(da, db, "{method:?}");
+        assert_eq!(to_document(&a), to_document(&b));
+        // A different seed must give a different run, or the test proves nothing.
+        let mut c = AnyLearner::new(LearnerConfig {
+            method,
+            seed: 43,
+            ..LearnerConfig::default()
+        })
+        .unwrap();
+        let dc = drive(
+            &mut c,
+            &mut AgentState::default(),
+            &mut ChaCha8Rng::seed_from_u64(1),
+            300,
+        );
+        assert_ne!(da, dc, "{method:?}");
+    }
+}
+
+#[test]
+fn save_load_continue_equals_the_uninterrupted_run() {
+    for method in [Method::Nfq, Method::Discrete, Method::Random] {
+        let cfg = LearnerConfig {
+            method,
+            seed: 7,
+            ..LearnerConfig::default()
+        };
+        let mut whole = AnyLearner::new(cfg.clone()).unwrap();
+        let mut wa = AgentState::default();
+        let mut inputs = ChaCha8Rng::seed_from_u64(3);
+        let mut expected = drive(&mut whole, &mut wa, &mut inputs, 200);
+        expected.extend(drive(&mut whole, &mut wa, &mut inputs, 200));
+
+        let mut first = AnyLearner::new(cfg).unwrap();
+        let mut fa = AgentState::default();
+        let mut inputs = ChaCha8Rng::seed_from_u64(3);
+        let mut got = drive(&mut first, &mut fa, &mut inputs, 200);
+        // Save mid-episode: the agent's pending transition travels too.
+        let doc = to_document(&first);
+        let agent_doc = serde_json::to_vec(&fa).unwrap();
+        drop(first);
+        let mut resumed = from_document(&doc).unwrap();
+        let mut ra: AgentState = serde_json::from_slice(&agent_doc).unwrap();
+        got.extend(drive(&mut resumed, &mut ra, &mut inputs, 200));
+        assert_eq!(got, expected, "{method:?}");
+        assert_eq!(to_document(&resumed), to_document(&whole), "{method:?}");
+    }
+}
+
+#[test]
+fn fields_of_one_two_and_three_dimensions_run_the_same_code() {
+    let axis = |cells| AxisConfig {
+        name: "a".into(),
+        unit: "u".into(),
+        min: -1.0,
+        max: 1.0,
+        cells,
+    };
+    for axes in [
+        vec![axis(31)],
+        vec![axis(11), axis(9)],
+        vec![axis(9), axis(9), axis(9)],
+    ] {
+        let d = axes.len();
+        let mut cfg = toy_config(Method::Nfq, 5);
+        cfg.axes = axes;
+        if d == 3 {
+            // A 3-D blob gathers more lateral excitation; the 2-D default
+            // H_0 = 0.1 left 9 of 40 test inputs unsettled, 0.15 none.
+            cfg.field.h0 = 0.15;
+        }
+        let mut l = AnyLearner::new(cfg).unwrap();
+        let decisions = drive(
+            &mut l,
+            &mut AgentState::default(),
+            &mut ChaCha8Rng::seed_from_u64(2),
+            100,
+        );
+        assert!(!decisions.is_empty());
+        for dec in &decisions {
+            assert_eq!(dec.action.len(), d);
+            assert!(
+                dec.action.iter().all(|a| (-1.0..=1.0).contains(a)),
+                "{:?}",
+                dec.action
+            );
+        }
+        let settled = decisions.iter().filter(|d| d.settled).count();
+        assert!(settled * 10 >= decisions.len() * 9, "d = {d}");
+        assert!(l.q_maps().unwrap().is_consistent());
+    }
+}
+
+#[test]
+fn bad_input_is_refused_and_changes_nothing() {
+    let mut l = AnyLearner::new(LearnerConfig {
+        seed: 1,
+        ..LearnerConfig::default()
+    })
+    .unwrap();
+    let mut agent = AgentState::default();
+    drive(&mut l, &mut agent, &mut ChaCha8Rng::seed_from_u64(4), 50);
+    l.step(&mut agent, &[0.5; 8], None, Mode::Learn).unwrap();
+    let before = (to_document(&l), agent.clone());
+    let bad_inputs: Vec<(Vec<f64>, Option<f64>)> = vec![
+        (vec![0.5; 7], Some(0.1)),
+        (vec![0.5; 9], Some(0.1)),
+        (vec![f64::NAN; 8], Some(0.1)),
+        ([vec![0.5; 7], vec![f64::INFINITY]].concat(), Some(0.1)),
+        (vec![0.5; 8], Some(f64::NAN)),
+        (vec![0.5; 8], Some(f64::NEG_INFINITY)),
+        (vec![1e300; 8], Some(0.1)),
+        (vec![0.5; 8], Some(1e300)),
+    ];
+    for (x, r) in &bad_inputs {
+        assert!(
+            l.step(&mut agent, x, *r, Mode::Learn).is_err(),
+            "{x:?} {r:?}"
+        );
+        assert!(
+            l.end(&mut agent, x, r.unwrap_or(0.0), End::Truncated)
+                .is_err()
+                || r.is_none()
+        );
+        assert_eq!(
+            (to_document(&l), agent.clone()),
+            before,
+            "{x:?} {r:?} changed the learner"
+        );
+    }
+    let bad = Suggestion {
+        center: vec![0.0],
+        width: vec![0.1],
+        gain: 1.0,
+        ttl_steps: 1,
+    };
+    assert!(l.suggest(&mut agent, bad).is_err());
+    let bad = Suggestion {
+        center: vec![0.0, f64::NAN],
+        width: vec![0.1],
+        gain: 1.0,
+        ttl_steps: 1,
+    };
+    assert!(l.suggest(&mut agent, bad).is_err());
+    let bad = Suggestion {
+        center: vec![0.0, 1.0],
+        width: vec![0.1],
+        gain: 1.0,
+        ttl_steps: 1000,
+    };
+    assert!(l.suggest(&mut agent, bad).is_err());
+    assert_eq!(agent.active_suggestions(), 0);
+}
+
+#[test]
+fn suggestions_live_for_their_lifetime() {
+    let mut cfg = toy_config(Method::Nfq, 3);
+    cfg.motor_map.q_noise = 0.0;
+    let mut l = AnyLearner::new(cfg).unwrap();
+    let mut agent = AgentState::default();
+    let s = Suggestion {
+        center: vec![0.35, 3.0],
+        width: vec![0.1],
+        gain: 2.0,
+        ttl_steps: 2,
+    };
+    l.suggest(&mut agent, s).unwrap();
+    for i in 0..3 {
+        let d = l.step(&mut agent, &[0.3, 0.7], None, Mode::Greedy).unwrap();
+        assert_eq!(d.suggested, i < 2);
+        if i < 2 {
+            assert!(
+                (d.action[0] - 0.35).abs() < 0.06 && (d.action[1] - 3.0).abs() < 0.21,
+                "{:?}",
+                d.action
+            );
+        }
+    }
+    assert_eq!(agent.active_suggestions(), 0);
+}
+
+#[test]
+fn bad_configurations_are_rejected_naming_the_field() {
+    type Mutation = Box<dyn Fn(&mut LearnerConfig)>;
+    let cases: Vec<(&str, Mutation)> = vec![
+        ("axes[0].cells", Box::new(|c| c.axes[0].cells = 0)),
+        ("axes[1].min", Box::new(|c| c.axes[1].min = c.axes[1].max)),
+        ("qlearn.alpha", Box::new(|c| c.qlearn.alpha = -0.1)),
+        (
+            "state_map.eta_initial",
+            Box::new(|c| c.state_map.eta_initial = -1.0),
+        ),
+        ("sensor_dim", Box::new(|c| c.sensor_dim = 0)),
+        ("state_map.neurons", Box::new(|c| c.state_map.neurons = 0)),
+        ("field.beta", Box::new(|c| c.field.beta = f64::NAN)),
+        ("field.k_min", Box::new(|c| c.field.k_min = 500)),
+        ("qlearn.gamma", Box::new(|c| c.qlearn.gamma = 1.5)),
+        (
+            "state_map.scale",
+            Box::new(|c| c.state_map.scale = vec![1.0; 3]),
+        ),
+    ];
+    for (field, mutate) in cases {
+        let mut c = LearnerConfig::default();
+        mutate(&mut c);
+        let err = AnyLearner::new(c).expect_err(field);
+        assert_eq!(err.field, field);
+        assert!(err.to_string().contains(field));
+    }
+    // And from a configuration file: unknown keys are named too.
+    let err = serde_json::from_str::<LearnerConfig>(r#"{"qlearn": {"alpah": 0.3}}"#).unwrap_err();
+    assert!(err.to_string().contains("alpah"), "{err}");
+}
+
+#[test]
+fn corrupt_or_foreign_documents_are_refused() {
+    let l = AnyLearner::new(LearnerConfig::default()).unwrap();
+    let doc = to_document(&l);
+    assert!(from_document(&doc[..doc.len() / 2]).is_err());
+    let mut v: serde_json::Value = serde_json::from_slice(&doc).unwrap();
+    v["version"] = 99.into();
+    let err = from_document(&serde_json::to_vec(&v).unwrap()).unwrap_err();
+    assert!(err.to_string().contains("99"), "{err}");
+    let mut v: serde_json::Value = serde_json::from_slice(&doc).unwrap();
+    v["learner"]["nfq"]["state_map"]["neurons"] = 3.into();
+    assert!(from_document(&serde_json::to_vec(&v).unwrap()).is_err());
+}
