@@ -1,0 +1,63 @@
+//! Resource limits (SPEC.md section 8).
+//!
+//! They live in the protocol crate because clients need them too: a client
+//! that knows the payload limit can refuse an oversize request locally with
+//! the same `too_large` code the learner would send.
+
+use std::time::Duration;
+
+/// Largest message accepted, in bytes (64 KiB): far above any real step
+/// (8 sensors) or snapshot request, small enough that a flood of them
+/// cannot exhaust memory.
+pub const DEFAULT_MAX_PAYLOAD_BYTES: usize = 64 * 1024;
+/// Agents one brain keeps sessions for.
+pub const DEFAULT_MAX_AGENTS_PER_BRAIN: usize = 1024;
+/// Brains one learner process serves.
+pub const DEFAULT_MAX_BRAINS: usize = 64;
+/// Longest suggestion lifetime, in the receiving agent's steps.
+pub const DEFAULT_MAX_SUGGESTION_TTL: u32 = 100;
+/// An agent silent for this long is dropped even if its token lingers.
+pub const DEFAULT_IDLE_TIMEOUT: Duration = Duration::from_secs(10 * 60);
+/// Active suggestions one agent's field may hold at once; bounds the cost
+/// of building the field input whatever other agents send.
+pub const DEFAULT_MAX_SUGGESTIONS_PER_AGENT: usize = 64;
+
+/// The configurable limits; [`Limits::default`] gives SPEC.md's values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Limits {
+    pub max_payload_bytes: usize,
+    pub max_agents_per_brain: usize,
+    pub max_brains: usize,
+    pub max_suggestion_ttl: u32,
+    pub idle_timeout: Duration,
+    pub max_suggestions_per_agent: usize,
+}
+
+impl Default for Limits {
+    fn default() -> Self {
+        Limits {
+            max_payload_bytes: DEFAULT_MAX_PAYLOAD_BYTES,
+            max_agents_per_brain: DEFAULT_MAX_AGENTS_PER_BRAIN,
+            max_brains: DEFAULT_MAX_BRAINS,
+            max_suggestion_ttl: DEFAULT_MAX_SUGGESTION_TTL,
+            idle_timeout: DEFAULT_IDLE_TIMEOUT,
+            max_suggestions_per_agent: DEFAULT_MAX_SUGGESTIONS_PER_AGENT,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn spec_defaults() {
+        let l = Limits::default();
+        assert_eq!(l.max_payload_bytes, 65_536);
+        assert_eq!(l.max_agents_per_brain, 1024);
+        assert_eq!(l.max_brains, 64);
+        assert_eq!(l.max_suggestion_ttl, 100);
+        assert_eq!(l.idle_timeout, Duration::from_secs(600));
+        assert_eq!(l.max_suggestions_per_agent, 64);
+    }
+}
