@@ -241,7 +241,7 @@ mod tests {
 
     fn shape_and_values() -> impl Strategy<Value = (Vec<usize>, Vec<f64>)> {
         proptest::collection::vec(1usize..5, 1..5).prop_flat_map(|cells| {
-            let n = cells.iter().product();
+            let n: usize = cells.iter().product();
             (Just(cells), proptest::collection::vec(-1e6f64..1e6, n))
         })
     }
