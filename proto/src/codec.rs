@@ -166,6 +166,22 @@ mod tests {
         assert_eq!(r.sensors, [0.0]);
     }
 
+    /// Shortest-form values that serde_json's default (non float_roundtrip)
+    /// parser reads back one ulp off; found by the proptests.
+    #[test]
+    fn floats_are_exact() {
+        for x in [
+            -6.596154977713626e240,
+            -4.473249523882407e63,
+            -2.0885706630257773e304,
+        ] {
+            let r = StepRequest::next(0, 1, vec![x], x);
+            let back = decode_step_request(&encode(&r).unwrap(), MAX).unwrap();
+            assert_eq!(back.sensors[0].to_bits(), x.to_bits());
+            assert_eq!(back.reward.unwrap().to_bits(), x.to_bits());
+        }
+    }
+
     #[test]
     fn messages_are_bounded() {
         let s = format!(

@@ -8,6 +8,7 @@ use std::fmt;
 
 use serde::{Deserialize, Serialize};
 
+use crate::keyexpr::KeyError;
 use crate::version::Version;
 
 /// Why a request was refused. A refused request changes nothing in the
@@ -141,6 +142,14 @@ impl From<ProtoError> for ErrorReply {
     }
 }
 
+impl From<KeyError> for ProtoError {
+    /// A query or sample on a key that matched a wildcard but names no valid
+    /// agent (e.g. `step/all`) is the sender's mistake.
+    fn from(e: KeyError) -> Self {
+        ProtoError::malformed(e.to_string())
+    }
+}
+
 impl From<ErrorReply> for ProtoError {
     /// Lets a client surface a received error reply as its own error value.
     fn from(r: ErrorReply) -> Self {
@@ -187,5 +196,14 @@ mod tests {
         );
         assert_eq!(ProtoError::from(r), e);
         assert_eq!(e.to_string(), "stale_seq: seq 3 after 5");
+    }
+
+    #[test]
+    fn bad_keys_are_malformed() {
+        let e: ProtoError = crate::keyexpr::parse_step("topoq/v1/default/step/all")
+            .unwrap_err()
+            .into();
+        assert_eq!(e.code, ErrorCode::Malformed);
+        assert!(e.message.contains("reserved"), "{}", e.message);
     }
 }
