@@ -139,36 +139,58 @@ fn the_higher_of_two_blobs_wins() {
     }
 }
 
+fn assert_bounded(s: &ActionSpace, out: &FieldOutcome, what: &str) {
+    // Bounded: a winner is about the kernel's size, whatever the input.
+    assert!(out.gate.len() <= 45, "{what}: {} cells", out.gate.len());
+    for axis in 0..s.dims() {
+        let cs: Vec<usize> = out
+            .gate
+            .iter()
+            .map(|(c, _)| s.coords_vec(*c)[axis])
+            .collect();
+        let extent = cs.iter().max().unwrap() - cs.iter().min().unwrap() + 1;
+        assert!(extent <= 11, "{what}: extent {extent}");
+    }
+}
+
 #[test]
-fn typical_and_noisy_inputs_settle_with_one_bounded_winner() {
+fn smooth_inputs_settle_with_one_bounded_winner() {
     let s = space(&[21, 21]);
     let mut rng = ChaCha8Rng::seed_from_u64(5);
-    let mut iterations = Vec::new();
     for i in 0..40 {
-        let u = if i % 2 == 0 {
-            smooth_random(&s, &mut rng)
-        } else {
-            noise(&s, &mut rng)
-        };
+        let u = smooth_random(&s, &mut rng);
         let (out, y) = relax(&s, &u);
         assert!(out.settled(), "input {i} did not settle");
         assert_eq!(out.end, FieldEnd::Winner, "input {i}: no winner");
         assert_eq!(components(&s, &y), 1, "input {i}");
-        // Bounded: a winner is about the kernel's size, whatever the input.
-        assert!(out.gate.len() <= 45, "input {i}: {} cells", out.gate.len());
-        for axis in 0..2 {
-            let cs: Vec<usize> = out
-                .gate
-                .iter()
-                .map(|(c, _)| s.coords_vec(*c)[axis])
-                .collect();
-            let extent = cs.iter().max().unwrap() - cs.iter().min().unwrap() + 1;
-            assert!(extent <= 11, "input {i}: extent {extent}");
-        }
-        iterations.push(out.iterations);
+        assert_bounded(&s, &out, &format!("input {i}"));
+        assert!(out.iterations < FieldConfig::default().k_max);
     }
-    iterations.sort();
-    assert!(iterations[iterations.len() - 1] < FieldConfig::default().k_max);
+}
+
+/// Pure noise is what min-max scaling makes of untrained Q-maps. The field
+/// must still settle and form a bounded winner there, or the learner would
+/// never start learning. A second, weaker blob may survive on noise; the
+/// winner blob is the one holding the largest activity, the rest is cut.
+#[test]
+fn noise_settles_with_a_bounded_winner() {
+    let s = space(&[21, 21]);
+    let mut rng = ChaCha8Rng::seed_from_u64(6);
+    let mut several = 0;
+    for i in 0..60 {
+        let u = noise(&s, &mut rng);
+        let (out, y) = relax(&s, &u);
+        assert!(out.settled(), "noise {i} did not settle");
+        assert_eq!(out.end, FieldEnd::Winner, "noise {i}: no winner");
+        assert_bounded(&s, &out, &format!("noise {i}"));
+        if components(&s, &y) > 1 {
+            several += 1;
+        }
+    }
+    assert!(
+        several <= 3,
+        "{several} of 60 noise inputs kept several blobs"
+    );
 }
 
 #[test]

@@ -242,11 +242,6 @@ fn fields_of_one_two_and_three_dimensions_run_the_same_code() {
         let d = axes.len();
         let mut cfg = toy_config(Method::Nfq, 5);
         cfg.axes = axes;
-        if d == 3 {
-            // A 3-D blob gathers more lateral excitation; the 2-D default
-            // H_0 = 0.1 left 9 of 40 test inputs unsettled, 0.15 none.
-            cfg.field.h0 = 0.15;
-        }
         let mut l = AnyLearner::new(cfg).unwrap();
         let decisions = drive(
             &mut l,

@@ -50,7 +50,9 @@ impl FieldOutcome {
 pub struct NeuralField {
     cfg: FieldConfig,
     space: ActionSpace,
-    /// Gaussian taps w_0 exp(-d^2 / 2 sigma_w^2), d = -R..=R.
+    /// Unit Gaussian taps exp(-d^2 / 2 sigma_w^2), d = -R..=R; w_0 is
+    /// applied once after all passes, so the kernel's peak is w_0 in any
+    /// dimension.
     taps: Vec<f64>,
     z: Vec<f64>,
     y: Vec<f64>,
@@ -65,7 +67,7 @@ impl NeuralField {
         let taps = (-r..=r)
             .map(|d| {
                 let d = d as f64;
-                cfg.w0 * (-(d * d) / (2.0 * cfg.sigma_w * cfg.sigma_w)).exp()
+                (-(d * d) / (2.0 * cfg.sigma_w * cfg.sigma_w)).exp()
             })
             .collect();
         let m = space.cells();
@@ -117,7 +119,7 @@ impl NeuralField {
                 .zip(self.y.iter_mut())
                 .zip(self.lateral.iter().zip(u))
             {
-                let drive = c.w_input * ui - global + c.w_s * lat;
+                let drive = c.w_input * ui - global + c.w_s * c.w0 * lat;
                 *z = (1.0 - a) * *z + a * drive;
                 *y = 1.0 / (1.0 + (-beta * (*z - 0.5)).exp());
             }
@@ -180,7 +182,7 @@ impl NeuralField {
             .collect()
     }
 
-    /// `lateral` := the Gaussian part of the kernel applied to y, one 1-D
+    /// `lateral` := the unit Gaussian applied to y, one 1-D
     /// pass per axis with zero padding at the borders.
     fn lateral_gaussian(&mut self) {
         let d = self.space.dims();
@@ -212,6 +214,19 @@ fn convolve_axis(src: &[f64], dst: &mut [f64], m: usize, stride: usize, taps: &[
     let r = taps.len() / 2;
     let block = m * stride;
     for (src_block, dst_block) in src.chunks(block).zip(dst.chunks_mut(block)) {
+        if stride == 1 {
+            // The innermost axis: one contiguous row, taps over neighbours.
+            for (j, out) in dst_block.iter_mut().enumerate() {
+                let lo = j.saturating_sub(r);
+                let hi = (j + r).min(m - 1);
+                *out = src_block[lo..=hi]
+                    .iter()
+                    .zip(&taps[lo + r - j..=hi + r - j])
+                    .map(|(s, t)| s * t)
+                    .sum();
+            }
+            continue;
+        }
         for j in 0..m {
             let out = &mut dst_block[j * stride..(j + 1) * stride];
             out.fill(0.0);
@@ -238,4 +253,64 @@ pub fn argmax(v: &[f64]) -> usize {
         }
     }
     best
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::learn::config::AxisConfig;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    /// The separable passes equal the direct sum over the truncated kernel
+    /// w_0 exp(-||d||^2 / 2 sigma^2), |d_i| <= R, with zero padding.
+    #[test]
+    fn separable_lateral_equals_the_direct_sum() {
+        for shape in [vec![13], vec![9, 7], vec![5, 6, 7]] {
+            let axes: Vec<AxisConfig> = shape
+                .iter()
+                .map(|m| AxisConfig {
+                    name: "a".into(),
+                    unit: "u".into(),
+                    min: 0.0,
+                    max: 1.0,
+                    cells: *m,
+                })
+                .collect();
+            let space = ActionSpace::new(&axes);
+            let cfg = FieldConfig {
+                kernel_radius: 2,
+                ..FieldConfig::default()
+            };
+            let mut f = NeuralField::new(&cfg, &space);
+            let mut rng = ChaCha8Rng::seed_from_u64(1);
+            f.y.iter_mut().for_each(|v| *v = rng.random_range(0.0..1.0));
+            f.lateral_gaussian();
+            for i in 0..space.cells() {
+                let ci = space.coords_vec(i);
+                let mut direct = 0.0;
+                for j in 0..space.cells() {
+                    let cj = space.coords_vec(j);
+                    let d: Vec<i64> = ci
+                        .iter()
+                        .zip(&cj)
+                        .map(|(a, b)| *a as i64 - *b as i64)
+                        .collect();
+                    if d.iter()
+                        .any(|x| x.unsigned_abs() as usize > cfg.kernel_radius)
+                    {
+                        continue;
+                    }
+                    let d2: i64 = d.iter().map(|x| x * x).sum();
+                    direct +=
+                        cfg.w0 * (-(d2 as f64) / (2.0 * cfg.sigma_w * cfg.sigma_w)).exp() * f.y[j];
+                }
+                // `lateral` is the unit Gaussian; relax() applies w_0 once.
+                assert!(
+                    (cfg.w0 * f.lateral[i] - direct).abs() < 1e-9,
+                    "{shape:?} cell {i}"
+                );
+            }
+        }
+    }
 }
