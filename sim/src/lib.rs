@@ -1,1 +1,25 @@
-//! The docking simulator.
+//! The Khepera docking simulator of the paper's experiments (SPEC.md §3).
+//!
+//! One concern per module: [`config`] (all parameters), [`geometry`] (walls,
+//! rays, disc collision), [`world`] (arena, station, station frame),
+//! [`camera`] (ray-cast rendering), [`vision`] (opponent colours, masks,
+//! fits), [`reward`] (the paper's reward and the geometric truth), [`env`]
+//! (the Gymnasium-style environment), [`teacher`] (scripted controllers)
+//! and [`plot`] (PNG output of the camera view and the top view).
+
+pub mod camera;
+pub mod config;
+pub mod env;
+pub mod geometry;
+pub mod plot;
+pub mod reward;
+pub mod teacher;
+pub mod vision;
+pub mod world;
+
+pub use camera::RgbImage;
+pub use config::{ConfigError, SimConfig};
+pub use env::{DockingEnv, EnvError, Info, Observation, Start, Step};
+pub use reward::Outcome;
+pub use vision::Fits;
+pub use world::{Pose, StationPose};

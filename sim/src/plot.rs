@@ -1,0 +1,154 @@
+//! PNG output: the camera view with its fits, and the top view of the arena
+//! with trajectories (the paper's Fig. 7).
+//!
+//! Drawn with plotters' bitmap backend and no text at all, so nothing
+//! depends on system fonts; numbers go to stdout or JSON instead.
+
+use std::path::Path;
+
+use plotters::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::camera::RgbImage;
+use crate::config::SimConfig;
+use crate::geometry::Surface;
+use crate::vision::Fits;
+use crate::world::{Pose, StationPose, World};
+
+/// A drawing failed (file or backend error).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("plot error: {0}")]
+pub struct PlotError(pub String);
+
+fn err<E: std::fmt::Debug>(e: E) -> PlotError {
+    PlotError(format!("{e:?}"))
+}
+
+/// Height of the fit bar strip under the camera image, in image rows.
+const BAR_ROWS: usize = 16;
+
+/// Saves the camera image upscaled `scale` times (nearest neighbour). If
+/// `fits` is given, a strip of seven bars (b_l, b_c, b_r black; r_l, r_r
+/// red; g_l, g_r green), heights proportional to the fit values, is added
+/// below the image.
+pub fn save_camera_png(
+    image: &RgbImage,
+    fits: Option<&Fits>,
+    scale: u32,
+    path: &Path,
+) -> Result<(), PlotError> {
+    let s = scale.max(1);
+    let (w, h) = (image.width as u32 * s, image.height as u32 * s);
+    let extra = if fits.is_some() { BAR_ROWS as u32 * s } else { 0 };
+    let root = BitMapBackend::new(path, (w, h + extra)).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    for y in 0..image.height {
+        for x in 0..image.width {
+            let p = image.pixel(x, y).map(|c| (c.clamp(0.0, 1.0) * 255.0).round() as u8);
+            let (x0, y0) = ((x as u32 * s) as i32, (y as u32 * s) as i32);
+            root.draw(&Rectangle::new(
+                [(x0, y0), (x0 + s as i32, y0 + s as i32)],
+                RGBColor(p[0], p[1], p[2]).filled(),
+            ))
+            .map_err(err)?;
+        }
+    }
+    if let Some(f) = fits {
+        let colours = [BLACK, BLACK, BLACK, RED, RED, GREEN, GREEN];
+        let slot = w as f64 / 7.0;
+        let top = h as i32 + 2;
+        let full = (extra as i32 - 4).max(1);
+        for (k, (v, c)) in f.to_array().iter().zip(colours).enumerate() {
+            let x0 = (k as f64 * slot + 0.15 * slot) as i32;
+            let x1 = ((k as f64 + 1.0) * slot - 0.15 * slot) as i32;
+            let y1 = top + full;
+            let y0 = y1 - (v.clamp(0.0, 1.0) * full as f64).round() as i32;
+            root.draw(&Rectangle::new([(x0, top), (x1, y1)], RGBColor(220, 220, 220).filled()))
+                .map_err(err)?;
+            root.draw(&Rectangle::new([(x0, y0), (x1, y1)], c.filled()))
+                .map_err(err)?;
+        }
+    }
+    root.present().map_err(err)
+}
+
+/// One episode for the top view.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TopViewEpisode {
+    pub station: StationPose,
+    /// Poses from the start on.
+    pub trajectory: Vec<Pose>,
+    /// Drawn in blue if true, orange otherwise.
+    pub docked: bool,
+}
+
+fn surface_colour(s: Surface) -> RGBColor {
+    match s {
+        Surface::Grey => RGBColor(150, 150, 150),
+        Surface::Black => RGBColor(0, 0, 0),
+        Surface::GreenStripes => RGBColor(20, 170, 40),
+        Surface::RedStripes => RGBColor(210, 30, 30),
+    }
+}
+
+/// Saves a top view of the arena, `px_per_cm` pixels per cm, with each
+/// episode's station and trajectory (robot discs at every pose, a heading
+/// tick on each).
+pub fn save_top_view_png(
+    config: &SimConfig,
+    episodes: &[TopViewEpisode],
+    px_per_cm: u32,
+    path: &Path,
+) -> Result<(), PlotError> {
+    let k = px_per_cm.max(1) as f64;
+    let margin = 2.0;
+    let (aw, ad) = (config.arena.width, config.arena.depth);
+    let size = (((aw + 2.0 * margin) * k) as u32, ((ad + 2.0 * margin) * k) as u32);
+    let root = BitMapBackend::new(path, size).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    // World (x right, y up) to pixels.
+    let px = |x: f64, y: f64| (((x + margin) * k) as i32, ((ad + margin - y) * k) as i32);
+    let radius = (config.robot.radius * k) as i32;
+    let arena = World::new(config, StationPose { back_x: 0.0, back_y: 0.0, axis_angle: 0.0 });
+    for seg in &arena.segments[..4] {
+        root.draw(&PathElement::new(
+            vec![px(seg.a.x, seg.a.y), px(seg.b.x, seg.b.y)],
+            RGBColor(90, 90, 90).stroke_width(3),
+        ))
+        .map_err(err)?;
+    }
+    for ep in episodes {
+        let world = World::new(config, ep.station);
+        for seg in &world.segments[4..] {
+            // The face that matters: inner colour where there is one.
+            let s = if seg.right != Surface::Grey { seg.right } else { seg.left };
+            root.draw(&PathElement::new(
+                vec![px(seg.a.x, seg.a.y), px(seg.b.x, seg.b.y)],
+                surface_colour(s).stroke_width(3),
+            ))
+            .map_err(err)?;
+        }
+        let colour = if ep.docked {
+            RGBColor(30, 80, 220)
+        } else {
+            RGBColor(240, 140, 20)
+        };
+        let path_pts: Vec<_> = ep.trajectory.iter().map(|p| px(p.x, p.y)).collect();
+        root.draw(&PathElement::new(path_pts, colour.stroke_width(2)))
+            .map_err(err)?;
+        for p in &ep.trajectory {
+            root.draw(&Circle::new(px(p.x, p.y), radius, colour.mix(0.6).stroke_width(1)))
+                .map_err(err)?;
+            let tip = (
+                p.x + config.robot.radius * p.theta.cos(),
+                p.y + config.robot.radius * p.theta.sin(),
+            );
+            root.draw(&PathElement::new(
+                vec![px(p.x, p.y), px(tip.0, tip.1)],
+                colour.stroke_width(1),
+            ))
+            .map_err(err)?;
+        }
+    }
+    root.present().map_err(err)
+}
