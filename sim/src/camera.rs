@@ -197,23 +197,24 @@ impl Camera {
 
     /// Brightness gain, then uniform noise, then clipping to [0, 1] as a
     /// real sensor would.
+    ///
+    /// The noise comes from a SplitMix64 stream keyed by one draw from the
+    /// episode's generator per frame: just as deterministic, but about ten
+    /// times cheaper than drawing all 9216 values from ChaCha8, which
+    /// would otherwise dominate the step cost. Its quality is ample for
+    /// sensor noise.
     fn post_process(&self, gain: f32, rng: Option<&mut dyn RngCore>, image: &mut RgbImage) {
         match rng {
             Some(rng) if self.pixel_noise > 0.0 => {
+                let mut noise = SplitMix64(rng.next_u64());
                 let scale = 2.0 * self.pixel_noise / 65535.0;
-                let mut bits = 0u64;
-                let mut left = 0;
+                let offset = self.pixel_noise;
                 for p in image.data.iter_mut() {
+                    let mut bits = noise.next();
                     for c in p.iter_mut() {
-                        if left == 0 {
-                            bits = rng.next_u64();
-                            left = 4;
-                        }
                         let u = (bits & 0xffff) as f32;
                         bits >>= 16;
-                        left -= 1;
-                        let noise = u * scale - self.pixel_noise;
-                        *c = (*c * gain + noise).clamp(0.0, 1.0);
+                        *c = (*c * gain + (u * scale - offset)).clamp(0.0, 1.0);
                     }
                 }
             }
@@ -225,5 +226,19 @@ impl Camera {
                 }
             }
         }
+    }
+}
+
+/// SplitMix64 (Steele, Lea, Flood 2014): a tiny, fast, well-mixed stream.
+struct SplitMix64(u64);
+
+impl SplitMix64 {
+    #[inline]
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
     }
 }

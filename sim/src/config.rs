@@ -421,7 +421,10 @@ impl SimConfig {
         for (field, (d, ang)) in [("starts.a", st.a), ("starts.b", st.b), ("starts.c", st.c)] {
             check(
                 field,
-                d.is_finite() && d > 0.0 && ang.is_finite() && ang.abs() < std::f64::consts::FRAC_PI_2,
+                d.is_finite()
+                    && d > 0.0
+                    && ang.is_finite()
+                    && ang.abs() < std::f64::consts::FRAC_PI_2,
                 "needs a distance > 0 and |angle| < 90 degrees",
             )?;
         }

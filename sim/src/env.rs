@@ -270,7 +270,9 @@ impl DockingEnv {
             let station = StationPose {
                 back_x: self.rng.random_range(0.0..cfg.arena.width),
                 back_y: self.rng.random_range(0.0..cfg.arena.depth),
-                axis_angle: self.rng.random_range(-std::f64::consts::PI..std::f64::consts::PI),
+                axis_angle: self
+                    .rng
+                    .random_range(-std::f64::consts::PI..std::f64::consts::PI),
             };
             if !World::station_fits(cfg, &station, cfg.station.placement_margin) {
                 continue;
@@ -292,7 +294,8 @@ impl DockingEnv {
         let st = self.config.starts.clone();
         let (dist, angle, perturbed) = match start {
             Start::Random => (
-                self.rng.random_range(st.random_distance_min..=st.random_distance_max),
+                self.rng
+                    .random_range(st.random_distance_min..=st.random_distance_max),
                 symmetric(&mut self.rng, st.random_angle_max),
                 false,
             ),
@@ -322,8 +325,13 @@ impl DockingEnv {
     /// Renders the camera and computes the fits for the current pose.
     fn observe_now(&mut self) {
         let noise: &mut dyn rand::RngCore = &mut self.rng;
-        self.camera
-            .render(&self.world, &self.pose, self.gain, Some(noise), &mut self.image);
+        self.camera.render(
+            &self.world,
+            &self.pose,
+            self.gain,
+            Some(noise),
+            &mut self.image,
+        );
         self.fits = self.vision.fits(&self.image);
     }
 

@@ -174,7 +174,13 @@ fn circle_travel(c: &Point2<f64>, dir: &Vector2<f64>, p: &Point2<f64>, r: f64) -
 
 /// Moves a disc from `c` by up to `dist` along unit `dir`, stopping at the
 /// first contact with any segment. Returns the distance actually travelled.
-pub fn sweep_disc(segments: &[Segment], c: &Point2<f64>, dir: &Vector2<f64>, r: f64, dist: f64) -> f64 {
+pub fn sweep_disc(
+    segments: &[Segment],
+    c: &Point2<f64>,
+    dir: &Vector2<f64>,
+    r: f64,
+    dist: f64,
+) -> f64 {
     // A hair of skin keeps rounding from ever placing the disc inside a wall.
     const SKIN: f64 = 1e-7;
     let mut travel = dist;
@@ -235,7 +241,13 @@ mod tests {
         let t = w.disc_travel(&Point2::new(5.0, 5.0), &Vector2::new(0.0, 1.0), 1.0);
         assert!(t.is_infinite());
         let segs = [w];
-        let d = sweep_disc(&segs, &Point2::new(5.0, 2.0), &Vector2::new(0.0, -1.0), 1.0, 4.0);
+        let d = sweep_disc(
+            &segs,
+            &Point2::new(5.0, 2.0),
+            &Vector2::new(0.0, -1.0),
+            1.0,
+            4.0,
+        );
         assert!((d - 1.0).abs() < 1e-6);
         let p = Point2::new(5.0, 2.0) + Vector2::new(0.0, -1.0) * d;
         assert!(w.distance(&p) >= 1.0);

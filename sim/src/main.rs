@@ -9,7 +9,11 @@ use topoq_sim::teacher::{Controller, Geometric, Straight};
 use topoq_sim::{DockingEnv, SimConfig, Start};
 
 #[derive(Parser, Debug)]
-#[command(name = "topoq-sim", version, about = "The Khepera docking simulator of topoq")]
+#[command(
+    name = "topoq-sim",
+    version,
+    about = "The Khepera docking simulator of topoq"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

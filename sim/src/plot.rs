@@ -39,12 +39,18 @@ pub fn save_camera_png(
 ) -> Result<(), PlotError> {
     let s = scale.max(1);
     let (w, h) = (image.width as u32 * s, image.height as u32 * s);
-    let extra = if fits.is_some() { BAR_ROWS as u32 * s } else { 0 };
+    let extra = if fits.is_some() {
+        BAR_ROWS as u32 * s
+    } else {
+        0
+    };
     let root = BitMapBackend::new(path, (w, h + extra)).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
     for y in 0..image.height {
         for x in 0..image.width {
-            let p = image.pixel(x, y).map(|c| (c.clamp(0.0, 1.0) * 255.0).round() as u8);
+            let p = image
+                .pixel(x, y)
+                .map(|c| (c.clamp(0.0, 1.0) * 255.0).round() as u8);
             let (x0, y0) = ((x as u32 * s) as i32, (y as u32 * s) as i32);
             root.draw(&Rectangle::new(
                 [(x0, y0), (x0 + s as i32, y0 + s as i32)],
@@ -63,8 +69,11 @@ pub fn save_camera_png(
             let x1 = ((k as f64 + 1.0) * slot - 0.15 * slot) as i32;
             let y1 = top + full;
             let y0 = y1 - (v.clamp(0.0, 1.0) * full as f64).round() as i32;
-            root.draw(&Rectangle::new([(x0, top), (x1, y1)], RGBColor(220, 220, 220).filled()))
-                .map_err(err)?;
+            root.draw(&Rectangle::new(
+                [(x0, top), (x1, y1)],
+                RGBColor(220, 220, 220).filled(),
+            ))
+            .map_err(err)?;
             root.draw(&Rectangle::new([(x0, y0), (x1, y1)], c.filled()))
                 .map_err(err)?;
         }
@@ -103,13 +112,23 @@ pub fn save_top_view_png(
     let k = px_per_cm.max(1) as f64;
     let margin = 2.0;
     let (aw, ad) = (config.arena.width, config.arena.depth);
-    let size = (((aw + 2.0 * margin) * k) as u32, ((ad + 2.0 * margin) * k) as u32);
+    let size = (
+        ((aw + 2.0 * margin) * k) as u32,
+        ((ad + 2.0 * margin) * k) as u32,
+    );
     let root = BitMapBackend::new(path, size).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
     // World (x right, y up) to pixels.
     let px = |x: f64, y: f64| (((x + margin) * k) as i32, ((ad + margin - y) * k) as i32);
     let radius = (config.robot.radius * k) as i32;
-    let arena = World::new(config, StationPose { back_x: 0.0, back_y: 0.0, axis_angle: 0.0 });
+    let arena = World::new(
+        config,
+        StationPose {
+            back_x: 0.0,
+            back_y: 0.0,
+            axis_angle: 0.0,
+        },
+    );
     for seg in &arena.segments[..4] {
         root.draw(&PathElement::new(
             vec![px(seg.a.x, seg.a.y), px(seg.b.x, seg.b.y)],
@@ -121,7 +140,11 @@ pub fn save_top_view_png(
         let world = World::new(config, ep.station);
         for seg in &world.segments[4..] {
             // The face that matters: inner colour where there is one.
-            let s = if seg.right != Surface::Grey { seg.right } else { seg.left };
+            let s = if seg.right != Surface::Grey {
+                seg.right
+            } else {
+                seg.left
+            };
             root.draw(&PathElement::new(
                 vec![px(seg.a.x, seg.a.y), px(seg.b.x, seg.b.y)],
                 surface_colour(s).stroke_width(3),
@@ -137,8 +160,12 @@ pub fn save_top_view_png(
         root.draw(&PathElement::new(path_pts, colour.stroke_width(2)))
             .map_err(err)?;
         for p in &ep.trajectory {
-            root.draw(&Circle::new(px(p.x, p.y), radius, colour.mix(0.6).stroke_width(1)))
-                .map_err(err)?;
+            root.draw(&Circle::new(
+                px(p.x, p.y),
+                radius,
+                colour.mix(0.6).stroke_width(1),
+            ))
+            .map_err(err)?;
             let tip = (
                 p.x + config.robot.radius * p.theta.cos(),
                 p.y + config.robot.radius * p.theta.sin(),

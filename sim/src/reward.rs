@@ -79,11 +79,23 @@ mod tests {
     #[test]
     fn reward_cases() {
         let cfg = SimConfig::default();
-        assert_eq!(fit_reward(&cfg, &fits(0.99, 0.0), 0.5), (1.0, Outcome::Docked));
-        assert_eq!(fit_reward(&cfg, &fits(0.99, 0.0), 0.0).1, Outcome::Exhausted);
-        assert_eq!(fit_reward(&cfg, &fits(0.99, 0.5), 0.5), (0.1, Outcome::Running));
+        assert_eq!(
+            fit_reward(&cfg, &fits(0.99, 0.0), 0.5),
+            (1.0, Outcome::Docked)
+        );
+        assert_eq!(
+            fit_reward(&cfg, &fits(0.99, 0.0), 0.0).1,
+            Outcome::Exhausted
+        );
+        assert_eq!(
+            fit_reward(&cfg, &fits(0.99, 0.5), 0.5),
+            (0.1, Outcome::Running)
+        );
         assert_eq!(fit_reward(&cfg, &fits(0.0, 0.0), 0.5), (0.0, Outcome::Lost));
-        assert_eq!(fit_reward(&cfg, &fits(0.3, 0.0), 0.0), (0.0, Outcome::Exhausted));
+        assert_eq!(
+            fit_reward(&cfg, &fits(0.3, 0.0), 0.0),
+            (0.0, Outcome::Exhausted)
+        );
     }
 
     #[test]
@@ -95,9 +107,16 @@ mod tests {
             axis_angle: 0.0,
         };
         let facing = std::f64::consts::PI;
-        let inside = Pose { x: 7.0, y: 15.0, theta: facing };
+        let inside = Pose {
+            x: 7.0,
+            y: 15.0,
+            theta: facing,
+        };
         assert!(geometric_docked(&cfg, &st, &inside));
-        let tilted = Pose { theta: facing + 0.5, ..inside };
+        let tilted = Pose {
+            theta: facing + 0.5,
+            ..inside
+        };
         assert!(!geometric_docked(&cfg, &st, &tilted));
         let outside = Pose { x: 10.0, ..inside };
         assert!(!geometric_docked(&cfg, &st, &outside));

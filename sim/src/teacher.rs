@@ -79,9 +79,9 @@ fn back_view_margin(config: &SimConfig, world: &World, pose: &Pose) -> f64 {
         let occluded = world.segments.iter().enumerate().any(|(k, s)| {
             k != BACK_SEGMENT && s.ray_hit(&cam, &dir).is_some_and(|hit| hit.t < dist - 1e-6)
         });
-        let facing_black = back.ray_hit(&cam, &dir).is_some_and(|hit| {
-            hit.surface == crate::geometry::Surface::Black
-        });
+        let facing_black = back
+            .ray_hit(&cam, &dir)
+            .is_some_and(|hit| hit.surface == crate::geometry::Surface::Black);
         if occluded || !facing_black {
             continue;
         }

@@ -142,14 +142,22 @@ impl Vision {
 
     /// Reduces `image` 2x2, thresholds it and returns the seven fits.
     pub fn fits(&mut self, image: &RgbImage) -> Fits {
-        assert_eq!((image.width, image.height), (self.width * 2, self.height * 2));
+        assert_eq!(
+            (image.width, image.height),
+            (self.width * 2, self.height * 2)
+        );
         let w = image.width;
         let mut acc = [0f32; 7];
         for ry in 0..self.height {
             let row0 = &image.data[2 * ry * w..(2 * ry + 1) * w];
             let row1 = &image.data[(2 * ry + 1) * w..(2 * ry + 2) * w];
             for rx in 0..self.width {
-                let (a, b, c, d) = (row0[2 * rx], row0[2 * rx + 1], row1[2 * rx], row1[2 * rx + 1]);
+                let (a, b, c, d) = (
+                    row0[2 * rx],
+                    row0[2 * rx + 1],
+                    row1[2 * rx],
+                    row1[2 * rx + 1],
+                );
                 let mean = std::array::from_fn(|k| 0.25 * (a[k] + b[k] + c[k] + d[k]));
                 let o = opponent(mean);
                 let i = ry * self.width + rx;

@@ -95,7 +95,11 @@ pub const BACK_SEGMENT: usize = 4;
 impl World {
     pub fn new(config: &SimConfig, station: StationPose) -> Self {
         let mut segments = Vec::with_capacity(7);
-        let (w, d, h) = (config.arena.width, config.arena.depth, config.arena.wall_height);
+        let (w, d, h) = (
+            config.arena.width,
+            config.arena.depth,
+            config.arena.wall_height,
+        );
         let corners = [
             Point2::new(0.0, 0.0),
             Point2::new(w, 0.0),
@@ -153,8 +157,14 @@ impl World {
         [
             StationFrame { s: 0.0, l: -half },
             StationFrame { s: 0.0, l: half },
-            StationFrame { s: st.side_depth, l: -half },
-            StationFrame { s: st.side_depth, l: half },
+            StationFrame {
+                s: st.side_depth,
+                l: -half,
+            },
+            StationFrame {
+                s: st.side_depth,
+                l: half,
+            },
         ]
         .iter()
         .all(|f| {

@@ -91,7 +91,12 @@ fn random_action(rng: &mut ChaCha8Rng, cfg: &SimConfig) -> [f64; 2] {
 }
 
 /// Runs one episode; returns the final step.
-fn run(env: &mut DockingEnv, seed: u64, start: Start, policy: &mut dyn FnMut(&DockingEnv) -> [f64; 2]) -> Step {
+fn run(
+    env: &mut DockingEnv,
+    seed: u64,
+    start: Start,
+    policy: &mut dyn FnMut(&DockingEnv) -> [f64; 2],
+) -> Step {
     env.reset(seed, start).unwrap();
     loop {
         let a = policy(env);
@@ -109,7 +114,9 @@ fn fit_reward_agrees_with_geometric_truth_under_random_policy() {
     let mut rng = ChaCha8Rng::seed_from_u64(2024);
     let (mut agree, mut fit_docked, mut geo_docked, mut both, n) = (0, 0, 0, 0, 500);
     for seed in 0..n {
-        let last = run(&mut env, 10_000 + seed, Start::Random, &mut |_| random_action(&mut rng, &cfg));
+        let last = run(&mut env, 10_000 + seed, Start::Random, &mut |_| {
+            random_action(&mut rng, &cfg)
+        });
         let fit = last.info.outcome == Outcome::Docked;
         let geo = last.info.geometric_docked;
         agree += usize::from(fit == geo);
@@ -161,7 +168,9 @@ fn random_actions_from_fixed_starts_rarely_dock() {
     for start in [Start::A, Start::B, Start::C] {
         let mut docked = 0;
         for seed in 0..100 {
-            let last = run(&mut env, seed, start, &mut |_| random_action(&mut rng, &cfg));
+            let last = run(&mut env, seed, start, &mut |_| {
+                random_action(&mut rng, &cfg)
+            });
             docked += usize::from(last.info.outcome == Outcome::Docked);
         }
         println!("random actions from {start:?}: {docked}/100 docked");
@@ -209,7 +218,12 @@ fn same_seed_same_episode() {
         while !env.is_done() {
             steps.push(env.step(&random_action(&mut rng, &cfg)).unwrap());
         }
-        (first, steps, env.trajectory().to_vec(), env.render().clone())
+        (
+            first,
+            steps,
+            env.trajectory().to_vec(),
+            env.render().clone(),
+        )
     };
     for seed in [1, 2, 3] {
         assert_eq!(episode(seed), episode(seed));
@@ -239,10 +253,7 @@ fn collisions_stop_motion_and_never_enter_walls() {
     for seed in 0..200 {
         env.reset(seed, Start::Random).unwrap();
         while !env.is_done() {
-            let a = [
-                rng.random_range(-0.5..=0.5),
-                rng.random_range(2.0..=4.0),
-            ];
+            let a = [rng.random_range(-0.5..=0.5), rng.random_range(2.0..=4.0)];
             let step = env.step(&a).unwrap();
             contacts += usize::from(step.info.collided);
             let c = env.world().clearance(&env.pose().position());
@@ -389,4 +400,12 @@ fn pngs_are_written() {
         assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
     }
     std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn start_parses_from_cli_names() {
+    assert_eq!("A".parse::<Start>(), Ok(Start::A));
+    assert_eq!("c".parse::<Start>(), Ok(Start::C));
+    assert_eq!("random".parse::<Start>(), Ok(Start::Random));
+    assert!("D".parse::<Start>().is_err());
 }
