@@ -112,7 +112,7 @@ fn fit_reward_agrees_with_geometric_truth_under_random_policy() {
     let cfg = SimConfig::default();
     let mut env = DockingEnv::new(cfg.clone()).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(2024);
-    let (mut agree, mut fit_docked, mut geo_docked, mut both, n) = (0, 0, 0, 0, 500);
+    let (mut agree, mut fit_docked, mut geo_docked, mut both, n) = (0, 0, 0, 0, 2000);
     for seed in 0..n {
         let last = run(&mut env, 10_000 + seed, Start::Random, &mut |_| {
             random_action(&mut rng, &cfg)
@@ -125,8 +125,11 @@ fn fit_reward_agrees_with_geometric_truth_under_random_policy() {
         both += usize::from(fit && geo);
     }
     let rate = agree as f64 / n as f64;
+    // Mismatches are almost all fit-docked deep in the bay with the heading
+    // 20-35 degrees off the axis: there the back fills the whole view, so
+    // no fit can see the heading.
     println!(
-        "random policy, {n} random starts: agreement {rate:.3}; fit-docked {fit_docked}, \
+        "random policy, {n} random starts: agreement {rate:.4}; fit-docked {fit_docked}, \
          geometric-docked {geo_docked}, both {both}"
     );
     assert!(rate >= 0.95, "agreement {rate}");
