@@ -238,7 +238,9 @@ impl DockingEnv {
         self.gain = (1.0 + symmetric(&mut self.rng, jitter)) as f32;
         let max_attempts = self.config.starts.max_attempts;
         for _ in 0..max_attempts {
-            let station = self.sample_station();
+            let Some(station) = self.sample_station() else {
+                continue;
+            };
             let pose = self.sample_start(&station, start);
             let world = World::new(&self.config, station);
             let p = pose.position();
@@ -263,31 +265,30 @@ impl DockingEnv {
         Err(EnvError::NoValidStart(max_attempts))
     }
 
-    /// A station pose inside the arena whose mouth opens onto free floor.
-    fn sample_station(&mut self) -> StationPose {
+    /// A station pose inside the arena whose mouth opens onto free floor,
+    /// or None if this draw does not fit (the caller counts attempts, so an
+    /// impossible configuration ends in an error, not a hang).
+    fn sample_station(&mut self) -> Option<StationPose> {
         let cfg = &self.config;
-        loop {
-            let station = StationPose {
-                back_x: self.rng.random_range(0.0..cfg.arena.width),
-                back_y: self.rng.random_range(0.0..cfg.arena.depth),
-                axis_angle: self
-                    .rng
-                    .random_range(-std::f64::consts::PI..std::f64::consts::PI),
-            };
-            if !World::station_fits(cfg, &station, cfg.station.placement_margin) {
-                continue;
-            }
-            // The mouth must open onto the arena: the spot right in front of
-            // it has room for the robot.
-            let front = station.from_frame(StationFrame {
-                s: cfg.station.side_depth + 2.0 * cfg.robot.radius,
-                l: 0.0,
-            });
-            let world = World::new(cfg, station);
-            if World::in_arena(cfg, &front) && world.clearance(&front) >= cfg.robot.radius {
-                return station;
-            }
+        let station = StationPose {
+            back_x: self.rng.random_range(0.0..cfg.arena.width),
+            back_y: self.rng.random_range(0.0..cfg.arena.depth),
+            axis_angle: self
+                .rng
+                .random_range(-std::f64::consts::PI..std::f64::consts::PI),
+        };
+        if !World::station_fits(cfg, &station, cfg.station.placement_margin) {
+            return None;
         }
+        // The mouth must open onto the arena: the spot right in front of it
+        // has room for the robot.
+        let front = station.from_frame(StationFrame {
+            s: cfg.station.side_depth + 2.0 * cfg.robot.radius,
+            l: 0.0,
+        });
+        let world = World::new(cfg, station);
+        (World::in_arena(cfg, &front) && world.clearance(&front) >= cfg.robot.radius)
+            .then_some(station)
     }
 
     fn sample_start(&mut self, station: &StationPose, start: Start) -> Pose {

@@ -412,3 +412,15 @@ fn start_parses_from_cli_names() {
     assert_eq!("random".parse::<Start>(), Ok(Start::Random));
     assert!("D".parse::<Start>().is_err());
 }
+
+#[test]
+fn impossible_arena_fails_reset_instead_of_hanging() {
+    let mut cfg = SimConfig::default();
+    cfg.arena.width = 10.0;
+    cfg.arena.depth = 10.0;
+    cfg.starts.max_attempts = 2000;
+    let mut env = DockingEnv::new(cfg).unwrap();
+    assert_eq!(env.reset(1, Start::A), Err(EnvError::NoValidStart(2000)));
+    assert!(env.is_done());
+    assert!(matches!(env.step(&[0.0, 1.0]), Err(EnvError::EpisodeOver)));
+}
