@@ -10,6 +10,7 @@
 pub mod camera;
 pub mod config;
 pub mod env;
+pub mod experiment;
 pub mod geometry;
 pub mod plot;
 pub mod reward;

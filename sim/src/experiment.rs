@@ -1,0 +1,174 @@
+//! Episodes and training runs: a learner (any [`Learner`]) driving the
+//! docking simulator, trial after trial, with greedy evaluations from the
+//! fixed starts. Pure computation on seeds, so every run is reproducible.
+
+use serde::{Deserialize, Serialize};
+use topoq_server::learn::config::LearnerConfig;
+use topoq_server::learn::learner::{AgentState, AnyLearner, Learner, Mode};
+use topoq_server::learn::qlearn::End;
+
+use crate::world::Pose;
+use crate::{DockingEnv, SimConfig, Start};
+
+/// One finished episode.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Episode {
+    pub steps: u32,
+    /// Sum of the rewards of the episode.
+    pub ret: f64,
+    /// The fit-based reward said docked (+1 and terminal).
+    pub docked: bool,
+    /// The geometric ground truth said docked at the end.
+    pub geometric_docked: bool,
+    /// The exploration temperature T during the episode.
+    pub temperature: f64,
+}
+
+/// Derives the simulator seed of trial `trial` of run `seed`: decorrelated
+/// streams for learner and simulator from one user seed.
+pub fn episode_seed(seed: u64, stream: u64, trial: u64) -> u64 {
+    // SplitMix64 finaliser over the combined key.
+    let mut z = seed
+        .wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        .wrapping_add(stream.wrapping_mul(0xBF58_476D_1CE4_E5B9))
+        .wrapping_add(trial.wrapping_mul(0x94D0_49BB_1331_11EB));
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// Runs one episode: the learner acts on each observation, learns from
+/// each reward (in [`Mode::Learn`]), and closes the episode on the
+/// terminal or truncated step. Returns the episode and the trajectory.
+pub fn run_episode(
+    learner: &mut AnyLearner,
+    env: &mut DockingEnv,
+    env_seed: u64,
+    start: Start,
+    mode: Mode,
+) -> anyhow::Result<(Episode, Vec<Pose>)> {
+    let temperature = match mode {
+        Mode::Learn => learner.temperature(),
+        Mode::Greedy => 0.0,
+    };
+    let mut agent = AgentState::default();
+    let mut x = env.reset(env_seed, start)?;
+    let mut reward = None;
+    let mut ret = 0.0;
+    loop {
+        let decision = learner.step(&mut agent, x.as_slice(), reward, mode)?;
+        let step = env.step(&decision.action)?;
+        ret += step.reward;
+        if step.terminated || step.truncated {
+            let end = if step.terminated {
+                End::Terminated
+            } else {
+                End::Truncated
+            };
+            learner.end(&mut agent, step.observation.as_slice(), step.reward, end)?;
+            let episode = Episode {
+                steps: step.info.steps,
+                ret,
+                docked: step.reward >= 1.0,
+                geometric_docked: step.info.geometric_docked,
+                temperature,
+            };
+            return Ok((episode, env.trajectory().to_vec()));
+        }
+        x = step.observation;
+        reward = Some(step.reward);
+    }
+}
+
+/// Greedy success from one start over `episodes` episodes.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Evaluation {
+    pub episodes: u32,
+    pub success: f64,
+    pub mean_steps: f64,
+}
+
+/// Evaluates a learner greedily (T = 0, no learning) from `start`.
+pub fn evaluate(
+    learner: &mut AnyLearner,
+    env: &mut DockingEnv,
+    seed: u64,
+    start: Start,
+    episodes: u32,
+) -> anyhow::Result<Evaluation> {
+    let stream = 100 + start as u64;
+    let (mut docked, mut steps) = (0u32, 0u64);
+    for i in 0..episodes {
+        let (e, _) = run_episode(
+            learner,
+            env,
+            episode_seed(seed, stream, i as u64),
+            start,
+            Mode::Greedy,
+        )?;
+        docked += e.docked as u32;
+        steps += e.steps as u64;
+    }
+    Ok(Evaluation {
+        episodes,
+        success: docked as f64 / episodes.max(1) as f64,
+        mean_steps: steps as f64 / episodes.max(1) as f64,
+    })
+}
+
+/// The configuration of a whole experiment: the learner's and the
+/// simulator's, one file for both (`--config FILE`).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ExperimentConfig {
+    pub learner: LearnerConfig,
+    pub sim: SimConfig,
+}
+
+/// A training run's trials and its greedy evaluations afterwards.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RunResult {
+    pub seed: u64,
+    pub trials: Vec<Episode>,
+    pub random: Evaluation,
+    pub a: Evaluation,
+    pub b: Evaluation,
+    pub c: Evaluation,
+}
+
+/// Trains a fresh learner for `trials` trials from random starts, then
+/// evaluates it greedily from random starts and from A, B and C.
+/// `progress` is called after every trial.
+pub fn train_run(
+    cfg: &ExperimentConfig,
+    seed: u64,
+    trials: u32,
+    eval_episodes: u32,
+    mut progress: impl FnMut(u32, &Episode),
+) -> anyhow::Result<(RunResult, AnyLearner)> {
+    let mut lcfg = cfg.learner.clone();
+    lcfg.seed = seed;
+    let mut learner = AnyLearner::new(lcfg)?;
+    let mut env = DockingEnv::new(cfg.sim.clone())?;
+    let mut episodes = Vec::with_capacity(trials as usize);
+    for t in 0..trials {
+        let (e, _) = run_episode(
+            &mut learner,
+            &mut env,
+            episode_seed(seed, 1, t as u64),
+            Start::Random,
+            Mode::Learn,
+        )?;
+        progress(t, &e);
+        episodes.push(e);
+    }
+    let result = RunResult {
+        seed,
+        trials: episodes,
+        random: evaluate(&mut learner, &mut env, seed, Start::Random, eval_episodes)?,
+        a: evaluate(&mut learner, &mut env, seed, Start::A, eval_episodes)?,
+        b: evaluate(&mut learner, &mut env, seed, Start::B, eval_episodes)?,
+        c: evaluate(&mut learner, &mut env, seed, Start::C, eval_episodes)?,
+    };
+    Ok((result, learner))
+}
