@@ -8,11 +8,14 @@
 //! and [`plot`] (PNG output of the camera view and the top view).
 
 pub mod camera;
+pub mod charts;
+pub mod commands;
 pub mod config;
 pub mod env;
 pub mod experiment;
 pub mod geometry;
 pub mod plot;
+pub mod report;
 pub mod reward;
 pub mod teacher;
 pub mod vision;

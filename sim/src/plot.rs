@@ -109,14 +109,34 @@ pub fn save_top_view_png(
     px_per_cm: u32,
     path: &Path,
 ) -> Result<(), PlotError> {
+    let root = BitMapBackend::new(path, top_view_size(config, px_per_cm)).into_drawing_area();
+    draw_top_view(&root, config, episodes, px_per_cm)?;
+    root.present().map_err(err)
+}
+
+/// Pixel size of one top view at `px_per_cm`.
+pub fn top_view_size(config: &SimConfig, px_per_cm: u32) -> (u32, u32) {
     let k = px_per_cm.max(1) as f64;
-    let margin = 2.0;
-    let (aw, ad) = (config.arena.width, config.arena.depth);
-    let size = (
-        ((aw + 2.0 * margin) * k) as u32,
-        ((ad + 2.0 * margin) * k) as u32,
-    );
-    let root = BitMapBackend::new(path, size).into_drawing_area();
+    (
+        ((config.arena.width + 2.0 * TOP_MARGIN) * k) as u32,
+        ((config.arena.depth + 2.0 * TOP_MARGIN) * k) as u32,
+    )
+}
+
+/// Margin around the arena in a top view, in cm.
+const TOP_MARGIN: f64 = 2.0;
+
+/// Draws a top view into an existing drawing area (its top-left corner),
+/// so several views can share one picture, like the paper's Fig. 7.
+pub fn draw_top_view<DB: DrawingBackend>(
+    root: &DrawingArea<DB, plotters::coord::Shift>,
+    config: &SimConfig,
+    episodes: &[TopViewEpisode],
+    px_per_cm: u32,
+) -> Result<(), PlotError> {
+    let k = px_per_cm.max(1) as f64;
+    let margin = TOP_MARGIN;
+    let ad = config.arena.depth;
     root.fill(&WHITE).map_err(err)?;
     // World (x right, y up) to pixels.
     let px = |x: f64, y: f64| (((x + margin) * k) as i32, ((ad + margin - y) * k) as i32);
@@ -177,5 +197,5 @@ pub fn save_top_view_png(
             .map_err(err)?;
         }
     }
-    root.present().map_err(err)
+    Ok(())
 }

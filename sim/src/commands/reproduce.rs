@@ -1,0 +1,230 @@
+//! `topoq-sim reproduce`: the paper's comparison (Fig. 8 and 9). Runs
+//! `--runs` independent runs (run i uses seed S + i) of each method in
+//! parallel over the cores, then writes the figures and `summary.json` and
+//! prints the results beside the paper's claims.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use topoq_server::learn::config::Method;
+
+use crate::experiment::{train_run, ExperimentConfig, RunResult};
+use crate::report::{fig8, fig9, mean_curves, summarise, Summary};
+
+#[derive(Args, Debug)]
+pub struct ReproduceArgs {
+    #[arg(long, default_value_t = 7)]
+    pub runs: u32,
+    #[arg(long, default_value_t = 500)]
+    pub trials: u32,
+    /// Run i uses seed S + i.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    #[arg(long, default_value = "results")]
+    pub out: PathBuf,
+    /// Experiment configuration (JSON: `{"learner": {...}, "sim": {...}}`);
+    /// its method is ignored, every method runs.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Methods to compare, comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "nfq,discrete,random")]
+    pub methods: Vec<Method>,
+    /// Greedy evaluation episodes per start and run.
+    #[arg(long, default_value_t = 50)]
+    pub eval_episodes: u32,
+    /// Worker threads (default: the number of cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+}
+
+pub fn run(args: ReproduceArgs) -> anyhow::Result<()> {
+    let cfg = super::load_experiment_config(args.config.as_deref())?;
+    let out = super::out_dir(&args.out)?;
+    anyhow::ensure!(args.runs > 0, "--runs must be at least 1");
+    anyhow::ensure!(args.trials > 0, "--trials must be at least 1");
+    anyhow::ensure!(args.eval_episodes > 0, "--eval-episodes must be at least 1");
+    let started = std::time::Instant::now();
+    let results = run_all(&cfg, &args)?;
+    let seconds = started.elapsed().as_secs_f64();
+
+    fig8(&out, &results)?;
+    fig9(&out, &results)?;
+    let summary = Summary {
+        runs: args.runs as usize,
+        trials: args.trials as usize,
+        methods: results
+            .iter()
+            .map(|(m, runs)| (m.clone(), summarise(runs)))
+            .collect::<BTreeMap<_, _>>(),
+    };
+    std::fs::write(
+        out.join("summary.json"),
+        serde_json::to_string_pretty(&summary)?,
+    )?;
+    print_report(&summary, &results, seconds);
+    for f in [
+        "fig8.csv",
+        "fig8.png",
+        "fig9.csv",
+        "fig9.png",
+        "summary.json",
+    ] {
+        println!("wrote {}", out.join(f).display());
+    }
+    Ok(())
+}
+
+/// Every (method, run) pair is one job; workers take jobs in order, so the
+/// results do not depend on scheduling.
+fn run_all(
+    cfg: &ExperimentConfig,
+    args: &ReproduceArgs,
+) -> anyhow::Result<Vec<(String, Vec<RunResult>)>> {
+    let jobs: Vec<(Method, u64)> = args
+        .methods
+        .iter()
+        .flat_map(|m| (0..args.runs as u64).map(move |i| (*m, i)))
+        .collect();
+    let total = jobs.len() as u64 * args.trials as u64;
+    let bar = ProgressBar::new(total);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{spinner} {pos}/{len} trials [{bar:30}] {msg} ({elapsed}, eta {eta})",
+        )?
+        .progress_chars("=> "),
+    );
+    let threads = args
+        .jobs
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .max(1)
+        .min(jobs.len());
+    let next = AtomicUsize::new(0);
+    let done = AtomicUsize::new(0);
+    let slots: Mutex<Vec<Option<anyhow::Result<RunResult>>>> =
+        Mutex::new((0..jobs.len()).map(|_| None).collect());
+    std::thread::scope(|scope| {
+        for _ in 0..threads {
+            scope.spawn(|| loop {
+                let j = next.fetch_add(1, Ordering::Relaxed);
+                let Some((method, i)) = jobs.get(j).copied() else {
+                    break;
+                };
+                let mut c = cfg.clone();
+                c.learner.method = method;
+                let r = train_run(
+                    &c,
+                    args.seed + i,
+                    args.trials,
+                    args.eval_episodes,
+                    |_, _| bar.inc(1),
+                )
+                .map(|(r, _)| r);
+                slots.lock().expect("a worker panicked")[j] = Some(r);
+                let d = done.fetch_add(1, Ordering::Relaxed) + 1;
+                bar.set_message(format!("{d}/{} runs done", jobs.len()));
+            });
+        }
+    });
+    bar.finish();
+    let mut slots = slots.into_inner().expect("a worker panicked");
+    let mut results = Vec::new();
+    for m in &args.methods {
+        let mut runs = Vec::new();
+        for (j, (method, _)) in jobs.iter().enumerate() {
+            if method == m {
+                runs.push(slots[j].take().expect("every job ran")?);
+            }
+        }
+        results.push((m.as_str().to_string(), runs));
+    }
+    Ok(results)
+}
+
+/// The results as a markdown table, then the paper's qualitative claims
+/// with what this run shows.
+fn print_report(s: &Summary, results: &[(String, Vec<RunResult>)], seconds: f64) {
+    println!();
+    println!(
+        "{} runs x {} trials per method, {seconds:.1} s",
+        s.runs, s.trials
+    );
+    println!();
+    println!("| method | success random | A | B | C | mean steps (random) | trials to 80 % | mean return, first 30 |");
+    println!("|---|---|---|---|---|---|---|---|");
+    for (m, v) in &s.methods {
+        println!(
+            "| {m} | {:.2} | {:.2} | {:.2} | {:.2} | {:.1} | {} | {:.3} |",
+            v.success_random,
+            v.success_a,
+            v.success_b,
+            v.success_c,
+            v.mean_steps_random,
+            v.trials_to_80pct.map_or("never".into(), |t| t.to_string()),
+            v.mean_return_first_30
+        );
+    }
+    let get = |m: &str| s.methods.get(m);
+    let early_steps = |m: &str| {
+        results.iter().find(|(name, _)| name == m).map(|(_, runs)| {
+            let c = mean_curves(runs);
+            let n = c.steps.len().min(100);
+            c.steps[..n].iter().sum::<f64>() / n.max(1) as f64
+        })
+    };
+    println!();
+    println!("| the paper's claim | here | holds |");
+    println!("|---|---|---|");
+    if let (Some(n), Some(d)) = (get("nfq"), get("discrete")) {
+        let yes = |b: bool| if b { "yes" } else { "no" };
+        println!(
+            "| nf-Q shows a higher mean reinforcement after 30 trials (Fig. 8 left) | {:.3} vs {:.3} | {} |",
+            n.mean_return_first_30,
+            d.mean_return_first_30,
+            yes(n.mean_return_first_30 > d.mean_return_first_30)
+        );
+        if let (Some(ns), Some(ds)) = (early_steps("nfq"), early_steps("discrete")) {
+            println!(
+                "| nf-Q's mean trial length rises faster (Fig. 8 right; mean steps, trials 1-100) | {ns:.1} vs {ds:.1} | {} |",
+                yes(ns > ds)
+            );
+        }
+        let sooner = match (n.trials_to_80pct, d.trials_to_80pct) {
+            (Some(a), Some(b)) => a < b,
+            (Some(_), None) => true,
+            _ => false,
+        };
+        println!(
+            "| nf-Q learns docking sooner (trials to 80 % success) | {} vs {} | {} |",
+            n.trials_to_80pct.map_or("never".into(), |t| t.to_string()),
+            d.trials_to_80pct.map_or("never".into(), |t| t.to_string()),
+            yes(sooner)
+        );
+        for (start, a, b) in [
+            ("A", n.success_a, d.success_a),
+            ("B", n.success_b, d.success_b),
+            ("C", n.success_c, d.success_c),
+        ] {
+            println!(
+                "| nf-Q's success from {start} is higher than discrete's (Fig. 9) | {a:.2} vs {b:.2} | {} |",
+                yes(a > b)
+            );
+        }
+        println!(
+            "| docking is learned within 500 trials (greedy success from random starts >= 0.8) | {:.2} | {} |",
+            n.success_random,
+            yes(n.success_random >= 0.8)
+        );
+    }
+    if let Some(r) = get("random") {
+        println!(
+            "| random actions rarely dock (< 0.15) | {:.2} | {} |",
+            r.success_random,
+            if r.success_random < 0.15 { "yes" } else { "no" }
+        );
+    }
+    println!();
+}

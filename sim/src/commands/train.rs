@@ -1,0 +1,168 @@
+//! `topoq-sim train`: the README's main command. One learner, embedded,
+//! trained on the docking task with a progress bar, then evaluated
+//! greedily; writes `trials.csv`, `learning_curve.png` and
+//! `trajectories.png` and prints a summary table.
+
+use std::path::PathBuf;
+
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+use plotters::prelude::*;
+use topoq_server::learn::config::Method;
+use topoq_server::learn::learner::{AnyLearner, Mode};
+
+use crate::experiment::{episode_seed, run_episode, train_run, Evaluation, RunResult};
+use crate::plot::{draw_top_view, top_view_size, TopViewEpisode};
+use crate::report::{learning_curve_png, trials_csv};
+use crate::{DockingEnv, SimConfig, Start};
+
+#[derive(Args, Debug)]
+pub struct TrainArgs {
+    /// Learning trials (episodes from random starts).
+    #[arg(long, default_value_t = 500)]
+    pub trials: u32,
+    /// The one seed of the learner and the simulator.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// nfq, discrete or random.
+    #[arg(long, default_value = "nfq")]
+    pub method: Method,
+    /// Experiment configuration (JSON: `{"learner": {...}, "sim": {...}}`).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Output folder.
+    #[arg(long, default_value = "results")]
+    pub out: PathBuf,
+    /// Greedy evaluation episodes per start after training.
+    #[arg(long, default_value_t = 50)]
+    pub eval_episodes: u32,
+}
+
+pub fn run(args: TrainArgs) -> anyhow::Result<()> {
+    let mut cfg = super::load_experiment_config(args.config.as_deref())?;
+    cfg.learner.method = args.method;
+    let out = super::out_dir(&args.out)?;
+
+    let bar = ProgressBar::new(args.trials as u64);
+    bar.set_style(
+        ProgressStyle::with_template(
+            "{spinner} trial {pos}/{len} [{bar:30}] {msg} ({elapsed}, eta {eta})",
+        )?
+        .progress_chars("=> "),
+    );
+    let mut recent = std::collections::VecDeque::with_capacity(50);
+    let (result, mut learner) =
+        train_run(&cfg, args.seed, args.trials, args.eval_episodes, |_, e| {
+            if recent.len() == 50 {
+                recent.pop_front();
+            }
+            recent.push_back(e.docked);
+            let rate = recent.iter().filter(|d| **d).count() as f64 / recent.len() as f64;
+            bar.set_message(format!(
+                "success (last 50) {rate:.2}, T {:.3}",
+                e.temperature
+            ));
+            bar.inc(1);
+        })?;
+    bar.finish();
+
+    std::fs::write(out.join("trials.csv"), trials_csv(&result.trials))?;
+    learning_curve_png(
+        &out.join("learning_curve.png"),
+        args.method.as_str(),
+        &result.trials,
+    )?;
+    trajectories_png(
+        &out.join("trajectories.png"),
+        &cfg.sim,
+        &mut learner,
+        args.seed,
+    )?;
+    print_summary(args.method, &result, &out);
+    Ok(())
+}
+
+/// Greedy episodes from A, B, C and three random starts, one panel each,
+/// like the paper's Fig. 7. Blue docked, orange did not.
+fn trajectories_png(
+    path: &std::path::Path,
+    sim: &SimConfig,
+    learner: &mut AnyLearner,
+    seed: u64,
+) -> anyhow::Result<()> {
+    let starts = [
+        ("A", Start::A),
+        ("B", Start::B),
+        ("C", Start::C),
+        ("random 1", Start::Random),
+        ("random 2", Start::Random),
+        ("random 3", Start::Random),
+    ];
+    let mut env = DockingEnv::new(sim.clone())?;
+    let mut panels = Vec::new();
+    for (i, (name, start)) in starts.iter().enumerate() {
+        let (e, trajectory) = run_episode(
+            learner,
+            &mut env,
+            episode_seed(seed, 200, i as u64),
+            *start,
+            Mode::Greedy,
+        )?;
+        let title = format!(
+            "{name}: {} in {} steps",
+            if e.docked { "docked" } else { "not docked" },
+            e.steps
+        );
+        panels.push((
+            title,
+            TopViewEpisode {
+                station: env.station(),
+                trajectory,
+                docked: e.docked,
+            },
+        ));
+    }
+    crate::charts::fonts()?;
+    let px = 8;
+    let (w, h) = top_view_size(sim, px);
+    let title_h = 28;
+    let root = BitMapBackend::new(path, (3 * w, 2 * (h + title_h))).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    for (area, (title, episode)) in root.split_evenly((2, 3)).into_iter().zip(&panels) {
+        let (top, view) = area.split_vertically(title_h);
+        top.draw_text(title, &("sans-serif", 18).into_font().color(&BLACK), (8, 5))
+            .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        draw_top_view(&view, sim, std::slice::from_ref(episode), px)?;
+    }
+    root.present().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    Ok(())
+}
+
+fn print_summary(method: Method, r: &RunResult, out: &std::path::Path) {
+    let n = r.trials.len();
+    let last = &r.trials[n.saturating_sub(50)..];
+    let rate = last.iter().filter(|e| e.docked).count() as f64 / last.len().max(1) as f64;
+    let row = |name: &str, e: &Evaluation| {
+        println!(
+            "| greedy from {name:<10} | {:>7.2} | {:>5.1} |",
+            e.success, e.mean_steps
+        )
+    };
+    println!();
+    println!("method {}, seed {}, {} trials", method.as_str(), r.seed, n);
+    println!("| what                   | success | steps |");
+    println!("|------------------------|---------|-------|");
+    println!(
+        "| last 50 trials (learn) | {:>7.2} | {:>5.1} |",
+        rate,
+        last.iter().map(|e| e.steps as f64).sum::<f64>() / last.len().max(1) as f64
+    );
+    row("random", &r.random);
+    row("A", &r.a);
+    row("B", &r.b);
+    row("C", &r.c);
+    println!();
+    for f in ["trials.csv", "learning_curve.png", "trajectories.png"] {
+        println!("wrote {}", out.join(f).display());
+    }
+}

@@ -1,0 +1,314 @@
+//! What the experiments write: `trials.csv`, the Fig. 8 and Fig. 9 tables
+//! and charts, and `summary.json` with exactly the keys of SPEC.md section 4.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::Path;
+
+use serde::Serialize;
+
+use crate::charts::{method_colour, save_bar_panels, save_line_panels, BarPanel, Panel, Series};
+use crate::experiment::{Episode, RunResult};
+
+/// Window of the success moving average behind `trials_to_80pct`.
+pub const SUCCESS_WINDOW: usize = 50;
+
+/// Moving average over the last `window` values (shorter at the start).
+pub fn moving_average(values: &[f64], window: usize) -> Vec<f64> {
+    let mut out = Vec::with_capacity(values.len());
+    let mut sum = 0.0;
+    for (i, v) in values.iter().enumerate() {
+        sum += v;
+        if i >= window {
+            sum -= values[i - window];
+        }
+        out.push(sum / (i + 1).min(window) as f64);
+    }
+    out
+}
+
+/// The first trial (1-based) after which the moving average of success
+/// over [`SUCCESS_WINDOW`] trials stays at or above 0.8; `None` if it never
+/// does. Averages over fewer than a full window do not count.
+pub fn trials_to_80pct(success: &[f64]) -> Option<usize> {
+    if success.len() < SUCCESS_WINDOW {
+        return None;
+    }
+    let ma = moving_average(success, SUCCESS_WINDOW);
+    let mut first = None;
+    for (i, v) in ma.iter().enumerate().skip(SUCCESS_WINDOW - 1) {
+        if *v >= 0.8 {
+            first.get_or_insert(i + 1);
+        } else {
+            first = None;
+        }
+    }
+    first
+}
+
+/// Per-trial means over the runs of one method.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Curves {
+    pub success: Vec<f64>,
+    pub ret: Vec<f64>,
+    pub steps: Vec<f64>,
+}
+
+/// Averages the runs trial by trial.
+pub fn mean_curves(runs: &[RunResult]) -> Curves {
+    let n = runs.iter().map(|r| r.trials.len()).min().unwrap_or(0);
+    let k = runs.len().max(1) as f64;
+    let mean = |f: &dyn Fn(&Episode) -> f64| -> Vec<f64> {
+        (0..n)
+            .map(|t| runs.iter().map(|r| f(&r.trials[t])).sum::<f64>() / k)
+            .collect()
+    };
+    Curves {
+        success: mean(&|e| e.docked as u8 as f64),
+        ret: mean(&|e| e.ret),
+        steps: mean(&|e| e.steps as f64),
+    }
+}
+
+/// One method's line of `summary.json`.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct MethodSummary {
+    pub success_random: f64,
+    #[serde(rename = "success_A")]
+    pub success_a: f64,
+    #[serde(rename = "success_B")]
+    pub success_b: f64,
+    #[serde(rename = "success_C")]
+    pub success_c: f64,
+    pub mean_steps_random: f64,
+    pub trials_to_80pct: Option<usize>,
+    pub mean_return_first_30: f64,
+}
+
+/// `summary.json`.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Summary {
+    pub runs: usize,
+    pub trials: usize,
+    pub methods: BTreeMap<String, MethodSummary>,
+}
+
+/// Summarises one method's runs: greedy success means over runs, and the
+/// learning-speed figures on the runs' mean curve.
+pub fn summarise(runs: &[RunResult]) -> MethodSummary {
+    let k = runs.len().max(1) as f64;
+    let mean = |f: &dyn Fn(&RunResult) -> f64| runs.iter().map(f).sum::<f64>() / k;
+    let curves = mean_curves(runs);
+    let first = curves.ret.len().min(30);
+    MethodSummary {
+        success_random: mean(&|r| r.random.success),
+        success_a: mean(&|r| r.a.success),
+        success_b: mean(&|r| r.b.success),
+        success_c: mean(&|r| r.c.success),
+        mean_steps_random: mean(&|r| r.random.mean_steps),
+        trials_to_80pct: trials_to_80pct(&curves.success),
+        mean_return_first_30: curves.ret[..first].iter().sum::<f64>() / first.max(1) as f64,
+    }
+}
+
+/// `trials.csv` of one run (SPEC.md section 4's columns).
+pub fn trials_csv(trials: &[Episode]) -> String {
+    let mut s = String::from("trial,steps,return,docked,geometric_docked,explored_t\n");
+    for (i, e) in trials.iter().enumerate() {
+        let _ = writeln!(
+            s,
+            "{},{},{:.4},{},{},{:.5}",
+            i + 1,
+            e.steps,
+            e.ret,
+            e.docked as u8,
+            e.geometric_docked as u8,
+            e.temperature
+        );
+    }
+    s
+}
+
+/// Writes `learning_curve.png` for one run: success and steps per trial,
+/// as moving averages over 20 trials.
+pub fn learning_curve_png(path: &Path, method: &str, trials: &[Episode]) -> anyhow::Result<()> {
+    let success: Vec<f64> = trials.iter().map(|e| e.docked as u8 as f64).collect();
+    let steps: Vec<f64> = trials.iter().map(|e| e.steps as f64).collect();
+    let pts = |v: Vec<f64>| -> Vec<(f64, f64)> {
+        v.into_iter()
+            .enumerate()
+            .map(|(i, y)| ((i + 1) as f64, y))
+            .collect()
+    };
+    let colour = method_colour(method);
+    save_line_panels(
+        path,
+        &[
+            Panel {
+                title: "success rate (moving average of 20 trials)",
+                x_label: "trial",
+                y_label: "success rate",
+                y_range: (0.0, 1.0),
+                series: vec![Series {
+                    name: method,
+                    colour,
+                    points: pts(moving_average(&success, 20)),
+                }],
+            },
+            Panel {
+                title: "steps per trial (moving average of 20 trials)",
+                x_label: "trial",
+                y_label: "steps",
+                y_range: (0.0, 21.0),
+                series: vec![Series {
+                    name: method,
+                    colour,
+                    points: pts(moving_average(&steps, 20)),
+                }],
+            },
+        ],
+        (1200, 450),
+    )?;
+    Ok(())
+}
+
+fn series(v: &[(String, Vec<(f64, f64)>)]) -> Vec<Series<'_>> {
+    v.iter()
+        .map(|(m, p)| Series {
+            name: m,
+            colour: method_colour(m),
+            points: p.clone(),
+        })
+        .collect()
+}
+
+/// Writes `fig8.csv` and `fig8.png`: the mean over runs of the reward per
+/// trial and of the steps per trial, for each method.
+pub fn fig8(dir: &Path, results: &[(String, Vec<RunResult>)]) -> anyhow::Result<()> {
+    let mut csv = String::from("method,trial,mean_return,mean_steps,success\n");
+    let mut ret_series = Vec::new();
+    let mut step_series = Vec::new();
+    for (method, runs) in results {
+        let c = mean_curves(runs);
+        for t in 0..c.ret.len() {
+            let _ = writeln!(
+                csv,
+                "{method},{},{:.4},{:.3},{:.4}",
+                t + 1,
+                c.ret[t],
+                c.steps[t],
+                c.success[t]
+            );
+        }
+        let pts = |v: &[f64]| -> Vec<(f64, f64)> {
+            moving_average(v, 10)
+                .into_iter()
+                .enumerate()
+                .map(|(i, y)| ((i + 1) as f64, y))
+                .collect()
+        };
+        ret_series.push((method.clone(), pts(&c.ret)));
+        step_series.push((method.clone(), pts(&c.steps)));
+    }
+    std::fs::write(dir.join("fig8.csv"), csv)?;
+    let y_ret = ret_series
+        .iter()
+        .flat_map(|s| s.1.iter().map(|p| p.1))
+        .fold(1.0f64, f64::max);
+    save_line_panels(
+        &dir.join("fig8.png"),
+        &[
+            Panel {
+                title: "average reinforcement per trial",
+                x_label: "trial",
+                y_label: "return (mean over runs, MA 10)",
+                y_range: (0.0, y_ret * 1.05),
+                series: series(&ret_series),
+            },
+            Panel {
+                title: "steps per trial",
+                x_label: "trial",
+                y_label: "steps (mean over runs, MA 10)",
+                y_range: (0.0, 21.0),
+                series: series(&step_series),
+            },
+        ],
+        (1200, 450),
+    )?;
+    Ok(())
+}
+
+/// Writes `fig9.csv` and `fig9.png`: greedy success and mean trial length
+/// after learning, from random starts and from A, B and C.
+pub fn fig9(dir: &Path, results: &[(String, Vec<RunResult>)]) -> anyhow::Result<()> {
+    let starts = ["random", "A", "B", "C"];
+    let mut csv = String::from("method,start,success,mean_steps\n");
+    let mut success_bars = Vec::new();
+    let mut steps_bars = Vec::new();
+    for (method, runs) in results {
+        let k = runs.len().max(1) as f64;
+        let pick = |r: &RunResult, i: usize| match i {
+            0 => r.random.clone(),
+            1 => r.a.clone(),
+            2 => r.b.clone(),
+            _ => r.c.clone(),
+        };
+        let mut sv = Vec::new();
+        let mut tv = Vec::new();
+        for (i, start) in starts.iter().enumerate() {
+            let s = runs.iter().map(|r| pick(r, i).success).sum::<f64>() / k;
+            let t = runs.iter().map(|r| pick(r, i).mean_steps).sum::<f64>() / k;
+            let _ = writeln!(csv, "{method},{start},{s:.4},{t:.3}");
+            sv.push(s);
+            tv.push(t);
+        }
+        success_bars.push((method.as_str(), sv));
+        steps_bars.push((method.as_str(), tv));
+    }
+    std::fs::write(dir.join("fig9.csv"), csv)?;
+    save_bar_panels(
+        &dir.join("fig9.png"),
+        &[
+            BarPanel {
+                title: "greedy success after learning",
+                y_label: "success rate",
+                y_max: 1.0,
+                groups: starts.to_vec(),
+                bars: success_bars,
+            },
+            BarPanel {
+                title: "mean trial length after learning",
+                y_label: "steps",
+                y_max: 21.0,
+                groups: starts.to_vec(),
+                bars: steps_bars,
+            },
+        ],
+        (1200, 450),
+    )?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn trials_to_80pct_needs_the_average_to_stay_up() {
+        let mut s = vec![0.0; 60];
+        s.extend(vec![1.0; 100]);
+        // 40 of the last 50 are ones at trial 100.
+        assert_eq!(trials_to_80pct(&s), Some(100));
+        s.extend(vec![0.0; 30]);
+        assert_eq!(trials_to_80pct(&s), None);
+        assert_eq!(trials_to_80pct(&[1.0; 10]), None);
+    }
+
+    #[test]
+    fn moving_average_is_exact() {
+        assert_eq!(
+            moving_average(&[1.0, 3.0, 5.0, 7.0], 2),
+            vec![1.0, 2.0, 4.0, 6.0]
+        );
+    }
+}
