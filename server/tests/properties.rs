@@ -1,0 +1,79 @@
+//! Property tests: whatever finite input arrives, SM2 is a partition of
+//! one, the field's action stays in the box, and no map ever holds a NaN.
+
+use proptest::prelude::*;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use topoq_server::learn::action_space::ActionSpace;
+use topoq_server::learn::config::{FieldConfig, LearnerConfig, StateMapConfig, StateMapInit};
+use topoq_server::learn::field::NeuralField;
+use topoq_server::learn::learner::{AgentState, AnyLearner, Learner, Mode};
+use topoq_server::learn::qlearn::End;
+use topoq_server::learn::state_map::{StateActivity, StateMap};
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    #[test]
+    fn sm2_is_a_partition_of_one(
+        seed in any::<u64>(),
+        xs in prop::collection::vec(prop::collection::vec(-1e6f64..1e6, 3), 1..20),
+        k in prop::option::of(1usize..10),
+    ) {
+        let cfg = StateMapConfig {
+            neurons: 8,
+            init: StateMapInit::Uniform { min: vec![-1.0; 3], max: vec![1.0; 3] },
+            ..StateMapConfig::default()
+        };
+        let mut map = StateMap::new(&cfg, 3, &mut ChaCha8Rng::seed_from_u64(seed));
+        let mut act = StateActivity::default();
+        for x in &xs {
+            map.activity(x, k, &mut act);
+            let sum: f64 = act.sm2.iter().sum();
+            prop_assert!((sum - 1.0).abs() < 1e-9, "sum {}", sum);
+            prop_assert!(act.sm2.iter().all(|v| v.is_finite() && *v >= 0.0));
+            map.adapt(x);
+        }
+    }
+
+    #[test]
+    fn the_field_action_stays_inside_the_field(
+        u in prop::collection::vec(-10.0f64..10.0, 21 * 21),
+    ) {
+        let space = ActionSpace::new(&LearnerConfig::default().axes);
+        let mut field = NeuralField::new(&FieldConfig::default(), &space);
+        let out = field.relax(&u);
+        prop_assert!(field.activity().iter().all(|v| v.is_finite()));
+        for (i, c) in out.coords.iter().enumerate() {
+            prop_assert!(c.is_finite() && *c >= 0.0 && *c <= (space.axes()[i].cells - 1) as f64);
+        }
+        prop_assert!(out.gate.iter().all(|(_, g)| g.is_finite() && *g > 0.0 && *g <= 1.0));
+    }
+
+    #[test]
+    fn no_finite_input_puts_a_nan_in_a_map(
+        seed in any::<u64>(),
+        steps in prop::collection::vec(
+            (prop::collection::vec(-1e9f64..1e9, 8), -1e9f64..1e9, 0u8..4),
+            1..40,
+        ),
+    ) {
+        let mut l = AnyLearner::new(LearnerConfig { seed, ..LearnerConfig::default() }).unwrap();
+        let mut agent = AgentState::default();
+        let mut reward = None;
+        for (x, r, kind) in &steps {
+            match kind {
+                0 => { l.end(&mut agent, x, *r, End::Terminated).unwrap(); reward = None; }
+                1 => { l.end(&mut agent, x, *r, End::Truncated).unwrap(); reward = None; }
+                _ => {
+                    let d = l.step(&mut agent, x, reward, Mode::Learn).unwrap();
+                    prop_assert!(d.action.iter().all(|a| a.is_finite()));
+                    prop_assert!(d.q.is_finite());
+                    reward = Some(*r);
+                }
+            }
+        }
+        prop_assert!(l.q_maps().unwrap().is_consistent());
+        prop_assert!(l.state_map().unwrap().is_consistent());
+    }
+}
