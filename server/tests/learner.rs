@@ -19,6 +19,9 @@ fn toy_config(method: Method, seed: u64) -> LearnerConfig {
         ..LearnerConfig::default()
     };
     c.state_map.neurons = 4;
+    // The default distance weights are the 8 docking sensors'; the toy
+    // task has 2 sensors, weighted alike.
+    c.state_map.scale.clear();
     c
 }
 

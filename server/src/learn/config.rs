@@ -100,7 +100,16 @@ impl Default for LearnerConfig {
                     cells: 21,
                 },
             ],
-            state_map: StateMapConfig::default(),
+            state_map: StateMapConfig {
+                // The docking sensors (b_l, b_c, b_r, r_l, r_r, g_l, g_r, E):
+                // the colour fits weigh 3 times the black ones, so that views
+                // from off the axis (one side wall's colour) separate from
+                // views along it; the energy weighs 0.2, so that the map
+                // clusters views, not time. Chosen by measurement on the
+                // docking simulator (sweep in the tune branch's commits).
+                scale: vec![1.0, 1.0, 1.0, 3.0, 3.0, 3.0, 3.0, 0.2],
+                ..StateMapConfig::default()
+            },
             motor_map: MotorMapConfig::default(),
             explore: ExploreConfig::default(),
             field: FieldConfig::default(),
@@ -145,14 +154,14 @@ pub struct StateMapConfig {
 impl Default for StateMapConfig {
     fn default() -> Self {
         StateMapConfig {
-            neurons: 64,
+            neurons: 128,
             sigma_initial: 10.0,
             sigma_final: 0.5,
             eta_initial: 0.5,
             eta_final: 0.01,
             t_max: 5000,
             scale: Vec::new(),
-            sm2_nearest: None,
+            sm2_nearest: Some(4),
             init: StateMapInit::FirstInputs,
         }
     }
@@ -276,7 +285,7 @@ impl Default for QLearnConfig {
     fn default() -> Self {
         QLearnConfig {
             alpha: 0.3,
-            gamma: 0.9,
+            gamma: 0.8,
             gate_cutoff: 1e-6,
             only_on_state_change: false,
         }
