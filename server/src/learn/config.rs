@@ -142,9 +142,11 @@ pub struct StateMapConfig {
     /// Learning steps over which sigma and eta decay; they stay at their
     /// final values afterwards, so the map never freezes.
     pub t_max: u64,
-    /// Per-dimension weights of the distance. Empty means all 1. The docking
-    /// fits are small numbers beside an energy in [0, 1]; unweighted, the
-    /// energy would decide the ranking and the map would cluster time.
+    /// Per-dimension weights of the distance. Empty means all 1 (this
+    /// struct's default); `LearnerConfig::default()` sets the docking
+    /// sensors' weights. The docking fits are small numbers beside an
+    /// energy in [0, 1]; unweighted, the energy would weigh as much as a
+    /// fit and the map would partly cluster time instead of views.
     pub scale: Vec<f64>,
     /// SM2 over the k nearest neurons only; `None` is the paper's sum over all.
     pub sm2_nearest: Option<usize>,
@@ -428,7 +430,8 @@ impl LearnerConfig {
                 return Err(ConfigError::new(
                     "state_map.scale",
                     format!(
-                        "has {} entries, expected sensor_dim = {}",
+                        "has {} entries, expected sensor_dim = {} (the default \
+                         weights are the 8 docking sensors'; use [] for equal weights)",
                         sm.scale.len(),
                         self.sensor_dim
                     ),
@@ -551,5 +554,32 @@ impl LearnerConfig {
         self.axes.iter().fold(1usize, |n, _| {
             n.saturating_mul(self.discrete.actions_per_axis)
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_docking_defaults_are_valid_and_weigh_all_eight_sensors() {
+        let c = LearnerConfig::default();
+        c.validate().unwrap();
+        assert_eq!(c.state_map.scale.len(), c.sensor_dim);
+        // Colour fits weigh more than black ones, the energy least.
+        let s = &c.state_map.scale;
+        assert!(s[3..7].iter().all(|w| *w > s[0]) && s[7] < s[0]);
+    }
+
+    #[test]
+    fn other_sensor_counts_need_their_own_weights() {
+        let mut c = LearnerConfig {
+            sensor_dim: 3,
+            ..LearnerConfig::default()
+        };
+        let err = c.validate().unwrap_err();
+        assert_eq!(err.field, "state_map.scale");
+        c.state_map.scale.clear();
+        c.validate().unwrap();
     }
 }
