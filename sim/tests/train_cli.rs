@@ -1,0 +1,86 @@
+//! The README's main command, end to end: the real `topoq-sim` binary, a
+//! short `train` run into a real folder, its files, and a learning result
+//! against random actions on the same seed.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("topoq-sim-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn train(method: &str, out: &Path) -> Vec<(u32, bool)> {
+    let status = Command::new(env!("CARGO_BIN_EXE_topoq-sim"))
+        .args([
+            "train",
+            "--trials",
+            "200",
+            "--seed",
+            "3",
+            "--eval-episodes",
+            "5",
+        ])
+        .args(["--method", method, "--out"])
+        .arg(out)
+        .status()
+        .expect("topoq-sim runs");
+    assert!(status.success(), "{method}: {status}");
+    let csv = std::fs::read_to_string(out.join("trials.csv")).unwrap();
+    let mut lines = csv.lines();
+    assert_eq!(
+        lines.next(),
+        Some("trial,steps,return,docked,geometric_docked,explored_t")
+    );
+    lines
+        .map(|l| {
+            let f: Vec<&str> = l.split(',').collect();
+            (f[1].parse().unwrap(), f[3] == "1")
+        })
+        .collect()
+}
+
+#[test]
+fn a_short_train_run_writes_its_files_and_beats_random() {
+    let nfq_dir = scratch("nfq");
+    let nfq = train("nfq", &nfq_dir);
+    assert_eq!(nfq.len(), 200);
+    for f in ["learning_curve.png", "trajectories.png"] {
+        let bytes = std::fs::read(nfq_dir.join(f)).unwrap();
+        assert_eq!(&bytes[1..4], b"PNG", "{f}");
+    }
+    let random_dir = scratch("random");
+    let random = train("random", &random_dir);
+    // nf-Q explores until T has decayed (halving every 40 trials), so the
+    // comparison is over trials 151-200, when it acts on what it learned.
+    let rate = |t: &[(u32, bool)]| t[150..].iter().filter(|e| e.1).count() as f64 / 50.0;
+    assert!(
+        rate(&nfq) > rate(&random),
+        "nfq {} vs random {} in the last 50 trials",
+        rate(&nfq),
+        rate(&random)
+    );
+    let _ = std::fs::remove_dir_all(nfq_dir);
+    let _ = std::fs::remove_dir_all(random_dir);
+}
+
+#[test]
+fn a_bad_configuration_file_is_refused_with_its_field() {
+    let dir = scratch("badcfg");
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = dir.join("bad.json");
+    std::fs::write(&cfg, r#"{"learner": {"qlearn": {"alpha": -1.0}}}"#).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_topoq-sim"))
+        .args(["train", "--trials", "1", "--config"])
+        .arg(&cfg)
+        .arg("--out")
+        .arg(dir.join("out"))
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("qlearn.alpha"), "{err}");
+    assert!(!dir.join("out").join("trials.csv").exists());
+    let _ = std::fs::remove_dir_all(dir);
+}
