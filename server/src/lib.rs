@@ -1,2 +1,21 @@
-//! topoq learner.
+//! topoq learner: the pure learner core and the service around it.
+//!
+//! Layout, one concern per module:
+//!
+//! - [`learn`]: the learner core (no I/O, no clock, no network).
+//! - [`session`]: the step protocol of SPEC.md section 5 for one agent.
+//! - [`brain`]: a named brain (one learner, many agent sessions) and the
+//!   [`brain::Registry`] of all brains, with their limits.
+//! - [`metrics`]: atomic counters rendered as Prometheus text.
+//! - [`persist`]: versioned brain files, atomic writes, the saver thread.
+//! - [`zenoh_io`]: queryables, subscribers and publications over zenoh.
+//! - [`http`]: the axum router (SPEC.md section 6).
+//! - [`daemon`]: start-up, wiring and graceful shutdown.
+pub mod brain;
+pub mod daemon;
+pub mod http;
 pub mod learn;
+pub mod metrics;
+pub mod persist;
+pub mod session;
+pub mod zenoh_io;

@@ -1,0 +1,282 @@
+//! Putting the daemon together: brains (from files and flags), the zenoh
+//! session and its declarations, the HTTP server, the saver thread, and an
+//! orderly shutdown with a final checkpoint.
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use anyhow::{anyhow, bail, Context};
+use tokio::sync::oneshot;
+use tokio::task::JoinHandle;
+use topoq_proto::{keyexpr, BrainId, Id, Limits};
+use zenoh::Session;
+
+use crate::brain::{Brain, Registry};
+use crate::learn::config::LearnerConfig;
+use crate::learn::learner::AnyLearner;
+use crate::metrics::Metrics;
+use crate::persist::{self, Persister};
+use crate::{http, zenoh_io};
+
+/// `--brain NAME[=CONFIG_FILE]`: a brain and the JSON `LearnerConfig` it
+/// starts from (docking defaults when absent).
+#[derive(Debug, Clone, PartialEq)]
+pub struct BrainSpec {
+    pub name: BrainId,
+    pub config: Option<PathBuf>,
+}
+
+impl std::str::FromStr for BrainSpec {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let (name, cfg) = match s.split_once('=') {
+            Some((n, c)) => (n, Some(PathBuf::from(c))),
+            None => (s, None),
+        };
+        let name = BrainId::new(name).map_err(|e| e.to_string())?;
+        Ok(BrainSpec { name, config: cfg })
+    }
+}
+
+/// Everything the daemon needs to start.
+#[derive(Debug, Clone, Default)]
+pub struct Options {
+    /// Zenoh listen endpoints (ignored parts of nothing: added to the config).
+    pub listen: Vec<String>,
+    pub connect: Vec<String>,
+    /// Zenoh's own json5 configuration, used as is.
+    pub zenoh_config: Option<PathBuf>,
+    /// Multicast scouting (off unless asked for; ignored with a config file).
+    pub multicast: bool,
+    /// HTTP bind address; `None` turns HTTP off.
+    pub http: Option<SocketAddr>,
+    /// State directory; `None` turns persistence off.
+    pub state_dir: Option<PathBuf>,
+    pub brains: Vec<BrainSpec>,
+    pub http_token: Option<String>,
+    pub limits: Limits,
+}
+
+/// Builds the zenoh configuration: the file if given (plus explicit
+/// `--listen`/`--connect`), else a peer with multicast scouting as asked.
+pub fn zenoh_config(o: &Options) -> anyhow::Result<zenoh::Config> {
+    let z = |e: zenoh::Error| anyhow!("zenoh configuration: {e}");
+    let mut c = match &o.zenoh_config {
+        Some(p) => zenoh::Config::from_file(p)
+            .map_err(|e| anyhow!("zenoh configuration {}: {e}", p.display()))?,
+        None => {
+            let mut c = zenoh::Config::default();
+            c.insert_json5("mode", "\"peer\"").map_err(z)?;
+            c.insert_json5(
+                "scouting/multicast/enabled",
+                if o.multicast { "true" } else { "false" },
+            )
+            .map_err(z)?;
+            c
+        }
+    };
+    if !o.listen.is_empty() {
+        c.insert_json5("listen/endpoints", &serde_json::to_string(&o.listen)?)
+            .map_err(z)?;
+    }
+    if !o.connect.is_empty() {
+        c.insert_json5("connect/endpoints", &serde_json::to_string(&o.connect)?)
+            .map_err(z)?;
+    }
+    Ok(c)
+}
+
+fn read_config(path: &PathBuf) -> anyhow::Result<LearnerConfig> {
+    let text = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    let cfg: LearnerConfig = serde_json::from_slice(&text)
+        .with_context(|| format!("{}: not a learner configuration", path.display()))?;
+    cfg.validate()
+        .with_context(|| format!("{}: invalid", path.display()))?;
+    Ok(cfg)
+}
+
+/// The brains to serve: every file in the state directory, then each
+/// `--brain` not already loaded, then `default` if nothing else.
+pub fn load_brains(o: &Options) -> anyhow::Result<Registry> {
+    let mut reg = Registry::new(o.limits);
+    let loaded = match &o.state_dir {
+        Some(d) => persist::load_all(d)?,
+        None => Vec::new(),
+    };
+    for (id, l) in loaded {
+        tracing::info!(brain = %id, "loaded from the state directory");
+        reg.insert(Brain::new(id, l, &o.limits))
+            .map_err(|e| anyhow!("{e}"))?;
+    }
+    let mut specs = o.brains.clone();
+    if specs.is_empty() && !reg.contains("default") {
+        specs.push(BrainSpec {
+            name: BrainId::default_brain(),
+            config: None,
+        });
+    }
+    for spec in specs {
+        if reg.contains(spec.name.as_str()) {
+            if spec.config.is_some() {
+                tracing::warn!(brain = %spec.name, "saved state wins over the configuration file given");
+            }
+            continue;
+        }
+        let cfg = match &spec.config {
+            Some(p) => read_config(p)?,
+            None => LearnerConfig::default(),
+        };
+        let l = AnyLearner::new(cfg).map_err(|e| anyhow!("brain {}: {e}", spec.name))?;
+        reg.insert(Brain::new(spec.name, l, &o.limits))
+            .map_err(|e| anyhow!("{e}"))?;
+    }
+    Ok(reg)
+}
+
+/// A running daemon.
+pub struct Daemon {
+    pub registry: Arc<Registry>,
+    pub metrics: Arc<Metrics>,
+    /// The HTTP address actually bound (port 0 resolved).
+    pub http_addr: Option<SocketAddr>,
+    session: Session,
+    tasks: Vec<JoinHandle<()>>,
+    http: Option<(oneshot::Sender<()>, JoinHandle<()>)>,
+    persister: Option<(Arc<Persister>, std::thread::JoinHandle<()>)>,
+}
+
+/// Starts everything; returns once all declarations are made.
+pub async fn start(o: Options) -> anyhow::Result<Daemon> {
+    if let Some(addr) = o.http {
+        if !addr.ip().is_loopback() && o.http_token.is_none() {
+            bail!("HTTP on {addr} is not loopback: give --http-token (SPEC section 8)");
+        }
+    }
+    let registry = Arc::new(load_brains(&o)?);
+    let metrics = Arc::new(Metrics::default());
+    let session = zenoh::open(zenoh_config(&o)?)
+        .await
+        .map_err(|e| anyhow!("cannot open the zenoh session: {e}"))?;
+    let ctx = zenoh_io::Ctx {
+        registry: registry.clone(),
+        metrics: metrics.clone(),
+    };
+    let mut tasks = zenoh_io::serve(&session, ctx).await?;
+    let lid = Id::new(format!("topoq-server-{}", std::process::id()))
+        .map_err(|e| anyhow!("{e}"))?;
+    let token = session
+        .liveliness()
+        .declare_token(keyexpr::learner_token(&lid))
+        .await
+        .map_err(|e| anyhow!("zenoh: {e}"))?;
+    tasks.push(tokio::spawn(async move {
+        // Holds the learner token for the daemon's lifetime; aborted at shutdown.
+        let _token = token;
+        std::future::pending::<()>().await
+    }));
+
+    let persister = o.state_dir.as_ref().map(|d| {
+        let p = Arc::new(Persister::new(d.clone(), registry.clone(), metrics.clone()));
+        let t = p.spawn();
+        (p, t)
+    });
+
+    let (mut http_addr, mut http) = (None, None);
+    if let Some(addr) = o.http {
+        let listener = tokio::net::TcpListener::bind(addr)
+            .await
+            .with_context(|| format!("cannot bind HTTP on {addr}"))?;
+        http_addr = Some(listener.local_addr()?);
+        let app = http::router(http::AppState {
+            registry: registry.clone(),
+            metrics: metrics.clone(),
+            token: o.http_token.clone(),
+            persister: persister.as_ref().map(|(p, _)| p.clone()),
+        });
+        let (tx, rx) = oneshot::channel::<()>();
+        let task = tokio::spawn(async move {
+            let r = axum::serve(listener, app)
+                .with_graceful_shutdown(async {
+                    let _ = rx.await;
+                })
+                .await;
+            if let Err(e) = r {
+                tracing::error!("HTTP server: {e}");
+            }
+        });
+        tracing::info!("HTTP on http://{}", http_addr.unwrap_or(addr));
+        http = Some((tx, task));
+    }
+    Ok(Daemon {
+        registry,
+        metrics,
+        http_addr,
+        session,
+        tasks,
+        http,
+        persister,
+    })
+}
+
+impl Daemon {
+    /// The daemon's zenoh session (e.g. for an in-process client).
+    pub fn session(&self) -> &Session {
+        &self.session
+    }
+
+    /// Stops serving, writes a final checkpoint of every brain, closes the
+    /// zenoh session.
+    pub async fn shutdown(self) -> anyhow::Result<()> {
+        if let Some((tx, task)) = self.http {
+            let _ = tx.send(());
+            let _ = task.await;
+        }
+        for t in &self.tasks {
+            t.abort();
+        }
+        for t in self.tasks {
+            let _ = t.await;
+        }
+        let saved = match self.persister {
+            Some((p, thread)) => {
+                p.stop();
+                tokio::task::spawn_blocking(move || {
+                    let _ = thread.join();
+                    p.save_all()
+                })
+                .await
+                .map_err(|e| anyhow!("{e}"))?
+            }
+            None => Ok(()),
+        };
+        self.session
+            .close()
+            .await
+            .map_err(|e| anyhow!("closing zenoh: {e}"))?;
+        saved
+    }
+}
+
+/// Resolves on SIGINT or SIGTERM.
+pub async fn shutdown_signal() {
+    let ctrl_c = tokio::signal::ctrl_c();
+    #[cfg(unix)]
+    {
+        let mut term = match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+            Ok(s) => s,
+            Err(_) => {
+                let _ = ctrl_c.await;
+                return;
+            }
+        };
+        tokio::select! {
+            _ = ctrl_c => {},
+            _ = term.recv() => {},
+        }
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = ctrl_c.await;
+    }
+}

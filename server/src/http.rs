@@ -1,0 +1,208 @@
+//! HTTP API (SPEC.md section 6), axum 0.8. Read-only JSON endpoints, a PNG
+//! heatmap, Prometheus metrics, and two token-protected mutating endpoints
+//! that are off when no token is configured.
+
+use std::io::Cursor;
+use std::sync::Arc;
+
+use axum::extract::{Path, State};
+use axum::http::{header, HeaderMap, StatusCode};
+use axum::response::{IntoResponse, Response};
+use axum::routing::{get, post};
+use axum::{Json, Router};
+use serde_json::json;
+
+use crate::brain::{Brain, Registry};
+use crate::metrics::Metrics;
+use crate::persist::Persister;
+
+/// What the handlers share.
+#[derive(Clone)]
+pub struct AppState {
+    pub registry: Arc<Registry>,
+    pub metrics: Arc<Metrics>,
+    /// `None`: checkpoint and reset are disabled.
+    pub token: Option<String>,
+    /// `None`: no state directory, so checkpoint has nothing to write to.
+    pub persister: Option<Arc<Persister>>,
+}
+
+/// A JSON error `{"error": message}` with a status.
+pub struct HttpError(StatusCode, String);
+
+impl IntoResponse for HttpError {
+    fn into_response(self) -> Response {
+        (self.0, Json(json!({ "error": self.1 }))).into_response()
+    }
+}
+
+type HttpResult<T> = Result<T, HttpError>;
+
+fn not_found(what: String) -> HttpError {
+    HttpError(StatusCode::NOT_FOUND, what)
+}
+
+fn brain<'a>(st: &'a AppState, name: &str) -> HttpResult<&'a Arc<Brain>> {
+    st.registry
+        .get(name)
+        .ok_or_else(|| not_found(format!("no brain named {name:?}")))
+}
+
+pub fn router(state: AppState) -> Router {
+    Router::new()
+        .route("/health", get(|| async { Json(json!({ "status": "ok" })) }))
+        .route("/brains", get(brains))
+        .route("/maps", get(default_maps))
+        .route("/brains/{brain}/maps", get(maps))
+        .route("/brains/{brain}/maps/{neuron}", get(neuron))
+        .route("/brains/{brain}/stats", get(stats))
+        .route("/brains/{brain}/checkpoint", post(checkpoint))
+        .route("/brains/{brain}/reset", post(reset))
+        .route("/metrics", get(metrics))
+        .with_state(state)
+}
+
+async fn brains(State(st): State<AppState>) -> Json<serde_json::Value> {
+    let list: Vec<_> = st
+        .registry
+        .brains()
+        .map(|b| {
+            let i = b.info();
+            json!({
+                "brain": i.brain, "method": i.method, "sensor_dim": i.sensor_dim,
+                "axes": i.axes, "neurons": i.neurons, "learner_steps": i.learner_steps,
+                "episodes": i.episodes, "agents": b.agents(),
+            })
+        })
+        .collect();
+    Json(json!({ "brains": list }))
+}
+
+fn snapshot_response(b: &Brain) -> HttpResult<Response> {
+    let snap = b
+        .snapshot()
+        .map_err(|e| HttpError(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()))?;
+    Ok(Json(snap).into_response())
+}
+
+async fn default_maps(State(st): State<AppState>) -> HttpResult<Response> {
+    snapshot_response(brain(&st, "default")?)
+}
+
+async fn maps(State(st): State<AppState>, Path(name): Path<String>) -> HttpResult<Response> {
+    snapshot_response(brain(&st, &name)?)
+}
+
+async fn neuron(
+    State(st): State<AppState>,
+    Path((name, neuron)): Path<(String, String)>,
+) -> HttpResult<Response> {
+    let b = brain(&st, &name)?;
+    let (num, png) = match neuron.strip_suffix(".png") {
+        Some(n) => (n, true),
+        None => (neuron.as_str(), false),
+    };
+    let s: usize = num
+        .parse()
+        .map_err(|_| not_found(format!("{neuron:?} is not a neuron number")))?;
+    let (prototype, q, cells) = b
+        .neuron(s)
+        .ok_or_else(|| not_found(format!("brain {name} has no neuron {s}")))?;
+    if png {
+        let bytes = heatmap(&q, &cells).map_err(|e| HttpError(StatusCode::NOT_FOUND, e))?;
+        return Ok(([(header::CONTENT_TYPE, "image/png")], bytes).into_response());
+    }
+    let n = topoq_proto::NeuronSnapshot::new(s, prototype, &q, &cells)
+        .map_err(|e| HttpError(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()))?;
+    Ok(Json(n).into_response())
+}
+
+/// Pixels per cell side in the heatmap.
+pub const CELL_PX: u32 = 12;
+
+/// A 2-D Q-map as a PNG: first axis (steering) across, second (speed) up,
+/// low values blue, high values red.
+pub fn heatmap(q: &[f64], cells: &[usize]) -> Result<Vec<u8>, String> {
+    let [nx, ny] = cells else {
+        return Err(format!(
+            "a heatmap needs a 2-D action field; this one has {} axes",
+            cells.len()
+        ));
+    };
+    let (nx, ny) = (*nx as u32, *ny as u32);
+    let lo = q.iter().cloned().fold(f64::INFINITY, f64::min);
+    let hi = q.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    let span = if hi > lo { hi - lo } else { 1.0 };
+    let img = image::RgbImage::from_fn(nx * CELL_PX, ny * CELL_PX, |x, y| {
+        let i0 = (x / CELL_PX) as usize;
+        let i1 = (ny - 1 - y / CELL_PX) as usize;
+        let t = ((q[i0 * ny as usize + i1] - lo) / span).clamp(0.0, 1.0);
+        image::Rgb([(255.0 * t) as u8, (64.0 * (1.0 - (2.0 * t - 1.0).abs())) as u8, (255.0 * (1.0 - t)) as u8])
+    });
+    let mut out = Cursor::new(Vec::new());
+    img.write_to(&mut out, image::ImageFormat::Png)
+        .map_err(|e| e.to_string())?;
+    Ok(out.into_inner())
+}
+
+async fn stats(State(st): State<AppState>, Path(name): Path<String>) -> HttpResult<Response> {
+    Ok(Json(brain(&st, &name)?.stats()).into_response())
+}
+
+async fn metrics(State(st): State<AppState>) -> Response {
+    (
+        [(header::CONTENT_TYPE, "text/plain; version=0.0.4")],
+        st.metrics.render(&st.registry),
+    )
+        .into_response()
+}
+
+fn authorize(st: &AppState, headers: &HeaderMap) -> HttpResult<()> {
+    let Some(token) = &st.token else {
+        return Err(HttpError(
+            StatusCode::FORBIDDEN,
+            "mutating endpoints are off: start the daemon with --http-token".into(),
+        ));
+    };
+    let given = headers
+        .get(header::AUTHORIZATION)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.strip_prefix("Bearer "));
+    if given != Some(token.as_str()) {
+        return Err(HttpError(
+            StatusCode::UNAUTHORIZED,
+            "missing or wrong bearer token".into(),
+        ));
+    }
+    Ok(())
+}
+
+async fn checkpoint(
+    State(st): State<AppState>,
+    Path(name): Path<String>,
+    headers: HeaderMap,
+) -> HttpResult<Response> {
+    authorize(&st, &headers)?;
+    let b = brain(&st, &name)?.clone();
+    let p = st.persister.clone().ok_or_else(|| {
+        HttpError(StatusCode::CONFLICT, "the daemon runs without a state directory".into())
+    })?;
+    let path = tokio::task::spawn_blocking(move || p.save(&b))
+        .await
+        .map_err(|e| HttpError(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()))?
+        .map_err(|e| HttpError(StatusCode::INTERNAL_SERVER_ERROR, format!("{e:#}")))?;
+    Ok(Json(json!({ "brain": name, "saved": path.display().to_string() })).into_response())
+}
+
+async fn reset(
+    State(st): State<AppState>,
+    Path(name): Path<String>,
+    headers: HeaderMap,
+) -> HttpResult<Response> {
+    authorize(&st, &headers)?;
+    brain(&st, &name)?
+        .reset()
+        .map_err(|e| HttpError(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()))?;
+    tracing::warn!(brain = %name, "brain reset over HTTP");
+    Ok(Json(json!({ "brain": name, "reset": true })).into_response())
+}

@@ -1,0 +1,94 @@
+//! `topoq-server`: the learner daemon. Thin: flags, logging, then
+//! [`topoq_server::daemon`].
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+
+use clap::Parser;
+use topoq_proto::Limits;
+use topoq_server::daemon::{self, BrainSpec, Options};
+use tracing_subscriber::EnvFilter;
+
+/// The topoq learner daemon: serves brains over zenoh and HTTP.
+#[derive(Parser, Debug)]
+#[command(name = "topoq-server", version)]
+struct Args {
+    /// Zenoh endpoint to listen on (repeatable). Default tcp/127.0.0.1:7447
+    /// unless --zenoh-config is given.
+    #[arg(long)]
+    listen: Vec<String>,
+    /// Zenoh endpoint (router or peer) to connect to (repeatable).
+    #[arg(long)]
+    connect: Vec<String>,
+    /// Zenoh json5 configuration file, used unchanged (TLS, usrpwd, ACL).
+    #[arg(long)]
+    zenoh_config: Option<PathBuf>,
+    /// Turn zenoh multicast scouting on (off by default).
+    #[arg(long)]
+    multicast_scouting: bool,
+    /// HTTP bind address.
+    #[arg(long, default_value = "127.0.0.1:8080")]
+    http: SocketAddr,
+    /// Disable HTTP.
+    #[arg(long)]
+    no_http: bool,
+    /// Directory with one file per brain.
+    #[arg(long, default_value = "topoq-state")]
+    state_dir: PathBuf,
+    /// A brain to serve, NAME or NAME=CONFIG_FILE (JSON LearnerConfig).
+    /// Repeatable; with none, `default` is served.
+    #[arg(long = "brain")]
+    brains: Vec<BrainSpec>,
+    /// Bearer token for POST checkpoint/reset; those are off without it.
+    #[arg(long, env = "TOPOQ_HTTP_TOKEN")]
+    http_token: Option<String>,
+    /// Most agents per brain.
+    #[arg(long, default_value_t = topoq_proto::limits::DEFAULT_MAX_AGENTS_PER_BRAIN)]
+    max_agents: usize,
+    /// Largest request payload, bytes.
+    #[arg(long, default_value_t = topoq_proto::limits::DEFAULT_MAX_PAYLOAD_BYTES)]
+    max_payload: usize,
+}
+
+#[tokio::main]
+async fn main() -> anyhow::Result<()> {
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| EnvFilter::new("topoq_server=info,zenoh=warn")),
+        )
+        .init();
+    let a = Args::parse();
+    let listen = if a.listen.is_empty() && a.zenoh_config.is_none() {
+        vec!["tcp/127.0.0.1:7447".to_owned()]
+    } else {
+        a.listen
+    };
+    let opts = Options {
+        listen,
+        connect: a.connect,
+        zenoh_config: a.zenoh_config,
+        multicast: a.multicast_scouting,
+        http: (!a.no_http).then_some(a.http),
+        state_dir: Some(a.state_dir),
+        brains: a.brains,
+        http_token: a.http_token,
+        limits: Limits {
+            max_agents_per_brain: a.max_agents,
+            max_payload_bytes: a.max_payload,
+            ..Limits::default()
+        },
+    };
+    let d = match daemon::start(opts).await {
+        Ok(d) => d,
+        Err(e) => {
+            tracing::error!("{e:#}");
+            eprintln!("topoq-server: {e:#}");
+            std::process::exit(2);
+        }
+    };
+    tracing::info!("ready");
+    daemon::shutdown_signal().await;
+    tracing::info!("shutting down: final checkpoint");
+    d.shutdown().await
+}

@@ -1,0 +1,124 @@
+//! Prometheus counters, written by hand from atomics: a handful of series
+//! does not justify a metrics crate and its global recorder.
+
+use std::fmt::Write;
+use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
+use std::time::Duration;
+
+use topoq_proto::ErrorCode;
+
+use crate::brain::Registry;
+
+/// Upper bounds of the step latency histogram, in seconds.
+pub const LATENCY_BUCKETS: [f64; 10] = [
+    50e-6, 100e-6, 250e-6, 500e-6, 1e-3, 2.5e-3, 5e-3, 10e-3, 50e-3, 250e-3,
+];
+
+#[derive(Default)]
+pub struct Metrics {
+    steps: AtomicU64,
+    retries: AtomicU64,
+    episodes: AtomicU64,
+    iterations: AtomicU64,
+    errors: [AtomicU64; 8],
+    suggestions_applied: AtomicU64,
+    suggestions_rejected: AtomicU64,
+    latency_buckets: [AtomicU64; LATENCY_BUCKETS.len()],
+    latency_count: AtomicU64,
+    latency_sum_ns: AtomicU64,
+    saves: AtomicU64,
+    save_errors: AtomicU64,
+}
+
+fn code_index(c: ErrorCode) -> usize {
+    ErrorCode::ALL.iter().position(|x| *x == c).unwrap_or(7)
+}
+
+impl Metrics {
+    pub fn step(&self, fresh: bool, ended: bool, iterations: u32, latency: Duration) {
+        if fresh {
+            self.steps.fetch_add(1, Relaxed);
+        } else {
+            self.retries.fetch_add(1, Relaxed);
+        }
+        if ended {
+            self.episodes.fetch_add(1, Relaxed);
+        }
+        self.iterations.fetch_add(iterations as u64, Relaxed);
+        let s = latency.as_secs_f64();
+        for (b, le) in self.latency_buckets.iter().zip(LATENCY_BUCKETS) {
+            if s <= le {
+                b.fetch_add(1, Relaxed);
+            }
+        }
+        self.latency_count.fetch_add(1, Relaxed);
+        self.latency_sum_ns
+            .fetch_add(latency.as_nanos().min(u64::MAX as u128) as u64, Relaxed);
+    }
+
+    pub fn error(&self, code: ErrorCode) {
+        self.errors[code_index(code)].fetch_add(1, Relaxed);
+    }
+
+    pub fn errors(&self, code: ErrorCode) -> u64 {
+        self.errors[code_index(code)].load(Relaxed)
+    }
+
+    pub fn suggestion(&self, accepted: bool) {
+        if accepted {
+            self.suggestions_applied.fetch_add(1, Relaxed);
+        } else {
+            self.suggestions_rejected.fetch_add(1, Relaxed);
+        }
+    }
+
+    pub fn suggestions_rejected(&self) -> u64 {
+        self.suggestions_rejected.load(Relaxed)
+    }
+
+    pub fn save(&self, ok: bool) {
+        if ok {
+            self.saves.fetch_add(1, Relaxed);
+        } else {
+            self.save_errors.fetch_add(1, Relaxed);
+        }
+    }
+
+    /// The Prometheus text exposition format.
+    pub fn render(&self, registry: &Registry) -> String {
+        let mut o = String::new();
+        let mut counter = |name: &str, help: &str, v: u64| {
+            let _ = writeln!(o, "# HELP {name} {help}\n# TYPE {name} counter\n{name} {v}");
+        };
+        counter("topoq_steps_total", "Step requests answered (retries excluded).", self.steps.load(Relaxed));
+        counter("topoq_retries_total", "Retried step requests answered from the cache.", self.retries.load(Relaxed));
+        counter("topoq_episodes_total", "Episodes ended through the step protocol.", self.episodes.load(Relaxed));
+        counter("topoq_field_iterations_total", "Neural field relaxation iterations.", self.iterations.load(Relaxed));
+        counter("topoq_suggestions_applied_total", "Suggestions accepted.", self.suggestions_applied.load(Relaxed));
+        counter("topoq_suggestions_rejected_total", "Suggestions refused as invalid.", self.suggestions_rejected.load(Relaxed));
+        counter("topoq_checkpoints_total", "Brain files written.", self.saves.load(Relaxed));
+        counter("topoq_checkpoint_errors_total", "Brain file writes that failed.", self.save_errors.load(Relaxed));
+        let _ = writeln!(o, "# HELP topoq_errors_total Error replies by code.\n# TYPE topoq_errors_total counter");
+        for c in ErrorCode::ALL {
+            let _ = writeln!(o, "topoq_errors_total{{code=\"{c}\"}} {}", self.errors(c));
+        }
+        let _ = writeln!(o, "# HELP topoq_step_latency_seconds Time to answer a step, in the daemon.\n# TYPE topoq_step_latency_seconds histogram");
+        for (b, le) in self.latency_buckets.iter().zip(LATENCY_BUCKETS) {
+            let _ = writeln!(o, "topoq_step_latency_seconds_bucket{{le=\"{le}\"}} {}", b.load(Relaxed));
+        }
+        let n = self.latency_count.load(Relaxed);
+        let _ = writeln!(o, "topoq_step_latency_seconds_bucket{{le=\"+Inf\"}} {n}");
+        let _ = writeln!(o, "topoq_step_latency_seconds_sum {}", self.latency_sum_ns.load(Relaxed) as f64 * 1e-9);
+        let _ = writeln!(o, "topoq_step_latency_seconds_count {n}");
+        let _ = writeln!(o, "# HELP topoq_agents Agents with a session, per brain.\n# TYPE topoq_agents gauge");
+        for b in registry.brains() {
+            let _ = writeln!(o, "topoq_agents{{brain=\"{}\"}} {}", b.id, b.agents());
+        }
+        let _ = writeln!(o, "# HELP topoq_learner_steps Learning updates, per brain.\n# TYPE topoq_learner_steps gauge");
+        for b in registry.brains() {
+            let i = b.info();
+            let _ = writeln!(o, "topoq_learner_steps{{brain=\"{}\"}} {}", b.id, i.learner_steps);
+        }
+        o
+    }
+}

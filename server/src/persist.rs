@@ -1,0 +1,197 @@
+//! Persistence (SPEC.md section 7): one versioned file per brain in the
+//! state directory, `<brain>.brain.json`, written atomically (temporary
+//! file, fsync, rename, fsync of the directory).
+//!
+//! Loading refuses a file it cannot read whole, with its path and reason,
+//! and the daemon then does not start, so the file is never overwritten.
+
+use std::fs::{self, File};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use std::collections::HashMap;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use anyhow::{anyhow, Context};
+use topoq_proto::BrainId;
+
+use crate::brain::{Brain, Registry};
+use crate::metrics::Metrics;
+
+use crate::learn::learner::AnyLearner;
+use crate::learn::state::from_document;
+
+/// File name suffix of a brain file.
+pub const SUFFIX: &str = ".brain.json";
+
+/// The file a brain is saved to.
+pub fn path_of(dir: &Path, brain: &BrainId) -> PathBuf {
+    dir.join(format!("{brain}{SUFFIX}"))
+}
+
+/// Writes `bytes` to the brain's file atomically.
+pub fn save(dir: &Path, brain: &BrainId, bytes: &[u8]) -> anyhow::Result<()> {
+    let path = path_of(dir, brain);
+    let tmp = dir.join(format!(".{brain}{SUFFIX}.tmp"));
+    let mut f = File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
+    f.write_all(bytes)
+        .and_then(|_| f.sync_all())
+        .with_context(|| format!("writing {}", tmp.display()))?;
+    drop(f);
+    fs::rename(&tmp, &path).with_context(|| format!("renaming to {}", path.display()))?;
+    // The rename is durable only once the directory entry is.
+    File::open(dir)
+        .and_then(|d| d.sync_all())
+        .with_context(|| format!("syncing {}", dir.display()))?;
+    Ok(())
+}
+
+/// Every brain file in `dir` (created if missing), loaded. Any file that
+/// does not load is an error naming it: the caller must not start.
+pub fn load_all(dir: &Path) -> anyhow::Result<Vec<(BrainId, AnyLearner)>> {
+    fs::create_dir_all(dir).with_context(|| format!("creating state dir {}", dir.display()))?;
+    let mut out = Vec::new();
+    let mut entries: Vec<_> = fs::read_dir(dir)
+        .with_context(|| format!("reading state dir {}", dir.display()))?
+        .collect::<Result<_, _>>()?;
+    entries.sort_by_key(|e| e.file_name());
+    for e in entries {
+        let name = e.file_name().to_string_lossy().into_owned();
+        let Some(stem) = name.strip_suffix(SUFFIX) else {
+            continue;
+        };
+        if stem.starts_with('.') {
+            continue; // a temporary file left by a crash mid-write
+        }
+        let path = e.path();
+        let id = BrainId::new(stem)
+            .map_err(|err| anyhow!("{}: not a valid brain name: {err}", path.display()))?;
+        let bytes = fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
+        let learner = from_document(&bytes).map_err(|err| {
+            anyhow!(
+                "refusing to start: brain file {} cannot be loaded: {err}; \
+                 it is left untouched (move it away to start without it)",
+                path.display()
+            )
+        })?;
+        out.push((id, learner));
+    }
+    Ok(out)
+}
+
+/// Shortest time between two saves of one brain after episodes end.
+pub const MIN_INTERVAL: Duration = Duration::from_millis(800);
+/// A brain that learned but ended no episode is saved this often.
+pub const PERIODIC: Duration = Duration::from_secs(30);
+/// How often the saver thread looks at the brains.
+pub const TICK: Duration = Duration::from_millis(50);
+
+/// Saves brains to the state directory: on demand, from a background
+/// thread after episodes end (at most every [`MIN_INTERVAL`], so an
+/// episode that ended more than a second ago is on disk) and every
+/// [`PERIODIC`] otherwise. File I/O runs on its own thread, never on the
+/// async runtime.
+pub struct Persister {
+    dir: PathBuf,
+    registry: Arc<Registry>,
+    metrics: Arc<Metrics>,
+    stop: AtomicBool,
+    /// One writer at a time: the thread, HTTP checkpoint and shutdown
+    /// share the temporary file names.
+    io: Mutex<()>,
+}
+
+impl Persister {
+    pub fn new(dir: PathBuf, registry: Arc<Registry>, metrics: Arc<Metrics>) -> Persister {
+        Persister {
+            dir,
+            registry,
+            metrics,
+            stop: AtomicBool::new(false),
+            io: Mutex::new(()),
+        }
+    }
+
+    /// Checkpoints one brain now; returns the file written.
+    pub fn save(&self, b: &Brain) -> anyhow::Result<PathBuf> {
+        let _g = self.io.lock().unwrap_or_else(|p| p.into_inner());
+        let doc = b.checkpoint_document();
+        match save(&self.dir, &b.id, &doc) {
+            Ok(()) => {
+                self.metrics.save(true);
+                tracing::debug!(brain = %b.id, bytes = doc.len(), "checkpoint written");
+                Ok(path_of(&self.dir, &b.id))
+            }
+            Err(e) => {
+                b.mark_dirty();
+                self.metrics.save(false);
+                tracing::error!(brain = %b.id, "checkpoint failed: {e:#}");
+                Err(e)
+            }
+        }
+    }
+
+    /// Checkpoints every brain (shutdown); the first failure is returned
+    /// after trying them all.
+    pub fn save_all(&self) -> anyhow::Result<()> {
+        let mut first = None;
+        for b in self.registry.brains() {
+            if let Err(e) = self.save(b) {
+                first.get_or_insert(e);
+            }
+        }
+        first.map_or(Ok(()), Err)
+    }
+
+    /// Starts the saver thread; [`Persister::stop`] ends it.
+    pub fn spawn(self: &Arc<Self>) -> std::thread::JoinHandle<()> {
+        let me = self.clone();
+        std::thread::spawn(move || {
+            let mut last: HashMap<BrainId, Instant> = HashMap::new();
+            while !me.stop.load(Ordering::Acquire) {
+                std::thread::sleep(TICK);
+                for b in me.registry.brains() {
+                    let since = last.get(&b.id).map_or(Duration::MAX, |t| t.elapsed());
+                    let due = (b.episode_ended_since_save() && since >= MIN_INTERVAL)
+                        || (b.is_dirty() && since >= PERIODIC);
+                    if due {
+                        let _ = me.save(b);
+                        last.insert(b.id.clone(), Instant::now());
+                    }
+                }
+            }
+        })
+    }
+
+    pub fn stop(&self) {
+        self.stop.store(true, Ordering::Release);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::learn::config::LearnerConfig;
+    use crate::learn::learner::Learner;
+    use crate::learn::state::to_document;
+
+    #[test]
+    fn save_load_and_refuse_corrupt() {
+        let dir = tempfile::tempdir().unwrap();
+        let l = AnyLearner::new(LearnerConfig::default()).unwrap();
+        let id = BrainId::new("b1").unwrap();
+        save(dir.path(), &id, &to_document(&l)).unwrap();
+        let back = load_all(dir.path()).unwrap();
+        assert_eq!(back.len(), 1);
+        assert_eq!(back[0].0, id);
+        assert_eq!(to_document(&back[0].1), to_document(&l));
+        assert_eq!(back[0].1.counters(), l.counters());
+        let bad = path_of(dir.path(), &BrainId::new("b2").unwrap());
+        fs::write(&bad, b"{\"version\":1,").unwrap();
+        let err = load_all(dir.path()).unwrap_err().to_string();
+        assert!(err.contains("b2.brain.json"), "{err}");
+        assert_eq!(fs::read(&bad).unwrap(), b"{\"version\":1,");
+    }
+}

@@ -1,0 +1,214 @@
+//! The zenoh side of the daemon (SPEC.md section 5): per brain, queryables
+//! on `step/*`, `maps` and `info`, a subscriber on `suggest/*`, a liveliness
+//! subscriber on `agents/*`, and an ActionEvent put after each step. A
+//! daemon-wide queryable on `topoq/v1/*/step/*` answers `unknown_brain` for
+//! brains this daemon does not serve.
+//!
+//! Per-brain queryables are declared `complete`, so a `BestMatching` query
+//! for a served brain goes to them; the catch-all stays silent for served
+//! brains in any case, so it can never shadow a real answer.
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use tokio::task::JoinHandle;
+use topoq_proto::{
+    codec, keyexpr, ActionEvent, ErrorCode, ErrorReply, Key, ProtoError,
+};
+use zenoh::bytes::Encoding;
+use zenoh::query::Query;
+use zenoh::sample::SampleKind;
+use zenoh::Session;
+
+use crate::brain::{Brain, Registry};
+use crate::metrics::Metrics;
+
+/// What the zenoh tasks share.
+#[derive(Clone)]
+pub struct Ctx {
+    pub registry: Arc<Registry>,
+    pub metrics: Arc<Metrics>,
+}
+
+fn zerr(e: zenoh::Error) -> anyhow::Error {
+    anyhow::anyhow!("zenoh: {e}")
+}
+
+async fn reply_error(query: &Query, metrics: &Metrics, e: ProtoError) {
+    metrics.error(e.code);
+    tracing::debug!(key = %query.key_expr(), code = %e.code, "refused: {}", e.message);
+    let body = serde_json::to_vec(&ErrorReply::from(e)).unwrap_or_default();
+    if let Err(err) = query.reply_err(body).encoding(Encoding::APPLICATION_JSON).await {
+        tracing::warn!("cannot send error reply: {err}");
+    }
+}
+
+async fn reply_ok(query: &Query, body: Vec<u8>) {
+    if let Err(err) = query
+        .reply(query.key_expr().clone(), body)
+        .encoding(Encoding::APPLICATION_JSON)
+        .await
+    {
+        tracing::warn!("cannot send reply: {err}");
+    }
+}
+
+fn payload(query: &Query) -> Vec<u8> {
+    query
+        .payload()
+        .map(|p| p.to_bytes().into_owned())
+        .unwrap_or_default()
+}
+
+async fn handle_step(session: &Session, ctx: &Ctx, brain: &Brain, query: Query) {
+    let t0 = Instant::now();
+    let limit = ctx.registry.limits.max_payload_bytes;
+    let res = (|| {
+        let (_, agent) = keyexpr::parse_step(query.key_expr().as_str())?;
+        let bytes = payload(&query);
+        let req = codec::decode_step_request(&bytes, limit)?;
+        let out = brain.step(&agent, &req)?;
+        Ok::<_, ProtoError>((agent, out))
+    })();
+    match res {
+        Ok((agent, out)) => {
+            let body = match codec::encode(&out.reply) {
+                Ok(b) => b,
+                Err(e) => return reply_error(&query, &ctx.metrics, e).await,
+            };
+            reply_ok(&query, body).await;
+            ctx.metrics.step(
+                out.fresh,
+                out.ended.is_some(),
+                out.reply.iterations,
+                t0.elapsed(),
+            );
+            if out.fresh {
+                let ev = ActionEvent::from_reply(agent.clone(), &out.reply);
+                if let Ok(b) = codec::encode(&ev) {
+                    let key = keyexpr::action(&brain.id, &agent);
+                    if let Err(e) = session.put(key, b).encoding(Encoding::APPLICATION_JSON).await {
+                        tracing::warn!("cannot publish action event: {e}");
+                    }
+                }
+            }
+        }
+        Err(e) => reply_error(&query, &ctx.metrics, e).await,
+    }
+}
+
+/// Declares everything for every brain and spawns the serving tasks.
+pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Vec<JoinHandle<()>>> {
+    let mut tasks = Vec::new();
+    for brain in ctx.registry.brains() {
+        let id = brain.id.clone();
+
+        let q = session
+            .declare_queryable(keyexpr::step_wildcard(&id))
+            .complete(true)
+            .await
+            .map_err(zerr)?;
+        let (s, c, b) = (session.clone(), ctx.clone(), brain.clone());
+        tasks.push(tokio::spawn(async move {
+            while let Ok(query) = q.recv_async().await {
+                handle_step(&s, &c, &b, query).await;
+            }
+        }));
+
+        let q = session
+            .declare_queryable(keyexpr::maps(&id))
+            .complete(true)
+            .await
+            .map_err(zerr)?;
+        let (c, b) = (ctx.clone(), brain.clone());
+        tasks.push(tokio::spawn(async move {
+            while let Ok(query) = q.recv_async().await {
+                match b.snapshot().and_then(|s| codec::encode(&s)) {
+                    Ok(body) => reply_ok(&query, body).await,
+                    Err(e) => reply_error(&query, &c.metrics, e).await,
+                }
+            }
+        }));
+
+        let q = session
+            .declare_queryable(keyexpr::info(&id))
+            .complete(true)
+            .await
+            .map_err(zerr)?;
+        let (c, b) = (ctx.clone(), brain.clone());
+        tasks.push(tokio::spawn(async move {
+            while let Ok(query) = q.recv_async().await {
+                match codec::encode(&b.info()) {
+                    Ok(body) => reply_ok(&query, body).await,
+                    Err(e) => reply_error(&query, &c.metrics, e).await,
+                }
+            }
+        }));
+
+        let sub = session
+            .declare_subscriber(keyexpr::suggest_wildcard(&id))
+            .await
+            .map_err(zerr)?;
+        let (c, b) = (ctx.clone(), brain.clone());
+        tasks.push(tokio::spawn(async move {
+            let limit = c.registry.limits.max_payload_bytes;
+            while let Ok(sample) = sub.recv_async().await {
+                let res = (|| {
+                    let (_, target) = keyexpr::parse_suggest(sample.key_expr().as_str())?;
+                    let s = codec::decode_suggestion(&sample.payload().to_bytes(), limit)?;
+                    b.suggest(&target, &s)
+                })();
+                c.metrics.suggestion(res.is_ok());
+                match res {
+                    Ok(n) => tracing::debug!(brain = %b.id, agents = n, "suggestion applied"),
+                    Err(e) => tracing::info!(brain = %b.id, key = %sample.key_expr(), "suggestion refused: {e}"),
+                }
+            }
+        }));
+
+        let live = session
+            .liveliness()
+            .declare_subscriber(keyexpr::agents_wildcard(&id))
+            .await
+            .map_err(zerr)?;
+        let b = brain.clone();
+        tasks.push(tokio::spawn(async move {
+            while let Ok(sample) = live.recv_async().await {
+                if sample.kind() != SampleKind::Delete {
+                    continue;
+                }
+                if let Ok((_, agent)) = keyexpr::parse_agent_token(sample.key_expr().as_str()) {
+                    if b.remove_agent(&agent) {
+                        tracing::info!(brain = %b.id, %agent, "agent left: session dropped");
+                    }
+                }
+            }
+        }));
+        tracing::info!(brain = %id, "serving on {}", keyexpr::step_wildcard(&id));
+    }
+
+    let q = session
+        .declare_queryable(format!("{}/*/step/*", keyexpr::PREFIX))
+        .await
+        .map_err(zerr)?;
+    let c = ctx.clone();
+    tasks.push(tokio::spawn(async move {
+        while let Ok(query) = q.recv_async().await {
+            match Key::parse(query.key_expr().as_str()) {
+                Ok(k) => {
+                    let brain = k.brain().map(|b| b.as_str()).unwrap_or_default();
+                    if !c.registry.contains(brain) {
+                        let e = ProtoError::new(
+                            ErrorCode::UnknownBrain,
+                            format!("no brain named {brain:?} is served here"),
+                        );
+                        reply_error(&query, &c.metrics, e).await;
+                    }
+                }
+                // Wildcard queries name no single brain: not ours to refuse.
+                Err(_) => {}
+            }
+        }
+    }));
+    Ok(tasks)
+}
