@@ -1,1 +1,368 @@
-//! topoq client library.
+//! topoq client: talk to a `topoq-server` over zenoh.
+//!
+//! ```no_run
+//! # async fn run() -> Result<(), topoq_client::Error> {
+//! use topoq_client::{Client, Done};
+//! let client = Client::connect("tcp/127.0.0.1:7447").await?;
+//! let brain = client.brain("default")?;
+//! let mut agent = brain.agent("robot-1").await?;
+//! let reply = agent.step(&[0.0; 8], None).await?;          // starts an episode
+//! let action = reply.action.unwrap();                       // [steering, speed]
+//! let reply = agent.step(&[0.1; 8], Some(-0.1)).await?;    // reward of the last action
+//! agent.end(&[0.2; 8], 10.0, Done::Terminated).await?;     // last reward, final sensors
+//! # let _ = (action, reply);
+//! agent.close().await?;
+//! client.close().await?;
+//! # Ok(()) }
+//! ```
+//!
+//! [`Agent::step`] keeps the episode and seq bookkeeping of the protocol
+//! and retries a request that got no answer with the same (episode, seq),
+//! which the daemon answers from its cache without learning twice.
+
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
+
+use topoq_proto::{
+    codec, keyexpr, AgentId, BrainId, ErrorReply, ProtoError, StepRequest, SuggestTarget,
+};
+use zenoh::bytes::Encoding;
+use zenoh::liveliness::LivelinessToken;
+use zenoh::query::QueryTarget;
+use zenoh::Session;
+
+pub use topoq_proto::{
+    ActionEvent, Done, ErrorCode, Info, Mode, Snapshot, StepReply, Suggestion, Version, Width,
+};
+
+/// Default time to wait for one answer.
+pub const DEFAULT_TIMEOUT: Duration = Duration::from_secs(2);
+/// Default number of attempts for a step (the first plus retries).
+pub const DEFAULT_ATTEMPTS: u32 = 3;
+
+/// Everything that can go wrong, typed.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// The daemon refused the request; `code` is the wire code.
+    #[error("server refused: {code}: {message}")]
+    Server { code: ErrorCode, message: String },
+    /// No answer after every attempt.
+    #[error("no answer from {key} after {attempts} attempt(s)")]
+    Timeout { key: String, attempts: u32 },
+    /// A zenoh failure (session, declaration, query).
+    #[error("zenoh: {0}")]
+    Zenoh(String),
+    /// An answer that is not the expected JSON.
+    #[error("bad answer: {0}")]
+    Decode(String),
+    /// The call does not fit the protocol (e.g. a reward with no episode).
+    #[error("{0}")]
+    Usage(String),
+}
+
+impl Error {
+    /// The server's error code, if the server refused.
+    pub fn code(&self) -> Option<ErrorCode> {
+        match self {
+            Error::Server { code, .. } => Some(*code),
+            _ => None,
+        }
+    }
+}
+
+impl From<ProtoError> for Error {
+    fn from(e: ProtoError) -> Self {
+        Error::Server {
+            code: e.code,
+            message: e.message,
+        }
+    }
+}
+
+fn zerr(e: impl std::fmt::Display) -> Error {
+    Error::Zenoh(e.to_string())
+}
+
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// A zenoh session to the topoq network.
+#[derive(Clone)]
+pub struct Client {
+    session: Session,
+    timeout: Duration,
+}
+
+/// A peer-mode config that connects to `endpoint`, with multicast
+/// scouting off and listening only on loopback.
+pub fn config_for(endpoint: &str) -> Result<zenoh::Config> {
+    let mut c = zenoh::Config::default();
+    let set = |c: &mut zenoh::Config, k: &str, v: &str| c.insert_json5(k, v).map_err(zerr);
+    set(&mut c, "mode", "\"peer\"")?;
+    set(&mut c, "scouting/multicast/enabled", "false")?;
+    set(&mut c, "listen/endpoints", "[\"tcp/127.0.0.1:0\"]")?;
+    let ep = serde_json::to_string(&[endpoint]).map_err(zerr)?;
+    set(&mut c, "connect/endpoints", &ep)?;
+    Ok(c)
+}
+
+impl Client {
+    /// Connects to a daemon or router at `endpoint`, e.g.
+    /// `tcp/127.0.0.1:7447`.
+    pub async fn connect(endpoint: &str) -> Result<Client> {
+        Self::with_config(config_for(endpoint)?).await
+    }
+
+    /// Opens a session from a full zenoh configuration (TLS, usrpwd, ...).
+    pub async fn with_config(config: zenoh::Config) -> Result<Client> {
+        let session = zenoh::open(config).await.map_err(zerr)?;
+        Ok(Client {
+            session,
+            timeout: DEFAULT_TIMEOUT,
+        })
+    }
+
+    /// Wraps an open session.
+    pub fn from_session(session: Session) -> Client {
+        Client {
+            session,
+            timeout: DEFAULT_TIMEOUT,
+        }
+    }
+
+    /// The per-request timeout for handles made from now on.
+    pub fn with_timeout(mut self, timeout: Duration) -> Client {
+        self.timeout = timeout;
+        self
+    }
+
+    /// A handle on a named brain (no network traffic).
+    pub fn brain(&self, name: &str) -> Result<Brain> {
+        let id = BrainId::new(name).map_err(|e| Error::Usage(e.to_string()))?;
+        Ok(Brain {
+            session: self.session.clone(),
+            id,
+            timeout: self.timeout,
+        })
+    }
+
+    pub fn session(&self) -> &Session {
+        &self.session
+    }
+
+    pub async fn close(self) -> Result<()> {
+        self.session.close().await.map_err(zerr)
+    }
+}
+
+/// A brain served by some daemon on the network.
+#[derive(Clone)]
+pub struct Brain {
+    session: Session,
+    id: BrainId,
+    timeout: Duration,
+}
+
+/// One query; `Ok(None)` when nobody answered in time. An `Ok` reply wins
+/// over errors; among errors, `unknown_brain` (from daemons that do not
+/// serve the brain) loses to any other.
+async fn query(
+    session: &Session,
+    key: &str,
+    payload: Option<Vec<u8>>,
+    timeout: Duration,
+) -> Result<Option<Vec<u8>>> {
+    let mut get = session
+        .get(key)
+        .target(QueryTarget::BestMatching)
+        .timeout(timeout);
+    if let Some(p) = payload {
+        get = get.payload(p).encoding(Encoding::APPLICATION_JSON);
+    }
+    let replies = get.await.map_err(zerr)?;
+    let mut error: Option<ProtoError> = None;
+    while let Ok(reply) = replies.recv_async().await {
+        match reply.result() {
+            Ok(sample) => return Ok(Some(sample.payload().to_bytes().into_owned())),
+            Err(e) => {
+                let bytes = e.payload().to_bytes();
+                let pe = match serde_json::from_slice::<ErrorReply>(&bytes) {
+                    Ok(r) => ProtoError::from(r),
+                    Err(_) => ProtoError::new(
+                        ErrorCode::Internal,
+                        String::from_utf8_lossy(&bytes).into_owned(),
+                    ),
+                };
+                let replace = match &error {
+                    None => true,
+                    Some(old) => old.code == ErrorCode::UnknownBrain,
+                };
+                if replace {
+                    error = Some(pe);
+                }
+            }
+        }
+    }
+    match error {
+        Some(e) => Err(e.into()),
+        None => Ok(None),
+    }
+}
+
+fn decode<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<T> {
+    serde_json::from_slice(bytes).map_err(|e| Error::Decode(e.to_string()))
+}
+
+impl Brain {
+    pub fn id(&self) -> &BrainId {
+        &self.id
+    }
+
+    async fn get<T: serde::de::DeserializeOwned>(&self, key: String) -> Result<T> {
+        match query(&self.session, &key, None, self.timeout).await? {
+            Some(b) => decode(&b),
+            None => Err(Error::Timeout { key, attempts: 1 }),
+        }
+    }
+
+    /// Configuration and counters (`topoq/v1/<brain>/info`).
+    pub async fn info(&self) -> Result<Info> {
+        self.get(keyexpr::info(&self.id)).await
+    }
+
+    /// The Q-map snapshot (`topoq/v1/<brain>/maps`).
+    pub async fn maps(&self) -> Result<Snapshot> {
+        self.get(keyexpr::maps(&self.id)).await
+    }
+
+    /// Publishes a suggestion for one agent (`Some`) or every agent
+    /// (`None`). Fire and forget: the daemon validates it and counts
+    /// refused ones in `/metrics`.
+    pub async fn suggest(&self, agent: Option<&str>, s: &Suggestion) -> Result<()> {
+        let target = match agent {
+            Some(a) => SuggestTarget::Agent(AgentId::new(a).map_err(|e| Error::Usage(e.to_string()))?),
+            None => SuggestTarget::All,
+        };
+        let body = codec::encode(s)?;
+        self.session
+            .put(keyexpr::suggest(&self.id, &target), body)
+            .encoding(Encoding::APPLICATION_JSON)
+            .await
+            .map_err(zerr)
+    }
+
+    /// An agent of this brain; declares its liveliness token.
+    pub async fn agent(&self, id: &str) -> Result<Agent> {
+        let id = AgentId::new(id).map_err(|e| Error::Usage(e.to_string()))?;
+        let token = self
+            .session
+            .liveliness()
+            .declare_token(keyexpr::agent_token(&self.id, &id))
+            .await
+            .map_err(zerr)?;
+        // Episode ids start from the clock so that a restarted robot never
+        // reuses the id of the episode the daemon still holds for it.
+        let first = SystemTime::now()
+            .duration_since(UNIX_EPOCH)
+            .map(|d| d.as_nanos() as u64)
+            .unwrap_or(1);
+        Ok(Agent {
+            key: keyexpr::step(&self.id, &id),
+            brain: self.clone(),
+            id,
+            _token: token,
+            next_episode: first,
+            current: None,
+            mode: Mode::Learn,
+            attempts: DEFAULT_ATTEMPTS,
+        })
+    }
+}
+
+/// One robot's view: its episodes and steps.
+pub struct Agent {
+    brain: Brain,
+    id: AgentId,
+    key: String,
+    _token: LivelinessToken,
+    next_episode: u64,
+    /// (episode, seq of the last answered request).
+    current: Option<(u64, u64)>,
+    mode: Mode,
+    attempts: u32,
+}
+
+impl Agent {
+    pub fn id(&self) -> &AgentId {
+        &self.id
+    }
+
+    /// `Mode::Greedy` acts with T = 0 and learns nothing (evaluation).
+    pub fn set_mode(&mut self, mode: Mode) {
+        self.mode = mode;
+    }
+
+    /// How many times a step is sent before giving up (at least 1).
+    pub fn set_attempts(&mut self, attempts: u32) {
+        self.attempts = attempts.max(1);
+    }
+
+    /// The episode in progress and the seq of its last answered step.
+    pub fn position(&self) -> Option<(u64, u64)> {
+        self.current
+    }
+
+    /// One step. `reward: None` starts a new episode (abandoning one in
+    /// progress); `Some(r)` is the reward of the previous action.
+    pub async fn step(&mut self, sensors: &[f64], reward: Option<f64>) -> Result<StepReply> {
+        let req = match (reward, self.current) {
+            (None, _) => {
+                let e = self.next_episode;
+                self.next_episode = e.wrapping_add(1);
+                StepRequest::start(e, sensors.to_vec())
+            }
+            (Some(r), Some((e, seq))) => StepRequest::next(e, seq + 1, sensors.to_vec(), r),
+            (Some(_), None) => {
+                return Err(Error::Usage(
+                    "no episode in progress: start one with reward None".into(),
+                ))
+            }
+        };
+        self.send(req).await
+    }
+
+    /// Ends the episode with the last reward and the final sensors.
+    pub async fn end(&mut self, sensors: &[f64], reward: f64, done: Done) -> Result<StepReply> {
+        let Some((e, seq)) = self.current else {
+            return Err(Error::Usage("no episode in progress".into()));
+        };
+        let mut req = StepRequest::next(e, seq + 1, sensors.to_vec(), reward);
+        req.done = Some(done);
+        let reply = self.send(req).await?;
+        self.current = None;
+        Ok(reply)
+    }
+
+    async fn send(&mut self, mut req: StepRequest) -> Result<StepReply> {
+        req.mode = self.mode;
+        let body = codec::encode(&req)?;
+        for _ in 0..self.attempts {
+            // Same bytes every time: a retry is the same (episode, seq).
+            if let Some(b) =
+                query(&self.brain.session, &self.key, Some(body.clone()), self.brain.timeout)
+                    .await?
+            {
+                let reply: StepReply = decode(&b)?;
+                self.current = Some((req.episode, req.seq));
+                return Ok(reply);
+            }
+        }
+        Err(Error::Timeout {
+            key: self.key.clone(),
+            attempts: self.attempts,
+        })
+    }
+
+    /// Undeclares the liveliness token (the daemon drops the session).
+    pub async fn close(self) -> Result<()> {
+        self._token.undeclare().await.map_err(zerr)
+    }
+}

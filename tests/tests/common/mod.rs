@@ -1,0 +1,114 @@
+//! Shared helpers: a daemon on a free loopback port, a client, raw queries.
+#![allow(dead_code)]
+
+use std::future::IntoFuture;
+use std::path::PathBuf;
+use std::time::Duration;
+
+use tokio::io::{AsyncReadExt, AsyncWriteExt};
+use topoq_client::Client;
+use topoq_proto::{ErrorReply, Limits};
+use topoq_server::daemon::{self, Daemon, Options};
+
+/// Generous: only there so a broken test fails instead of hanging.
+pub const HANG: Duration = Duration::from_secs(60);
+
+pub async fn t<F: IntoFuture>(f: F) -> F::Output {
+    tokio::time::timeout(HANG, f.into_future()).await.expect("timed out")
+}
+
+pub fn free_port() -> u16 {
+    let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    l.local_addr().unwrap().port()
+}
+
+pub struct Setup {
+    pub limits: Limits,
+    pub state_dir: Option<PathBuf>,
+    pub http_token: Option<String>,
+}
+
+impl Default for Setup {
+    fn default() -> Self {
+        Setup {
+            limits: Limits::default(),
+            state_dir: None,
+            http_token: None,
+        }
+    }
+}
+
+/// A daemon listening on a free loopback port, HTTP on 127.0.0.1:0.
+pub async fn daemon(s: Setup) -> (Daemon, String) {
+    let ep = format!("tcp/127.0.0.1:{}", free_port());
+    let d = t(daemon::start(Options {
+        listen: vec![ep.clone()],
+        http: Some("127.0.0.1:0".parse().unwrap()),
+        state_dir: s.state_dir,
+        http_token: s.http_token,
+        limits: s.limits,
+        ..Options::default()
+    }))
+    .await
+    .expect("daemon starts");
+    (d, ep)
+}
+
+/// A client connected to `ep`, after declarations had time to propagate.
+pub async fn client(ep: &str) -> Client {
+    let c = t(Client::connect(ep)).await.expect("client connects");
+    tokio::time::sleep(Duration::from_secs(1)).await;
+    c
+}
+
+/// One raw query: the reply bytes, or the error reply.
+pub async fn raw(c: &Client, key: &str, body: Vec<u8>) -> Result<Vec<u8>, ErrorReply> {
+    let replies = t(c
+        .session()
+        .get(key)
+        .payload(body)
+        .timeout(Duration::from_secs(5)))
+    .await
+    .unwrap();
+    let mut err = None;
+    while let Ok(r) = t(replies.recv_async()).await {
+        match r.result() {
+            Ok(s) => return Ok(s.payload().to_bytes().into_owned()),
+            Err(e) => {
+                err = Some(serde_json::from_slice(&e.payload().to_bytes()).expect("error JSON"))
+            }
+        }
+    }
+    Err(err.expect("some reply"))
+}
+
+/// A tiny HTTP/1.1 client: (status, body).
+pub async fn http(addr: std::net::SocketAddr, method: &str, path: &str, auth: Option<&str>) -> (u16, Vec<u8>) {
+    let mut s = t(tokio::net::TcpStream::connect(addr)).await.unwrap();
+    let auth = auth.map(|a| format!("Authorization: Bearer {a}\r\n")).unwrap_or_default();
+    let req = format!("{method} {path} HTTP/1.1\r\nHost: x\r\n{auth}Content-Length: 0\r\nConnection: close\r\n\r\n");
+    t(s.write_all(req.as_bytes())).await.unwrap();
+    let mut buf = Vec::new();
+    t(s.read_to_end(&mut buf)).await.unwrap();
+    let head_end = buf.windows(4).position(|w| w == b"\r\n\r\n").expect("headers") + 4;
+    let head = String::from_utf8_lossy(&buf[..head_end]).to_string();
+    let status: u16 = head.split(' ').nth(1).unwrap().parse().unwrap();
+    let mut body = buf[head_end..].to_vec();
+    if head.to_ascii_lowercase().contains("transfer-encoding: chunked") {
+        body = dechunk(&body);
+    }
+    (status, body)
+}
+
+fn dechunk(mut b: &[u8]) -> Vec<u8> {
+    let mut out = Vec::new();
+    loop {
+        let nl = b.windows(2).position(|w| w == b"\r\n").unwrap();
+        let n = usize::from_str_radix(std::str::from_utf8(&b[..nl]).unwrap().trim(), 16).unwrap();
+        if n == 0 {
+            return out;
+        }
+        out.extend_from_slice(&b[nl + 2..nl + 2 + n]);
+        b = &b[nl + 2 + n + 2..];
+    }
+}

@@ -1,0 +1,278 @@
+//! The daemon over real zenoh sessions on loopback: learning, safe
+//! retries, every refused input leaving the brain unchanged, HTTP, and
+//! persistence across restarts.
+
+mod common;
+
+use std::time::Duration;
+
+use common::{client, daemon, http, raw, t, Setup};
+use topoq_client::{Done, ErrorCode, Mode};
+use topoq_proto::{codec, ErrorReply, Limits, Snapshot, StepReply, StepRequest};
+
+fn sensors(i: usize) -> Vec<f64> {
+    (0..8).map(|k| ((i * 7 + k) % 10) as f64 / 10.0).collect()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn learning_episodes_retry_and_action_events() {
+    let (d, ep) = daemon(Setup::default()).await;
+    let c = client(&ep).await;
+    let brain = c.brain("default").unwrap();
+    let events = t(c.session().declare_subscriber("topoq/v1/default/action/*"))
+        .await
+        .unwrap();
+    let mut agent = t(brain.agent("robot-1")).await.unwrap();
+    tokio::time::sleep(Duration::from_secs(1)).await;
+
+    let mut steps = 0;
+    for ep_i in 0..3 {
+        let r = t(agent.step(&sensors(0), None)).await.unwrap();
+        assert_eq!(r.seq, 0);
+        assert_eq!(r.action.as_ref().unwrap().len(), 2);
+        steps += 1;
+        for i in 1..10 {
+            let r = t(agent.step(&sensors(i), Some(-0.1))).await.unwrap();
+            assert_eq!(r.seq, i as u64);
+            steps += 1;
+        }
+        let done = if ep_i == 0 { Done::Truncated } else { Done::Terminated };
+        let r = t(agent.end(&sensors(10), 1.0, done)).await.unwrap();
+        assert!(r.action.is_none() && r.cell.is_none());
+        steps += 1;
+    }
+    let info = t(brain.info()).await.unwrap();
+    assert_eq!(info.episodes, 3);
+    assert_eq!(info.sensor_dim, 8);
+    assert!(info.learner_steps > 0, "{info:?}");
+
+    // Greedy steps learn nothing.
+    let before = info.learner_steps;
+    agent.set_mode(Mode::Greedy);
+    t(agent.step(&sensors(0), None)).await.unwrap();
+    t(agent.step(&sensors(1), Some(0.0))).await.unwrap();
+    assert_eq!(t(brain.info()).await.unwrap().learner_steps, before);
+    steps += 2;
+
+    // A retry (same episode and seq) returns the identical reply and
+    // learns nothing.
+    let b = d.registry.get("default").unwrap();
+    let key = "topoq/v1/default/step/robot-2";
+    let first = raw(&c, key, codec::encode(&StepRequest::start(5, sensors(1))).unwrap())
+        .await
+        .unwrap();
+    let req = codec::encode(&StepRequest::next(5, 1, sensors(2), 0.5)).unwrap();
+    let a = raw(&c, key, req.clone()).await.unwrap();
+    let doc = b.document();
+    let again = raw(&c, key, req).await.unwrap();
+    assert_eq!(a, again);
+    assert_eq!(b.document(), doc, "a retry must not change the brain");
+    let r: StepReply = serde_json::from_slice(&a).unwrap();
+    assert_eq!(r.learner_steps, b.info().learner_steps);
+    assert_ne!(first, a);
+    steps += 2;
+
+    // One ActionEvent per fresh step (ends included), none for the retry.
+    let mut n = 0;
+    while n < steps {
+        let s = t(events.recv_async()).await.unwrap();
+        let ev: topoq_client::ActionEvent = serde_json::from_slice(&s.payload().to_bytes()).unwrap();
+        assert!(ev.agent == "robot-1" || ev.agent == "robot-2");
+        n += 1;
+    }
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    assert!(events.try_recv().unwrap().is_none(), "no event for the retry");
+
+    t(agent.close()).await.unwrap();
+    drop(events);
+    t(c.close()).await.unwrap();
+    t(d.shutdown()).await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn bad_inputs_get_their_code_and_change_nothing() {
+    let limits = Limits {
+        max_agents_per_brain: 2,
+        max_payload_bytes: 4096,
+        ..Limits::default()
+    };
+    let (d, ep) = daemon(Setup {
+        limits,
+        ..Setup::default()
+    })
+    .await;
+    let c = client(&ep).await;
+    let key = "topoq/v1/default/step/r1";
+    let enc = |r: &StepRequest| codec::encode(r).unwrap();
+    raw(&c, key, enc(&StepRequest::start(1, sensors(0)))).await.unwrap();
+    raw(&c, key, enc(&StepRequest::next(1, 1, sensors(1), 0.0))).await.unwrap();
+    raw(&c, "topoq/v1/default/step/r2", enc(&StepRequest::start(1, sensors(0))))
+        .await
+        .unwrap();
+
+    let b = d.registry.get("default").unwrap().clone();
+    let doc = b.document();
+    let maps = raw(&c, "topoq/v1/default/maps", vec![]).await.unwrap();
+    let snap: Snapshot = serde_json::from_slice(&maps).unwrap();
+    assert_eq!(snap.neurons.len(), 64);
+
+    let nonfinite = br#"{"v":1,"episode":1,"seq":2,"sensors":[1e999,0,0,0,0,0,0,0],"reward":0}"#;
+    let cases: Vec<(&str, &str, Vec<u8>, ErrorCode)> = vec![
+        ("malformed", key, b"{not json".to_vec(), ErrorCode::Malformed),
+        ("empty", key, vec![], ErrorCode::Malformed),
+        ("dimension", key, enc(&StepRequest::next(1, 2, vec![0.0; 3], 0.0)), ErrorCode::BadDimension),
+        ("non-finite", key, nonfinite.to_vec(), ErrorCode::NonFinite),
+        ("stale", key, enc(&StepRequest::next(1, 0, sensors(1), 0.0)), ErrorCode::StaleSeq),
+        ("gap", key, enc(&StepRequest::next(1, 3, sensors(1), 0.0)), ErrorCode::StaleSeq),
+        ("oversized", key, vec![b' '; 5000], ErrorCode::TooLarge),
+        (
+            "unknown brain",
+            "topoq/v1/nobrain/step/r1",
+            enc(&StepRequest::start(1, sensors(0))),
+            ErrorCode::UnknownBrain,
+        ),
+        ("agents", "topoq/v1/default/step/r3", enc(&StepRequest::start(1, sensors(0))), ErrorCode::Limit),
+    ];
+    for (name, k, body, code) in cases {
+        let e: ErrorReply = raw(&c, k, body).await.expect_err(name);
+        assert_eq!(e.error.code, code, "{name}: {}", e.error.message);
+        assert!(b.document() == doc, "{name} changed the brain");
+        assert_eq!(d.metrics.errors(code) > 0, true);
+    }
+    assert_eq!(raw(&c, "topoq/v1/default/maps", vec![]).await.unwrap(), maps);
+    assert_eq!(b.agents(), 2);
+    // The sequence is intact: seq 2 still goes through.
+    raw(&c, key, enc(&StepRequest::next(1, 2, sensors(2), 0.0))).await.unwrap();
+    // The typed client surfaces codes too.
+    let err = t(c.brain("nobrain").unwrap().info()).await.unwrap_err();
+    assert!(matches!(err, topoq_client::Error::Timeout { .. }), "{err}");
+
+    t(c.close()).await.unwrap();
+    t(d.shutdown()).await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn http_endpoints_and_consistent_snapshots_under_a_writer() {
+    let (d, ep) = daemon(Setup {
+        http_token: Some("s3cret".into()),
+        state_dir: Some(tempfile::tempdir().unwrap().keep()),
+        ..Setup::default()
+    })
+    .await;
+    let addr = d.http_addr.unwrap();
+    let c = client(&ep).await;
+
+    // A writer keeps learning while snapshots are read.
+    let brain = c.brain("default").unwrap();
+    let writer = tokio::spawn(async move {
+        let mut a = brain.agent("w").await.unwrap();
+        for e in 0..6 {
+            a.step(&sensors(e), None).await.unwrap();
+            for i in 1..15 {
+                a.step(&sensors(i + e), Some(0.1)).await.unwrap();
+            }
+            a.end(&sensors(0), 1.0, Done::Terminated).await.unwrap();
+        }
+        a.close().await.unwrap();
+    });
+    let mut last = 0;
+    for _ in 0..8 {
+        let (st, body) = http(addr, "GET", "/maps", None).await;
+        assert_eq!(st, 200);
+        let s: Snapshot = serde_json::from_slice(&body).unwrap();
+        assert!(s.learner_steps >= last);
+        last = s.learner_steps;
+        assert_eq!(s.neurons.len(), 64);
+        for n in &s.neurons {
+            let q = n.q_flat(&s.cells()).unwrap();
+            assert_eq!(q.len(), 21 * 21);
+            assert!(q.iter().all(|x| x.is_finite()));
+        }
+    }
+    t(writer).await.unwrap();
+
+    let (st, body) = http(addr, "GET", "/health", None).await;
+    assert_eq!((st, body.as_slice()), (200, &br#"{"status":"ok"}"#[..]));
+    let (st, body) = http(addr, "GET", "/brains", None).await;
+    let v: serde_json::Value = serde_json::from_slice(&body).unwrap();
+    assert_eq!(st, 200);
+    assert_eq!(v["brains"][0]["brain"], "default");
+    assert_eq!(v["brains"][0]["episodes"], 6);
+    let (st, body) = http(addr, "GET", "/brains/default/maps/3", None).await;
+    assert_eq!(st, 200);
+    let n: serde_json::Value = serde_json::from_slice(&body).unwrap();
+    assert_eq!(n["id"], 3);
+    assert_eq!(n["q"].as_array().unwrap().len(), 21);
+    let (st, png) = http(addr, "GET", "/brains/default/maps/3.png", None).await;
+    assert_eq!(st, 200);
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    assert_eq!(http(addr, "GET", "/brains/default/maps/64", None).await.0, 404);
+    assert_eq!(http(addr, "GET", "/brains/nope/maps", None).await.0, 404);
+    let (st, body) = http(addr, "GET", "/brains/default/stats", None).await;
+    let v: serde_json::Value = serde_json::from_slice(&body).unwrap();
+    assert_eq!(st, 200);
+    assert_eq!(v["window"], 6);
+    assert_eq!(v["success_rate"], 1.0);
+    assert_eq!(v["mean_steps"], 15.0);
+    let (st, body) = http(addr, "GET", "/metrics", None).await;
+    let text = String::from_utf8(body).unwrap();
+    assert_eq!(st, 200);
+    assert!(text.contains("topoq_steps_total 96"), "{text}");
+    assert!(text.contains("topoq_episodes_total 6"), "{text}");
+    assert!(text.contains("topoq_errors_total{code=\"stale_seq\"} 0"));
+
+    assert_eq!(http(addr, "POST", "/brains/default/checkpoint", None).await.0, 401);
+    assert_eq!(http(addr, "POST", "/brains/default/checkpoint", Some("bad")).await.0, 401);
+    assert_eq!(http(addr, "POST", "/brains/default/checkpoint", Some("s3cret")).await.0, 200);
+    assert_eq!(http(addr, "POST", "/brains/default/reset", Some("s3cret")).await.0, 200);
+    assert_eq!(t(c.brain("default").unwrap().info()).await.unwrap().episodes, 0);
+
+    t(c.close()).await.unwrap();
+    t(d.shutdown()).await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn restart_loads_the_same_maps_and_a_corrupt_file_stops_the_start() {
+    let dir = tempfile::tempdir().unwrap();
+    let setup = || Setup {
+        state_dir: Some(dir.path().to_path_buf()),
+        ..Setup::default()
+    };
+    let (d, ep) = daemon(setup()).await;
+    let c = client(&ep).await;
+    let mut a = t(c.brain("default").unwrap().agent("r")).await.unwrap();
+    for _ in 0..2 {
+        t(a.step(&sensors(0), None)).await.unwrap();
+        for i in 1..6 {
+            t(a.step(&sensors(i), Some(0.0))).await.unwrap();
+        }
+        t(a.end(&sensors(6), 1.0, Done::Terminated)).await.unwrap();
+    }
+    t(a.close()).await.unwrap();
+    t(c.close()).await.unwrap();
+    let doc = d.registry.get("default").unwrap().document();
+    let snap = d.registry.get("default").unwrap().snapshot().unwrap();
+    t(d.shutdown()).await.unwrap();
+
+    let (d, _) = daemon(setup()).await;
+    let b = d.registry.get("default").unwrap();
+    assert_eq!(b.document(), doc);
+    assert_eq!(b.snapshot().unwrap(), snap);
+    assert_eq!(b.info().episodes, 2);
+    t(d.shutdown()).await.unwrap();
+
+    let bad = dir.path().join("broken.brain.json");
+    std::fs::write(&bad, b"{\"version\": 1, \"learner\": 42}").unwrap();
+    let before = std::fs::read(dir.path().join("default.brain.json")).unwrap();
+    let err = t(topoq_server::daemon::start(topoq_server::daemon::Options {
+        state_dir: Some(dir.path().to_path_buf()),
+        ..Default::default()
+    }))
+    .await
+    .err()
+    .expect("a corrupt file stops the start");
+    let msg = format!("{err:#}");
+    assert!(msg.contains("broken.brain.json") && msg.contains("refusing to start"), "{msg}");
+    assert_eq!(std::fs::read(&bad).unwrap(), b"{\"version\": 1, \"learner\": 42}");
+    assert_eq!(std::fs::read(dir.path().join("default.brain.json")).unwrap(), before);
+}
