@@ -238,7 +238,9 @@ impl Brain {
     /// refused ones in `/metrics`.
     pub async fn suggest(&self, agent: Option<&str>, s: &Suggestion) -> Result<()> {
         let target = match agent {
-            Some(a) => SuggestTarget::Agent(AgentId::new(a).map_err(|e| Error::Usage(e.to_string()))?),
+            Some(a) => {
+                SuggestTarget::Agent(AgentId::new(a).map_err(|e| Error::Usage(e.to_string()))?)
+            }
             None => SuggestTarget::All,
         };
         let body = codec::encode(s)?;
@@ -346,9 +348,13 @@ impl Agent {
         let body = codec::encode(&req)?;
         for _ in 0..self.attempts {
             // Same bytes every time: a retry is the same (episode, seq).
-            if let Some(b) =
-                query(&self.brain.session, &self.key, Some(body.clone()), self.brain.timeout)
-                    .await?
+            if let Some(b) = query(
+                &self.brain.session,
+                &self.key,
+                Some(body.clone()),
+                self.brain.timeout,
+            )
+            .await?
             {
                 let reply: StepReply = decode(&b)?;
                 self.current = Some((req.episode, req.seq));

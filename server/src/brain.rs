@@ -13,7 +13,7 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use serde::Serialize;
 use topoq_proto::{
     AgentId, Axis, BrainId, Done, ErrorCode, Info, Limits, NeuronSnapshot, ProtoError, Snapshot,
-    StepRequest, Suggestion, SuggestTarget, Version,
+    StepRequest, SuggestTarget, Suggestion, Version,
 };
 
 use crate::learn::config::{LearnerConfig, Method as LearnMethod};

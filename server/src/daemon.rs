@@ -163,8 +163,8 @@ pub async fn start(o: Options) -> anyhow::Result<Daemon> {
         metrics: metrics.clone(),
     };
     let mut tasks = zenoh_io::serve(&session, ctx).await?;
-    let lid = Id::new(format!("topoq-server-{}", std::process::id()))
-        .map_err(|e| anyhow!("{e}"))?;
+    let lid =
+        Id::new(format!("topoq-server-{}", std::process::id())).map_err(|e| anyhow!("{e}"))?;
     let token = session
         .liveliness()
         .declare_token(keyexpr::learner_token(&lid))
@@ -263,13 +263,14 @@ pub async fn shutdown_signal() {
     let ctrl_c = tokio::signal::ctrl_c();
     #[cfg(unix)]
     {
-        let mut term = match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
-            Ok(s) => s,
-            Err(_) => {
-                let _ = ctrl_c.await;
-                return;
-            }
-        };
+        let mut term =
+            match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+                Ok(s) => s,
+                Err(_) => {
+                    let _ = ctrl_c.await;
+                    return;
+                }
+            };
         tokio::select! {
             _ = ctrl_c => {},
             _ = term.recv() => {},

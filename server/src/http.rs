@@ -137,7 +137,11 @@ pub fn heatmap(q: &[f64], cells: &[usize]) -> Result<Vec<u8>, String> {
         let i0 = (x / CELL_PX) as usize;
         let i1 = (ny - 1 - y / CELL_PX) as usize;
         let t = ((q[i0 * ny as usize + i1] - lo) / span).clamp(0.0, 1.0);
-        image::Rgb([(255.0 * t) as u8, (64.0 * (1.0 - (2.0 * t - 1.0).abs())) as u8, (255.0 * (1.0 - t)) as u8])
+        image::Rgb([
+            (255.0 * t) as u8,
+            (64.0 * (1.0 - (2.0 * t - 1.0).abs())) as u8,
+            (255.0 * (1.0 - t)) as u8,
+        ])
     });
     let mut out = Cursor::new(Vec::new());
     img.write_to(&mut out, image::ImageFormat::Png)
@@ -185,7 +189,10 @@ async fn checkpoint(
     authorize(&st, &headers)?;
     let b = brain(&st, &name)?.clone();
     let p = st.persister.clone().ok_or_else(|| {
-        HttpError(StatusCode::CONFLICT, "the daemon runs without a state directory".into())
+        HttpError(
+            StatusCode::CONFLICT,
+            "the daemon runs without a state directory".into(),
+        )
     })?;
     let path = tokio::task::spawn_blocking(move || p.save(&b))
         .await

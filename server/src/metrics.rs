@@ -90,34 +90,84 @@ impl Metrics {
         let mut counter = |name: &str, help: &str, v: u64| {
             let _ = writeln!(o, "# HELP {name} {help}\n# TYPE {name} counter\n{name} {v}");
         };
-        counter("topoq_steps_total", "Step requests answered (retries excluded).", self.steps.load(Relaxed));
-        counter("topoq_retries_total", "Retried step requests answered from the cache.", self.retries.load(Relaxed));
-        counter("topoq_episodes_total", "Episodes ended through the step protocol.", self.episodes.load(Relaxed));
-        counter("topoq_field_iterations_total", "Neural field relaxation iterations.", self.iterations.load(Relaxed));
-        counter("topoq_suggestions_applied_total", "Suggestions accepted.", self.suggestions_applied.load(Relaxed));
-        counter("topoq_suggestions_rejected_total", "Suggestions refused as invalid.", self.suggestions_rejected.load(Relaxed));
-        counter("topoq_checkpoints_total", "Brain files written.", self.saves.load(Relaxed));
-        counter("topoq_checkpoint_errors_total", "Brain file writes that failed.", self.save_errors.load(Relaxed));
-        let _ = writeln!(o, "# HELP topoq_errors_total Error replies by code.\n# TYPE topoq_errors_total counter");
+        counter(
+            "topoq_steps_total",
+            "Step requests answered (retries excluded).",
+            self.steps.load(Relaxed),
+        );
+        counter(
+            "topoq_retries_total",
+            "Retried step requests answered from the cache.",
+            self.retries.load(Relaxed),
+        );
+        counter(
+            "topoq_episodes_total",
+            "Episodes ended through the step protocol.",
+            self.episodes.load(Relaxed),
+        );
+        counter(
+            "topoq_field_iterations_total",
+            "Neural field relaxation iterations.",
+            self.iterations.load(Relaxed),
+        );
+        counter(
+            "topoq_suggestions_applied_total",
+            "Suggestions accepted.",
+            self.suggestions_applied.load(Relaxed),
+        );
+        counter(
+            "topoq_suggestions_rejected_total",
+            "Suggestions refused as invalid.",
+            self.suggestions_rejected.load(Relaxed),
+        );
+        counter(
+            "topoq_checkpoints_total",
+            "Brain files written.",
+            self.saves.load(Relaxed),
+        );
+        counter(
+            "topoq_checkpoint_errors_total",
+            "Brain file writes that failed.",
+            self.save_errors.load(Relaxed),
+        );
+        let _ = writeln!(
+            o,
+            "# HELP topoq_errors_total Error replies by code.\n# TYPE topoq_errors_total counter"
+        );
         for c in ErrorCode::ALL {
             let _ = writeln!(o, "topoq_errors_total{{code=\"{c}\"}} {}", self.errors(c));
         }
         let _ = writeln!(o, "# HELP topoq_step_latency_seconds Time to answer a step, in the daemon.\n# TYPE topoq_step_latency_seconds histogram");
         for (b, le) in self.latency_buckets.iter().zip(LATENCY_BUCKETS) {
-            let _ = writeln!(o, "topoq_step_latency_seconds_bucket{{le=\"{le}\"}} {}", b.load(Relaxed));
+            let _ = writeln!(
+                o,
+                "topoq_step_latency_seconds_bucket{{le=\"{le}\"}} {}",
+                b.load(Relaxed)
+            );
         }
         let n = self.latency_count.load(Relaxed);
         let _ = writeln!(o, "topoq_step_latency_seconds_bucket{{le=\"+Inf\"}} {n}");
-        let _ = writeln!(o, "topoq_step_latency_seconds_sum {}", self.latency_sum_ns.load(Relaxed) as f64 * 1e-9);
+        let _ = writeln!(
+            o,
+            "topoq_step_latency_seconds_sum {}",
+            self.latency_sum_ns.load(Relaxed) as f64 * 1e-9
+        );
         let _ = writeln!(o, "topoq_step_latency_seconds_count {n}");
-        let _ = writeln!(o, "# HELP topoq_agents Agents with a session, per brain.\n# TYPE topoq_agents gauge");
+        let _ = writeln!(
+            o,
+            "# HELP topoq_agents Agents with a session, per brain.\n# TYPE topoq_agents gauge"
+        );
         for b in registry.brains() {
             let _ = writeln!(o, "topoq_agents{{brain=\"{}\"}} {}", b.id, b.agents());
         }
         let _ = writeln!(o, "# HELP topoq_learner_steps Learning updates, per brain.\n# TYPE topoq_learner_steps gauge");
         for b in registry.brains() {
             let i = b.info();
-            let _ = writeln!(o, "topoq_learner_steps{{brain=\"{}\"}} {}", b.id, i.learner_steps);
+            let _ = writeln!(
+                o,
+                "topoq_learner_steps{{brain=\"{}\"}} {}",
+                b.id, i.learner_steps
+            );
         }
         o
     }

@@ -190,10 +190,22 @@ mod tests {
         let mut sess = AgentSession::default();
         let a = step(&mut l, &mut sess, true, &StepRequest::start(7, s(0.1))).unwrap();
         assert!(a.fresh && a.reply.action.is_some());
-        let b = step(&mut l, &mut sess, false, &StepRequest::next(7, 1, s(0.2), 1.0)).unwrap();
+        let b = step(
+            &mut l,
+            &mut sess,
+            false,
+            &StepRequest::next(7, 1, s(0.2), 1.0),
+        )
+        .unwrap();
         let steps = l.counters().learner_steps;
         assert_eq!(b.reply.learner_steps, steps);
-        let again = step(&mut l, &mut sess, false, &StepRequest::next(7, 1, s(0.2), 1.0)).unwrap();
+        let again = step(
+            &mut l,
+            &mut sess,
+            false,
+            &StepRequest::next(7, 1, s(0.2), 1.0),
+        )
+        .unwrap();
         assert!(!again.fresh);
         assert_eq!(again.reply, b.reply);
         assert_eq!(l.counters().learner_steps, steps);
@@ -204,7 +216,12 @@ mod tests {
         assert!(e.reply.action.is_none() && e.reply.cell.is_none());
         assert_eq!(l.counters().episodes, 1);
         // After the end only a new episode (or the retry) is accepted.
-        let err = step(&mut l, &mut sess, false, &StepRequest::next(7, 3, s(0.3), 0.0));
+        let err = step(
+            &mut l,
+            &mut sess,
+            false,
+            &StepRequest::next(7, 3, s(0.3), 0.0),
+        );
         assert_eq!(err.unwrap_err().code, ErrorCode::StaleSeq);
         assert!(!step(&mut l, &mut sess, false, &end).unwrap().fresh);
         step(&mut l, &mut sess, false, &StepRequest::start(8, s(0.3))).unwrap();
@@ -215,17 +232,45 @@ mod tests {
         let mut l = learner();
         let mut sess = AgentSession::default();
         step(&mut l, &mut sess, true, &StepRequest::start(1, s(0.1))).unwrap();
-        step(&mut l, &mut sess, false, &StepRequest::next(1, 1, s(0.1), 0.0)).unwrap();
+        step(
+            &mut l,
+            &mut sess,
+            false,
+            &StepRequest::next(1, 1, s(0.1), 0.0),
+        )
+        .unwrap();
         let code = |l: &mut AnyLearner, sess: &mut AgentSession, r: StepRequest| {
             step(l, sess, false, &r).unwrap_err().code
         };
         use ErrorCode::*;
-        assert_eq!(code(&mut l, &mut sess, StepRequest::next(1, 0, s(0.1), 0.0)), StaleSeq);
-        assert_eq!(code(&mut l, &mut sess, StepRequest::next(1, 3, s(0.1), 0.0)), StaleSeq);
-        assert_eq!(code(&mut l, &mut sess, StepRequest::next(1, 2, vec![0.0; 3], 0.0)), BadDimension);
-        assert_eq!(code(&mut l, &mut sess, StepRequest::next(1, 2, s(f64::NAN), 0.0)), NonFinite);
-        assert_eq!(code(&mut l, &mut sess, StepRequest::next(1, 2, s(1e12), 0.0)), NonFinite);
-        assert_eq!(code(&mut l, &mut sess, StepRequest::next(2, 1, s(0.1), 0.0)), StaleSeq);
+        assert_eq!(
+            code(&mut l, &mut sess, StepRequest::next(1, 0, s(0.1), 0.0)),
+            StaleSeq
+        );
+        assert_eq!(
+            code(&mut l, &mut sess, StepRequest::next(1, 3, s(0.1), 0.0)),
+            StaleSeq
+        );
+        assert_eq!(
+            code(
+                &mut l,
+                &mut sess,
+                StepRequest::next(1, 2, vec![0.0; 3], 0.0)
+            ),
+            BadDimension
+        );
+        assert_eq!(
+            code(&mut l, &mut sess, StepRequest::next(1, 2, s(f64::NAN), 0.0)),
+            NonFinite
+        );
+        assert_eq!(
+            code(&mut l, &mut sess, StepRequest::next(1, 2, s(1e12), 0.0)),
+            NonFinite
+        );
+        assert_eq!(
+            code(&mut l, &mut sess, StepRequest::next(2, 1, s(0.1), 0.0)),
+            StaleSeq
+        );
         let mut r = StepRequest::start(2, s(0.1));
         r.reward = Some(1.0);
         assert_eq!(code(&mut l, &mut sess, r), Malformed);
@@ -233,6 +278,12 @@ mod tests {
         r.reward = None;
         assert_eq!(code(&mut l, &mut sess, r), Malformed);
         assert_eq!((sess.episode, sess.last_seq), (1, 1));
-        step(&mut l, &mut sess, false, &StepRequest::next(1, 2, s(0.1), 0.0)).unwrap();
+        step(
+            &mut l,
+            &mut sess,
+            false,
+            &StepRequest::next(1, 2, s(0.1), 0.0),
+        )
+        .unwrap();
     }
 }

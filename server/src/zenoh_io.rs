@@ -12,9 +12,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use tokio::task::JoinHandle;
-use topoq_proto::{
-    codec, keyexpr, ActionEvent, ErrorCode, ErrorReply, Key, ProtoError,
-};
+use topoq_proto::{codec, keyexpr, ActionEvent, ErrorCode, ErrorReply, Key, ProtoError};
 use zenoh::bytes::Encoding;
 use zenoh::query::Query;
 use zenoh::sample::SampleKind;
@@ -38,7 +36,11 @@ async fn reply_error(query: &Query, metrics: &Metrics, e: ProtoError) {
     metrics.error(e.code);
     tracing::debug!(key = %query.key_expr(), code = %e.code, "refused: {}", e.message);
     let body = serde_json::to_vec(&ErrorReply::from(e)).unwrap_or_default();
-    if let Err(err) = query.reply_err(body).encoding(Encoding::APPLICATION_JSON).await {
+    if let Err(err) = query
+        .reply_err(body)
+        .encoding(Encoding::APPLICATION_JSON)
+        .await
+    {
         tracing::warn!("cannot send error reply: {err}");
     }
 }
@@ -87,7 +89,11 @@ async fn handle_step(session: &Session, ctx: &Ctx, brain: &Brain, query: Query) 
                 let ev = ActionEvent::from_reply(agent.clone(), &out.reply);
                 if let Ok(b) = codec::encode(&ev) {
                     let key = keyexpr::action(&brain.id, &agent);
-                    if let Err(e) = session.put(key, b).encoding(Encoding::APPLICATION_JSON).await {
+                    if let Err(e) = session
+                        .put(key, b)
+                        .encoding(Encoding::APPLICATION_JSON)
+                        .await
+                    {
                         tracing::warn!("cannot publish action event: {e}");
                     }
                 }
@@ -194,19 +200,16 @@ pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Vec<JoinHandle
     let c = ctx.clone();
     tasks.push(tokio::spawn(async move {
         while let Ok(query) = q.recv_async().await {
-            match Key::parse(query.key_expr().as_str()) {
-                Ok(k) => {
-                    let brain = k.brain().map(|b| b.as_str()).unwrap_or_default();
-                    if !c.registry.contains(brain) {
-                        let e = ProtoError::new(
-                            ErrorCode::UnknownBrain,
-                            format!("no brain named {brain:?} is served here"),
-                        );
-                        reply_error(&query, &c.metrics, e).await;
-                    }
+            // Wildcard queries name no single brain: not ours to refuse.
+            if let Ok(k) = Key::parse(query.key_expr().as_str()) {
+                let brain = k.brain().map(|b| b.as_str()).unwrap_or_default();
+                if !c.registry.contains(brain) {
+                    let e = ProtoError::new(
+                        ErrorCode::UnknownBrain,
+                        format!("no brain named {brain:?} is served here"),
+                    );
+                    reply_error(&query, &c.metrics, e).await;
                 }
-                // Wildcard queries name no single brain: not ours to refuse.
-                Err(_) => {}
             }
         }
     }));

@@ -36,7 +36,11 @@ async fn learning_episodes_retry_and_action_events() {
             assert_eq!(r.seq, i as u64);
             steps += 1;
         }
-        let done = if ep_i == 0 { Done::Truncated } else { Done::Terminated };
+        let done = if ep_i == 0 {
+            Done::Truncated
+        } else {
+            Done::Terminated
+        };
         let r = t(agent.end(&sensors(10), 1.0, done)).await.unwrap();
         assert!(r.action.is_none() && r.cell.is_none());
         steps += 1;
@@ -58,9 +62,13 @@ async fn learning_episodes_retry_and_action_events() {
     // learns nothing.
     let b = d.registry.get("default").unwrap();
     let key = "topoq/v1/default/step/robot-2";
-    let first = raw(&c, key, codec::encode(&StepRequest::start(5, sensors(1))).unwrap())
-        .await
-        .unwrap();
+    let first = raw(
+        &c,
+        key,
+        codec::encode(&StepRequest::start(5, sensors(1))).unwrap(),
+    )
+    .await
+    .unwrap();
     let req = codec::encode(&StepRequest::next(5, 1, sensors(2), 0.5)).unwrap();
     let a = raw(&c, key, req.clone()).await.unwrap();
     let doc = b.document();
@@ -76,12 +84,16 @@ async fn learning_episodes_retry_and_action_events() {
     let mut n = 0;
     while n < steps {
         let s = t(events.recv_async()).await.unwrap();
-        let ev: topoq_client::ActionEvent = serde_json::from_slice(&s.payload().to_bytes()).unwrap();
+        let ev: topoq_client::ActionEvent =
+            serde_json::from_slice(&s.payload().to_bytes()).unwrap();
         assert!(ev.agent == "robot-1" || ev.agent == "robot-2");
         n += 1;
     }
     tokio::time::sleep(Duration::from_millis(300)).await;
-    assert!(events.try_recv().unwrap().is_none(), "no event for the retry");
+    assert!(
+        events.try_recv().unwrap().is_none(),
+        "no event for the retry"
+    );
 
     t(agent.close()).await.unwrap();
     drop(events);
@@ -104,11 +116,19 @@ async fn bad_inputs_get_their_code_and_change_nothing() {
     let c = client(&ep).await;
     let key = "topoq/v1/default/step/r1";
     let enc = |r: &StepRequest| codec::encode(r).unwrap();
-    raw(&c, key, enc(&StepRequest::start(1, sensors(0)))).await.unwrap();
-    raw(&c, key, enc(&StepRequest::next(1, 1, sensors(1), 0.0))).await.unwrap();
-    raw(&c, "topoq/v1/default/step/r2", enc(&StepRequest::start(1, sensors(0))))
+    raw(&c, key, enc(&StepRequest::start(1, sensors(0))))
         .await
         .unwrap();
+    raw(&c, key, enc(&StepRequest::next(1, 1, sensors(1), 0.0)))
+        .await
+        .unwrap();
+    raw(
+        &c,
+        "topoq/v1/default/step/r2",
+        enc(&StepRequest::start(1, sensors(0))),
+    )
+    .await
+    .unwrap();
 
     let b = d.registry.get("default").unwrap().clone();
     let doc = b.document();
@@ -118,12 +138,32 @@ async fn bad_inputs_get_their_code_and_change_nothing() {
 
     let nonfinite = br#"{"v":1,"episode":1,"seq":2,"sensors":[1e999,0,0,0,0,0,0,0],"reward":0}"#;
     let cases: Vec<(&str, &str, Vec<u8>, ErrorCode)> = vec![
-        ("malformed", key, b"{not json".to_vec(), ErrorCode::Malformed),
+        (
+            "malformed",
+            key,
+            b"{not json".to_vec(),
+            ErrorCode::Malformed,
+        ),
         ("empty", key, vec![], ErrorCode::Malformed),
-        ("dimension", key, enc(&StepRequest::next(1, 2, vec![0.0; 3], 0.0)), ErrorCode::BadDimension),
+        (
+            "dimension",
+            key,
+            enc(&StepRequest::next(1, 2, vec![0.0; 3], 0.0)),
+            ErrorCode::BadDimension,
+        ),
         ("non-finite", key, nonfinite.to_vec(), ErrorCode::NonFinite),
-        ("stale", key, enc(&StepRequest::next(1, 0, sensors(1), 0.0)), ErrorCode::StaleSeq),
-        ("gap", key, enc(&StepRequest::next(1, 3, sensors(1), 0.0)), ErrorCode::StaleSeq),
+        (
+            "stale",
+            key,
+            enc(&StepRequest::next(1, 0, sensors(1), 0.0)),
+            ErrorCode::StaleSeq,
+        ),
+        (
+            "gap",
+            key,
+            enc(&StepRequest::next(1, 3, sensors(1), 0.0)),
+            ErrorCode::StaleSeq,
+        ),
         ("oversized", key, vec![b' '; 5000], ErrorCode::TooLarge),
         (
             "unknown brain",
@@ -131,18 +171,28 @@ async fn bad_inputs_get_their_code_and_change_nothing() {
             enc(&StepRequest::start(1, sensors(0))),
             ErrorCode::UnknownBrain,
         ),
-        ("agents", "topoq/v1/default/step/r3", enc(&StepRequest::start(1, sensors(0))), ErrorCode::Limit),
+        (
+            "agents",
+            "topoq/v1/default/step/r3",
+            enc(&StepRequest::start(1, sensors(0))),
+            ErrorCode::Limit,
+        ),
     ];
     for (name, k, body, code) in cases {
         let e: ErrorReply = raw(&c, k, body).await.expect_err(name);
         assert_eq!(e.error.code, code, "{name}: {}", e.error.message);
         assert!(b.document() == doc, "{name} changed the brain");
-        assert_eq!(d.metrics.errors(code) > 0, true);
+        assert!(d.metrics.errors(code) > 0, "{name} not counted");
     }
-    assert_eq!(raw(&c, "topoq/v1/default/maps", vec![]).await.unwrap(), maps);
+    assert_eq!(
+        raw(&c, "topoq/v1/default/maps", vec![]).await.unwrap(),
+        maps
+    );
     assert_eq!(b.agents(), 2);
     // The sequence is intact: seq 2 still goes through.
-    raw(&c, key, enc(&StepRequest::next(1, 2, sensors(2), 0.0))).await.unwrap();
+    raw(&c, key, enc(&StepRequest::next(1, 2, sensors(2), 0.0)))
+        .await
+        .unwrap();
     // The typed client surfaces codes too.
     let err = t(c.brain("nobrain").unwrap().info()).await.unwrap_err();
     assert!(matches!(err, topoq_client::Error::Timeout { .. }), "{err}");
@@ -206,7 +256,10 @@ async fn http_endpoints_and_consistent_snapshots_under_a_writer() {
     let (st, png) = http(addr, "GET", "/brains/default/maps/3.png", None).await;
     assert_eq!(st, 200);
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
-    assert_eq!(http(addr, "GET", "/brains/default/maps/64", None).await.0, 404);
+    assert_eq!(
+        http(addr, "GET", "/brains/default/maps/64", None).await.0,
+        404
+    );
     assert_eq!(http(addr, "GET", "/brains/nope/maps", None).await.0, 404);
     let (st, body) = http(addr, "GET", "/brains/default/stats", None).await;
     let v: serde_json::Value = serde_json::from_slice(&body).unwrap();
@@ -221,11 +274,37 @@ async fn http_endpoints_and_consistent_snapshots_under_a_writer() {
     assert!(text.contains("topoq_episodes_total 6"), "{text}");
     assert!(text.contains("topoq_errors_total{code=\"stale_seq\"} 0"));
 
-    assert_eq!(http(addr, "POST", "/brains/default/checkpoint", None).await.0, 401);
-    assert_eq!(http(addr, "POST", "/brains/default/checkpoint", Some("bad")).await.0, 401);
-    assert_eq!(http(addr, "POST", "/brains/default/checkpoint", Some("s3cret")).await.0, 200);
-    assert_eq!(http(addr, "POST", "/brains/default/reset", Some("s3cret")).await.0, 200);
-    assert_eq!(t(c.brain("default").unwrap().info()).await.unwrap().episodes, 0);
+    assert_eq!(
+        http(addr, "POST", "/brains/default/checkpoint", None)
+            .await
+            .0,
+        401
+    );
+    assert_eq!(
+        http(addr, "POST", "/brains/default/checkpoint", Some("bad"))
+            .await
+            .0,
+        401
+    );
+    assert_eq!(
+        http(addr, "POST", "/brains/default/checkpoint", Some("s3cret"))
+            .await
+            .0,
+        200
+    );
+    assert_eq!(
+        http(addr, "POST", "/brains/default/reset", Some("s3cret"))
+            .await
+            .0,
+        200
+    );
+    assert_eq!(
+        t(c.brain("default").unwrap().info())
+            .await
+            .unwrap()
+            .episodes,
+        0
+    );
 
     t(c.close()).await.unwrap();
     t(d.shutdown()).await.unwrap();
@@ -272,7 +351,16 @@ async fn restart_loads_the_same_maps_and_a_corrupt_file_stops_the_start() {
     .err()
     .expect("a corrupt file stops the start");
     let msg = format!("{err:#}");
-    assert!(msg.contains("broken.brain.json") && msg.contains("refusing to start"), "{msg}");
-    assert_eq!(std::fs::read(&bad).unwrap(), b"{\"version\": 1, \"learner\": 42}");
-    assert_eq!(std::fs::read(dir.path().join("default.brain.json")).unwrap(), before);
+    assert!(
+        msg.contains("broken.brain.json") && msg.contains("refusing to start"),
+        "{msg}"
+    );
+    assert_eq!(
+        std::fs::read(&bad).unwrap(),
+        b"{\"version\": 1, \"learner\": 42}"
+    );
+    assert_eq!(
+        std::fs::read(dir.path().join("default.brain.json")).unwrap(),
+        before
+    );
 }

@@ -14,7 +14,9 @@ use topoq_server::daemon::{self, Daemon, Options};
 pub const HANG: Duration = Duration::from_secs(60);
 
 pub async fn t<F: IntoFuture>(f: F) -> F::Output {
-    tokio::time::timeout(HANG, f.into_future()).await.expect("timed out")
+    tokio::time::timeout(HANG, f.into_future())
+        .await
+        .expect("timed out")
 }
 
 pub fn free_port() -> u16 {
@@ -22,20 +24,11 @@ pub fn free_port() -> u16 {
     l.local_addr().unwrap().port()
 }
 
+#[derive(Default)]
 pub struct Setup {
     pub limits: Limits,
     pub state_dir: Option<PathBuf>,
     pub http_token: Option<String>,
-}
-
-impl Default for Setup {
-    fn default() -> Self {
-        Setup {
-            limits: Limits::default(),
-            state_dir: None,
-            http_token: None,
-        }
-    }
 }
 
 /// A daemon listening on a free loopback port, HTTP on 127.0.0.1:0.
@@ -83,18 +76,32 @@ pub async fn raw(c: &Client, key: &str, body: Vec<u8>) -> Result<Vec<u8>, ErrorR
 }
 
 /// A tiny HTTP/1.1 client: (status, body).
-pub async fn http(addr: std::net::SocketAddr, method: &str, path: &str, auth: Option<&str>) -> (u16, Vec<u8>) {
+pub async fn http(
+    addr: std::net::SocketAddr,
+    method: &str,
+    path: &str,
+    auth: Option<&str>,
+) -> (u16, Vec<u8>) {
     let mut s = t(tokio::net::TcpStream::connect(addr)).await.unwrap();
-    let auth = auth.map(|a| format!("Authorization: Bearer {a}\r\n")).unwrap_or_default();
+    let auth = auth
+        .map(|a| format!("Authorization: Bearer {a}\r\n"))
+        .unwrap_or_default();
     let req = format!("{method} {path} HTTP/1.1\r\nHost: x\r\n{auth}Content-Length: 0\r\nConnection: close\r\n\r\n");
     t(s.write_all(req.as_bytes())).await.unwrap();
     let mut buf = Vec::new();
     t(s.read_to_end(&mut buf)).await.unwrap();
-    let head_end = buf.windows(4).position(|w| w == b"\r\n\r\n").expect("headers") + 4;
+    let head_end = buf
+        .windows(4)
+        .position(|w| w == b"\r\n\r\n")
+        .expect("headers")
+        + 4;
     let head = String::from_utf8_lossy(&buf[..head_end]).to_string();
     let status: u16 = head.split(' ').nth(1).unwrap().parse().unwrap();
     let mut body = buf[head_end..].to_vec();
-    if head.to_ascii_lowercase().contains("transfer-encoding: chunked") {
+    if head
+        .to_ascii_lowercase()
+        .contains("transfer-encoding: chunked")
+    {
         body = dechunk(&body);
     }
     (status, body)
