@@ -213,3 +213,114 @@ async fn reset(
     tracing::warn!(brain = %name, "brain reset over HTTP");
     Ok(Json(json!({ "brain": name, "reset": true })).into_response())
 }
+
+#[cfg(test)]
+mod tests {
+    use axum::body::Body;
+    use axum::http::Request;
+    use http_body_util::BodyExt;
+    use tower::ServiceExt;
+
+    use super::*;
+    use crate::learn::config::LearnerConfig;
+    use crate::learn::learner::AnyLearner;
+
+    fn app(token: Option<&str>) -> Router {
+        let limits = topoq_proto::Limits::default();
+        let mut reg = Registry::new(limits);
+        let l = AnyLearner::new(LearnerConfig::default()).unwrap();
+        reg.insert(Brain::new(
+            topoq_proto::BrainId::default_brain(),
+            l,
+            &limits,
+        ))
+        .unwrap();
+        router(AppState {
+            registry: Arc::new(reg),
+            metrics: Arc::default(),
+            token: token.map(str::to_owned),
+            persister: None,
+        })
+    }
+
+    async fn call(
+        app: Router,
+        method: &str,
+        uri: &str,
+        auth: Option<&str>,
+    ) -> (StatusCode, Vec<u8>) {
+        let mut req = Request::builder().method(method).uri(uri);
+        if let Some(a) = auth {
+            req = req.header("authorization", format!("Bearer {a}"));
+        }
+        let res = app.oneshot(req.body(Body::empty()).unwrap()).await.unwrap();
+        let status = res.status();
+        let body = res.into_body().collect().await.unwrap().to_bytes().to_vec();
+        (status, body)
+    }
+
+    #[tokio::test]
+    async fn routes() {
+        assert_eq!(
+            call(app(None), "GET", "/health", None).await.0,
+            StatusCode::OK
+        );
+        let (st, body) = call(app(None), "GET", "/maps", None).await;
+        assert_eq!(st, StatusCode::OK);
+        let s: topoq_proto::Snapshot = serde_json::from_slice(&body).unwrap();
+        assert_eq!((s.sensor_dim, s.neurons.len(), s.axes.len()), (8, 64, 2));
+        let (st, png) = call(app(None), "GET", "/brains/default/maps/0.png", None).await;
+        assert_eq!(st, StatusCode::OK);
+        let img = image::load_from_memory(&png).unwrap();
+        assert_eq!((img.width(), img.height()), (21 * CELL_PX, 21 * CELL_PX));
+        for uri in [
+            "/brains/x/maps",
+            "/brains/default/maps/x",
+            "/brains/default/maps/99.png",
+        ] {
+            assert_eq!(
+                call(app(None), "GET", uri, None).await.0,
+                StatusCode::NOT_FOUND,
+                "{uri}"
+            );
+        }
+        let (st, body) = call(app(None), "GET", "/metrics", None).await;
+        assert_eq!(st, StatusCode::OK);
+        assert!(String::from_utf8(body)
+            .unwrap()
+            .contains("topoq_agents{brain=\"default\"} 0"));
+    }
+
+    #[tokio::test]
+    async fn mutating_endpoints_need_the_token() {
+        let reset = "/brains/default/reset";
+        assert_eq!(
+            call(app(None), "POST", reset, Some("t")).await.0,
+            StatusCode::FORBIDDEN
+        );
+        assert_eq!(
+            call(app(Some("t")), "POST", reset, None).await.0,
+            StatusCode::UNAUTHORIZED
+        );
+        assert_eq!(
+            call(app(Some("t")), "POST", reset, Some("u")).await.0,
+            StatusCode::UNAUTHORIZED
+        );
+        assert_eq!(
+            call(app(Some("t")), "POST", reset, Some("t")).await.0,
+            StatusCode::OK
+        );
+        // No state directory: nothing to checkpoint to.
+        let cp = "/brains/default/checkpoint";
+        assert_eq!(
+            call(app(Some("t")), "POST", cp, Some("t")).await.0,
+            StatusCode::CONFLICT
+        );
+    }
+
+    #[test]
+    fn heatmap_needs_two_axes() {
+        assert!(heatmap(&[0.0; 3], &[3]).is_err());
+        assert!(heatmap(&[0.0, 1.0, 2.0, 3.0], &[2, 2]).is_ok());
+    }
+}

@@ -1,0 +1,72 @@
+//! User/password authentication with the example configuration shipped in
+//! server/config/: a robot with the wrong password is refused, one with the
+//! right password is served.
+
+mod common;
+
+use common::{free_port, t};
+use topoq_client::Client;
+use topoq_server::daemon::{self, Options};
+
+fn robot_config(ep: &str, user: Option<(&str, &str)>) -> zenoh::Config {
+    let mut c = zenoh::Config::default();
+    c.insert_json5("mode", "\"client\"").unwrap();
+    c.insert_json5("scouting/multicast/enabled", "false")
+        .unwrap();
+    c.insert_json5("connect/endpoints", &serde_json::to_string(&[ep]).unwrap())
+        .unwrap();
+    if let Some((u, p)) = user {
+        c.insert_json5(
+            "transport/auth/usrpwd/user",
+            &serde_json::to_string(u).unwrap(),
+        )
+        .unwrap();
+        c.insert_json5(
+            "transport/auth/usrpwd/password",
+            &serde_json::to_string(p).unwrap(),
+        )
+        .unwrap();
+    }
+    c
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn usrpwd_refuses_a_wrong_password_and_serves_the_right_one() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let text = std::fs::read_to_string(root.join("server/config/usrpwd.json5")).unwrap();
+    let dict = root.join("server/config/credentials.txt");
+    let text = text.replace(
+        "\"server/config/credentials.txt\"",
+        &serde_json::to_string(&dict.to_string_lossy()).unwrap(),
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("usrpwd.json5");
+    std::fs::write(&cfg, text).unwrap();
+    let ep = format!("tcp/127.0.0.1:{}", free_port());
+    let d = t(daemon::start(Options {
+        listen: vec![ep.clone()],
+        zenoh_config: Some(cfg),
+        ..Options::default()
+    }))
+    .await
+    .unwrap();
+
+    let wrong = t(Client::with_config(robot_config(
+        &ep,
+        Some(("robot", "nope")),
+    )))
+    .await;
+    assert!(wrong.is_err(), "a wrong password must be refused");
+
+    let c = t(Client::with_config(robot_config(
+        &ep,
+        Some(("robot", "change-me-robot")),
+    )))
+    .await
+    .expect("the right password is accepted");
+    tokio::time::sleep(std::time::Duration::from_secs(1)).await;
+    let info = t(c.brain("default").unwrap().info()).await.unwrap();
+    assert_eq!(info.brain, "default");
+    t(c.close()).await.unwrap();
+    t(d.shutdown()).await.unwrap();
+}
