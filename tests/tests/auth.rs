@@ -57,6 +57,8 @@ async fn usrpwd_refuses_a_wrong_password_and_serves_the_right_one() {
     )))
     .await;
     assert!(wrong.is_err(), "a wrong password must be refused");
+    let anonymous = t(Client::with_config(robot_config(&ep, None))).await;
+    assert!(anonymous.is_err(), "no credentials must be refused");
 
     let c = t(Client::with_config(robot_config(
         &ep,
