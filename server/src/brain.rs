@@ -9,6 +9,7 @@
 use std::collections::{BTreeMap, HashMap, VecDeque};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
+use std::time::{Duration, Instant};
 
 use serde::Serialize;
 use topoq_proto::{
@@ -36,6 +37,8 @@ pub struct EpisodeRecord {
 struct State {
     learner: AnyLearner,
     agents: HashMap<AgentId, AgentSession>,
+    /// When each agent last sent a request that was answered.
+    seen: HashMap<AgentId, Instant>,
     recent: VecDeque<EpisodeRecord>,
 }
 
@@ -88,6 +91,7 @@ impl Brain {
             state: Mutex::new(State {
                 learner,
                 agents: HashMap::new(),
+                seen: HashMap::new(),
                 recent: VecDeque::new(),
             }),
             max_agents: limits.max_agents_per_brain,
@@ -110,6 +114,7 @@ impl Brain {
         let State {
             learner,
             agents,
+            seen,
             recent,
         } = &mut *st;
         let out = match agents.get_mut(agent) {
@@ -127,6 +132,7 @@ impl Brain {
                 out
             }
         };
+        seen.insert(agent.clone(), Instant::now());
         if out.fresh && req.mode == topoq_proto::Mode::Learn {
             self.dirty.store(true, Ordering::Release);
         }
@@ -270,6 +276,7 @@ impl Brain {
         let mut st = self.lock();
         st.learner = fresh;
         st.agents.clear();
+        st.seen.clear();
         st.recent.clear();
         self.dirty.store(true, Ordering::Release);
         Ok(())
@@ -281,7 +288,25 @@ impl Brain {
 
     /// Drops an agent's session (its liveliness token went away).
     pub fn remove_agent(&self, agent: &AgentId) -> bool {
-        self.lock().agents.remove(agent).is_some()
+        let mut st = self.lock();
+        st.seen.remove(agent);
+        st.agents.remove(agent).is_some()
+    }
+
+    /// Drops the sessions of agents silent for longer than `idle` at
+    /// `now`; returns how many went.
+    pub fn drop_idle(&self, now: Instant, idle: Duration) -> usize {
+        let mut st = self.lock();
+        let State { agents, seen, .. } = &mut *st;
+        let before = agents.len();
+        seen.retain(|id, t| {
+            let keep = now.saturating_duration_since(*t) <= idle;
+            if !keep {
+                agents.remove(id);
+            }
+            keep
+        });
+        before - agents.len()
     }
 
     pub fn stats(&self) -> Stats {
@@ -355,5 +380,30 @@ impl Registry {
 
     pub fn contains(&self, id: &str) -> bool {
         self.brains.contains_key(id)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn idle_agents_are_dropped_and_limits_hold() {
+        let limits = Limits {
+            max_agents_per_brain: 1,
+            ..Limits::default()
+        };
+        let l = AnyLearner::new(LearnerConfig::default()).unwrap();
+        let b = Brain::new(BrainId::default_brain(), l, &limits);
+        let a = AgentId::new("a").unwrap();
+        let req = StepRequest::start(1, vec![0.5; 8]);
+        b.step(&a, &req).unwrap();
+        let e = b.step(&AgentId::new("b").unwrap(), &req).unwrap_err();
+        assert_eq!(e.code, ErrorCode::Limit);
+        let idle = Duration::from_secs(600);
+        assert_eq!(b.drop_idle(Instant::now(), idle), 0);
+        assert_eq!(b.drop_idle(Instant::now() + idle * 2, idle), 1);
+        assert_eq!(b.agents(), 0);
+        b.step(&AgentId::new("b").unwrap(), &req).unwrap();
     }
 }

@@ -5,6 +5,7 @@
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::sync::Arc;
+use std::time::Duration;
 
 use anyhow::{anyhow, bail, Context};
 use tokio::sync::oneshot;
@@ -42,7 +43,7 @@ impl std::str::FromStr for BrainSpec {
 /// Everything the daemon needs to start.
 #[derive(Debug, Clone, Default)]
 pub struct Options {
-    /// Zenoh listen endpoints (ignored parts of nothing: added to the config).
+    /// Zenoh listen endpoints, added to the configuration.
     pub listen: Vec<String>,
     pub connect: Vec<String>,
     /// Zenoh's own json5 configuration, used as is.
@@ -174,6 +175,21 @@ pub async fn start(o: Options) -> anyhow::Result<Daemon> {
         // Holds the learner token for the daemon's lifetime; aborted at shutdown.
         let _token = token;
         std::future::pending::<()>().await
+    }));
+
+    let reg = registry.clone();
+    tasks.push(tokio::spawn(async move {
+        let idle = reg.limits.idle_timeout;
+        let mut tick = tokio::time::interval(Duration::from_secs(10).min(idle));
+        loop {
+            tick.tick().await;
+            for b in reg.brains() {
+                let n = b.drop_idle(std::time::Instant::now(), idle);
+                if n > 0 {
+                    tracing::info!(brain = %b.id, agents = n, "idle agents dropped");
+                }
+            }
+        }
     }));
 
     let persister = o.state_dir.as_ref().map(|d| {

@@ -1,8 +1,8 @@
 //! The zenoh side of the daemon (SPEC.md section 5): per brain, queryables
 //! on `step/*`, `maps` and `info`, a subscriber on `suggest/*`, a liveliness
 //! subscriber on `agents/*`, and an ActionEvent put after each step. A
-//! daemon-wide queryable on `topoq/v1/*/step/*` answers `unknown_brain` for
-//! brains this daemon does not serve.
+//! daemon-wide queryables on `topoq/v1/*/step/*`, `*/maps` and `*/info`
+//! answer `unknown_brain` for brains this daemon does not serve.
 //!
 //! Per-brain queryables are declared `complete`, so a `BestMatching` query
 //! for a served brain goes to them; the catch-all stays silent for served
@@ -193,25 +193,27 @@ pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Vec<JoinHandle
         tracing::info!(brain = %id, "serving on {}", keyexpr::step_wildcard(&id));
     }
 
-    let q = session
-        .declare_queryable(format!("{}/*/step/*", keyexpr::PREFIX))
-        .await
-        .map_err(zerr)?;
-    let c = ctx.clone();
-    tasks.push(tokio::spawn(async move {
-        while let Ok(query) = q.recv_async().await {
-            // Wildcard queries name no single brain: not ours to refuse.
-            if let Ok(k) = Key::parse(query.key_expr().as_str()) {
-                let brain = k.brain().map(|b| b.as_str()).unwrap_or_default();
-                if !c.registry.contains(brain) {
-                    let e = ProtoError::new(
-                        ErrorCode::UnknownBrain,
-                        format!("no brain named {brain:?} is served here"),
-                    );
-                    reply_error(&query, &c.metrics, e).await;
+    for pattern in ["*/step/*", "*/maps", "*/info"] {
+        let q = session
+            .declare_queryable(format!("{}/{pattern}", keyexpr::PREFIX))
+            .await
+            .map_err(zerr)?;
+        let c = ctx.clone();
+        tasks.push(tokio::spawn(async move {
+            while let Ok(query) = q.recv_async().await {
+                // Wildcard queries name no single brain: not ours to refuse.
+                if let Ok(k) = Key::parse(query.key_expr().as_str()) {
+                    let brain = k.brain().map(|b| b.as_str()).unwrap_or_default();
+                    if !c.registry.contains(brain) {
+                        let e = ProtoError::new(
+                            ErrorCode::UnknownBrain,
+                            format!("no brain named {brain:?} is served here"),
+                        );
+                        reply_error(&query, &c.metrics, e).await;
+                    }
                 }
             }
-        }
-    }));
+        }));
+    }
     Ok(tasks)
 }

@@ -195,7 +195,14 @@ async fn bad_inputs_get_their_code_and_change_nothing() {
         .unwrap();
     // The typed client surfaces codes too.
     let err = t(c.brain("nobrain").unwrap().info()).await.unwrap_err();
-    assert!(matches!(err, topoq_client::Error::Timeout { .. }), "{err}");
+    assert_eq!(err.code(), Some(ErrorCode::UnknownBrain), "{err}");
+    let err = t(c.brain("nobrain").unwrap().maps()).await.unwrap_err();
+    assert_eq!(err.code(), Some(ErrorCode::UnknownBrain), "{err}");
+    // Served brains are never shadowed by the catch-all.
+    assert_eq!(
+        t(c.brain("default").unwrap().info()).await.unwrap().brain,
+        "default"
+    );
 
     t(c.close()).await.unwrap();
     t(d.shutdown()).await.unwrap();
