@@ -210,9 +210,10 @@ async fn bad_inputs_get_their_code_and_change_nothing() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn http_endpoints_and_consistent_snapshots_under_a_writer() {
+    let dir = tempfile::tempdir().unwrap();
     let (d, ep) = daemon(Setup {
         http_token: Some("s3cret".into()),
-        state_dir: Some(tempfile::tempdir().unwrap().keep()),
+        state_dir: Some(dir.path().to_path_buf()),
         ..Setup::default()
     })
     .await;
@@ -370,4 +371,72 @@ async fn restart_loads_the_same_maps_and_a_corrupt_file_stops_the_start() {
         std::fs::read(dir.path().join("default.brain.json")).unwrap(),
         before
     );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn two_agents_share_a_brain_and_suggestions_are_validated() {
+    let (d, ep) = daemon(Setup::default()).await;
+    let c = client(&ep).await;
+    let brain = c.brain("default").unwrap();
+    let run = |name: &'static str| {
+        let brain = brain.clone();
+        tokio::spawn(async move {
+            let mut a = brain.agent(name).await.unwrap();
+            for e in 0..3 {
+                a.step(&sensors(e), None).await.unwrap();
+                for i in 1..8 {
+                    a.step(&sensors(i), Some(0.0)).await.unwrap();
+                }
+                a.end(&sensors(9), 1.0, Done::Truncated).await.unwrap();
+            }
+            a
+        })
+    };
+    let (a, b) = (run("left"), run("right"));
+    let (a, b) = (t(a).await.unwrap(), t(b).await.unwrap());
+    assert_eq!(t(brain.info()).await.unwrap().episodes, 6);
+    assert_eq!(d.registry.get("default").unwrap().agents(), 2);
+
+    // A valid suggestion for every agent, one with a wrong dimension, and
+    // one for an agent without a session: one applied, two refused.
+    let good = topoq_client::Suggestion {
+        v: topoq_client::Version,
+        source: "test".into(),
+        center: vec![0.0, 2.0],
+        width: topoq_client::Width::Uniform(0.2),
+        gain: 1.0,
+        ttl_steps: 3,
+    };
+    let bad = topoq_client::Suggestion {
+        center: vec![0.0],
+        ..good.clone()
+    };
+    t(brain.suggest(None, &good)).await.unwrap();
+    t(brain.suggest(Some("left"), &bad)).await.unwrap();
+    t(brain.suggest(Some("nobody"), &good)).await.unwrap();
+    t(async {
+        while d.metrics.suggestions_rejected() < 2 {
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    })
+    .await;
+    let (_, body) = http(d.http_addr.unwrap(), "GET", "/metrics", None).await;
+    let text = String::from_utf8(body).unwrap();
+    assert!(text.contains("topoq_suggestions_applied_total 1"), "{text}");
+    assert!(
+        text.contains("topoq_suggestions_rejected_total 2"),
+        "{text}"
+    );
+
+    // An agent that leaves (token undeclared) loses its session.
+    t(a.close()).await.unwrap();
+    t(async {
+        while d.registry.get("default").unwrap().agents() > 1 {
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    })
+    .await;
+    t(b.close()).await.unwrap();
+    t(c.close()).await.unwrap();
+    t(d.shutdown()).await.unwrap();
 }
