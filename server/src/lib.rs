@@ -11,11 +11,16 @@
 //! - [`zenoh_io`]: queryables, subscribers and publications over zenoh.
 //! - [`http`]: the axum router (SPEC.md section 6).
 //! - [`daemon`]: start-up, wiring and graceful shutdown.
+//!
+//! The last three need the `service` feature (on by default).
 pub mod brain;
+#[cfg(feature = "service")]
 pub mod daemon;
+#[cfg(feature = "service")]
 pub mod http;
 pub mod learn;
 pub mod metrics;
 pub mod persist;
 pub mod session;
+#[cfg(feature = "service")]
 pub mod zenoh_io;
