@@ -10,6 +10,13 @@ use common::{client, daemon, http, raw, t, Setup};
 use topoq_client::{Done, ErrorCode, Mode};
 use topoq_proto::{codec, ErrorReply, Limits, Snapshot, StepReply, StepRequest};
 
+/// The default brain's state-map size (the docking defaults).
+fn neurons() -> usize {
+    topoq_server::learn::config::LearnerConfig::default()
+        .state_map
+        .neurons
+}
+
 fn sensors(i: usize) -> Vec<f64> {
     (0..8).map(|k| ((i * 7 + k) % 10) as f64 / 10.0).collect()
 }
@@ -134,7 +141,7 @@ async fn bad_inputs_get_their_code_and_change_nothing() {
     let doc = b.document();
     let maps = raw(&c, "topoq/v1/default/maps", vec![]).await.unwrap();
     let snap: Snapshot = serde_json::from_slice(&maps).unwrap();
-    assert_eq!(snap.neurons.len(), 64);
+    assert_eq!(snap.neurons.len(), neurons());
 
     let nonfinite = br#"{"v":1,"episode":1,"seq":2,"sensors":[1e999,0,0,0,0,0,0,0],"reward":0}"#;
     let cases: Vec<(&str, &str, Vec<u8>, ErrorCode)> = vec![
@@ -240,7 +247,7 @@ async fn http_endpoints_and_consistent_snapshots_under_a_writer() {
         let s: Snapshot = serde_json::from_slice(&body).unwrap();
         assert!(s.learner_steps >= last);
         last = s.learner_steps;
-        assert_eq!(s.neurons.len(), 64);
+        assert_eq!(s.neurons.len(), neurons());
         for n in &s.neurons {
             let q = n.q_flat(&s.cells()).unwrap();
             assert_eq!(q.len(), 21 * 21);
@@ -265,7 +272,14 @@ async fn http_endpoints_and_consistent_snapshots_under_a_writer() {
     assert_eq!(st, 200);
     assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
     assert_eq!(
-        http(addr, "GET", "/brains/default/maps/64", None).await.0,
+        http(
+            addr,
+            "GET",
+            &format!("/brains/default/maps/{}", neurons()),
+            None
+        )
+        .await
+        .0,
         404
     );
     assert_eq!(http(addr, "GET", "/brains/nope/maps", None).await.0, 404);
