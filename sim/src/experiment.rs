@@ -37,6 +37,67 @@ pub fn episode_seed(seed: u64, stream: u64, trial: u64) -> u64 {
     z ^ (z >> 31)
 }
 
+/// What drives the robot through an episode: the embedded learner
+/// ([`Embedded`]) or, with the `remote` feature, an agent of a brain served
+/// by a `topoq-server` daemon (`crate::remote::Remote`). The calls are the
+/// learner's, in the same order, so both give the same numbers for the same
+/// learner configuration.
+pub trait Policy {
+    /// One decision. `reward: None` starts a new episode; `Some(r)` is the
+    /// reward of the previous action. Returns the action in axis units.
+    fn step(
+        &mut self,
+        sensors: &[f64],
+        reward: Option<f64>,
+        mode: Mode,
+    ) -> anyhow::Result<Vec<f64>>;
+    /// Ends the episode with its last reward and the final sensors.
+    fn end(&mut self, sensors: &[f64], reward: f64, end: End) -> anyhow::Result<()>;
+    /// The exploration temperature T the next learning episode will use.
+    fn temperature(&self) -> f64;
+}
+
+/// The embedded learner as a [`Policy`]: a fresh [`AgentState`] every
+/// episode, as [`run_episode`] always did.
+pub struct Embedded<'a> {
+    pub learner: &'a mut AnyLearner,
+    agent: AgentState,
+}
+
+impl<'a> Embedded<'a> {
+    pub fn new(learner: &'a mut AnyLearner) -> Self {
+        Embedded {
+            learner,
+            agent: AgentState::default(),
+        }
+    }
+}
+
+impl Policy for Embedded<'_> {
+    fn step(
+        &mut self,
+        sensors: &[f64],
+        reward: Option<f64>,
+        mode: Mode,
+    ) -> anyhow::Result<Vec<f64>> {
+        if reward.is_none() {
+            self.agent = AgentState::default();
+        }
+        Ok(self
+            .learner
+            .step(&mut self.agent, sensors, reward, mode)?
+            .action)
+    }
+
+    fn end(&mut self, sensors: &[f64], reward: f64, end: End) -> anyhow::Result<()> {
+        Ok(self.learner.end(&mut self.agent, sensors, reward, end)?)
+    }
+
+    fn temperature(&self) -> f64 {
+        self.learner.temperature()
+    }
+}
+
 /// Runs one episode: the learner acts on each observation, learns from
 /// each reward (in [`Mode::Learn`]), and closes the episode on the
 /// terminal or truncated step. Returns the episode and the trajectory.
@@ -47,17 +108,27 @@ pub fn run_episode(
     start: Start,
     mode: Mode,
 ) -> anyhow::Result<(Episode, Vec<Pose>)> {
+    run_policy_episode(&mut Embedded::new(learner), env, env_seed, start, mode)
+}
+
+/// [`run_episode`] for any [`Policy`].
+pub fn run_policy_episode<P: Policy + ?Sized>(
+    policy: &mut P,
+    env: &mut DockingEnv,
+    env_seed: u64,
+    start: Start,
+    mode: Mode,
+) -> anyhow::Result<(Episode, Vec<Pose>)> {
     let temperature = match mode {
-        Mode::Learn => learner.temperature(),
+        Mode::Learn => policy.temperature(),
         Mode::Greedy => 0.0,
     };
-    let mut agent = AgentState::default();
     let mut x = env.reset(env_seed, start)?;
     let mut reward = None;
     let mut ret = 0.0;
     loop {
-        let decision = learner.step(&mut agent, x.as_slice(), reward, mode)?;
-        let step = env.step(&decision.action)?;
+        let action = policy.step(x.as_slice(), reward, mode)?;
+        let step = env.step(&action)?;
         ret += step.reward;
         if step.terminated || step.truncated {
             let end = if step.terminated {
@@ -65,7 +136,7 @@ pub fn run_episode(
             } else {
                 End::Truncated
             };
-            learner.end(&mut agent, step.observation.as_slice(), step.reward, end)?;
+            policy.end(step.observation.as_slice(), step.reward, end)?;
             let episode = Episode {
                 steps: step.info.steps,
                 ret,
@@ -96,11 +167,22 @@ pub fn evaluate(
     start: Start,
     episodes: u32,
 ) -> anyhow::Result<Evaluation> {
+    evaluate_policy(&mut Embedded::new(learner), env, seed, start, episodes)
+}
+
+/// [`evaluate`] for any [`Policy`].
+pub fn evaluate_policy<P: Policy + ?Sized>(
+    policy: &mut P,
+    env: &mut DockingEnv,
+    seed: u64,
+    start: Start,
+    episodes: u32,
+) -> anyhow::Result<Evaluation> {
     let stream = 100 + start as u64;
     let (mut docked, mut steps) = (0u32, 0u64);
     for i in 0..episodes {
-        let (e, _) = run_episode(
-            learner,
+        let (e, _) = run_policy_episode(
+            policy,
             env,
             episode_seed(seed, stream, i as u64),
             start,
@@ -144,16 +226,37 @@ pub fn train_run(
     seed: u64,
     trials: u32,
     eval_episodes: u32,
-    mut progress: impl FnMut(u32, &Episode),
+    progress: impl FnMut(u32, &Episode),
 ) -> anyhow::Result<(RunResult, AnyLearner)> {
     let mut lcfg = cfg.learner.clone();
     lcfg.seed = seed;
     let mut learner = AnyLearner::new(lcfg)?;
-    let mut env = DockingEnv::new(cfg.sim.clone())?;
+    let result = train_policy(
+        &mut Embedded::new(&mut learner),
+        &cfg.sim,
+        seed,
+        trials,
+        eval_episodes,
+        progress,
+    )?;
+    Ok((result, learner))
+}
+
+/// [`train_run`] for any [`Policy`], which must be fresh (untrained) and
+/// seeded with `seed` for the numbers to be those of [`train_run`].
+pub fn train_policy<P: Policy + ?Sized>(
+    policy: &mut P,
+    sim: &SimConfig,
+    seed: u64,
+    trials: u32,
+    eval_episodes: u32,
+    mut progress: impl FnMut(u32, &Episode),
+) -> anyhow::Result<RunResult> {
+    let mut env = DockingEnv::new(sim.clone())?;
     let mut episodes = Vec::with_capacity(trials as usize);
     for t in 0..trials {
-        let (e, _) = run_episode(
-            &mut learner,
+        let (e, _) = run_policy_episode(
+            policy,
             &mut env,
             episode_seed(seed, 1, t as u64),
             Start::Random,
@@ -162,13 +265,12 @@ pub fn train_run(
         progress(t, &e);
         episodes.push(e);
     }
-    let result = RunResult {
+    Ok(RunResult {
         seed,
         trials: episodes,
-        random: evaluate(&mut learner, &mut env, seed, Start::Random, eval_episodes)?,
-        a: evaluate(&mut learner, &mut env, seed, Start::A, eval_episodes)?,
-        b: evaluate(&mut learner, &mut env, seed, Start::B, eval_episodes)?,
-        c: evaluate(&mut learner, &mut env, seed, Start::C, eval_episodes)?,
-    };
-    Ok((result, learner))
+        random: evaluate_policy(policy, &mut env, seed, Start::Random, eval_episodes)?,
+        a: evaluate_policy(policy, &mut env, seed, Start::A, eval_episodes)?,
+        b: evaluate_policy(policy, &mut env, seed, Start::B, eval_episodes)?,
+        c: evaluate_policy(policy, &mut env, seed, Start::C, eval_episodes)?,
+    })
 }

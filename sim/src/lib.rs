@@ -15,6 +15,8 @@ pub mod env;
 pub mod experiment;
 pub mod geometry;
 pub mod plot;
+#[cfg(feature = "remote")]
+pub mod remote;
 pub mod report;
 pub mod reward;
 pub mod teacher;

@@ -2,6 +2,15 @@
 //! trained on the docking task with a progress bar, then evaluated
 //! greedily; writes `trials.csv`, `learning_curve.png` and
 //! `trajectories.png` and prints a summary table.
+//!
+//! With `--remote ENDPOINT --brain NAME` (a build with the `remote`
+//! feature) the learner is a brain of a running `topoq-server` daemon
+//! instead, driven through the client library; with the daemon's brain
+//! started from this run's learner configuration (`--brain
+//! NAME=CONFIG_FILE`, its `seed` equal to `--seed`, a fresh state
+//! directory) the numbers are the embedded run's. trials.csv's
+//! `explored_t` is then computed from the configuration's schedule and the
+//! number of finished learning episodes (the reply carries no T).
 
 use std::path::PathBuf;
 
@@ -9,9 +18,12 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use plotters::prelude::*;
 use topoq_server::learn::config::Method;
-use topoq_server::learn::learner::{AnyLearner, Mode};
+use topoq_server::learn::learner::Mode;
 
-use crate::experiment::{episode_seed, run_episode, train_run, Evaluation, RunResult};
+use crate::experiment::{
+    episode_seed, run_policy_episode, train_run, Embedded, Episode, Evaluation, ExperimentConfig,
+    Policy, RunResult,
+};
 use crate::plot::{draw_top_view, top_view_size, TopViewEpisode};
 use crate::report::{learning_curve_png, trials_csv};
 use crate::{DockingEnv, SimConfig, Start};
@@ -36,6 +48,28 @@ pub struct TrainArgs {
     /// Greedy evaluation episodes per start after training.
     #[arg(long, default_value_t = 50)]
     pub eval_episodes: u32,
+    /// Train against a running topoq-server daemon at this zenoh endpoint
+    /// (e.g. tcp/127.0.0.1:7447) instead of an embedded learner. Needs a
+    /// build with `--features remote`.
+    #[arg(long, value_name = "ENDPOINT")]
+    pub remote: Option<String>,
+    /// The daemon's brain to train (with --remote). It must start from
+    /// this run's learner configuration with seed = --seed, untrained.
+    #[arg(
+        long,
+        value_name = "NAME",
+        default_value = "default",
+        requires = "remote"
+    )]
+    pub brain: String,
+    /// The agent id on the remote brain (with --remote).
+    #[arg(
+        long,
+        value_name = "ID",
+        default_value = "topoq-sim",
+        requires = "remote"
+    )]
+    pub agent: String,
 }
 
 pub fn run(args: TrainArgs) -> anyhow::Result<()> {
@@ -51,43 +85,93 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
         .progress_chars("=> "),
     );
     let mut recent = std::collections::VecDeque::with_capacity(50);
-    let (result, mut learner) =
-        train_run(&cfg, args.seed, args.trials, args.eval_episodes, |_, e| {
-            if recent.len() == 50 {
-                recent.pop_front();
-            }
-            recent.push_back(e.docked);
-            let rate = recent.iter().filter(|d| **d).count() as f64 / recent.len() as f64;
-            bar.set_message(format!(
-                "success (last 50) {rate:.2}, T {:.3}",
-                e.temperature
-            ));
-            bar.inc(1);
-        })?;
-    bar.finish();
+    let progress = |_, e: &Episode| {
+        if recent.len() == 50 {
+            recent.pop_front();
+        }
+        recent.push_back(e.docked);
+        let rate = recent.iter().filter(|d| **d).count() as f64 / recent.len() as f64;
+        bar.set_message(format!(
+            "success (last 50) {rate:.2}, T {:.3}",
+            e.temperature
+        ));
+        bar.inc(1);
+    };
+    let result = match &args.remote {
+        None => {
+            let (result, mut learner) =
+                train_run(&cfg, args.seed, args.trials, args.eval_episodes, progress)?;
+            bar.finish();
+            write_outputs(&args, &cfg, &result, &mut Embedded::new(&mut learner), &out)?;
+            result
+        }
+        Some(endpoint) => {
+            let result = train_remote(&args, &cfg, endpoint, &out, progress)?;
+            bar.finish();
+            result
+        }
+    };
+    print_summary(args.method, &result, &out);
+    Ok(())
+}
 
+#[cfg(feature = "remote")]
+fn train_remote(
+    args: &TrainArgs,
+    cfg: &ExperimentConfig,
+    endpoint: &str,
+    out: &std::path::Path,
+    progress: impl FnMut(u32, &Episode),
+) -> anyhow::Result<RunResult> {
+    let mut lcfg = cfg.learner.clone();
+    lcfg.seed = args.seed;
+    let mut remote = crate::remote::Remote::connect(endpoint, &args.brain, &args.agent, &lcfg)?;
+    let result = crate::experiment::train_policy(
+        &mut remote,
+        &cfg.sim,
+        args.seed,
+        args.trials,
+        args.eval_episodes,
+        progress,
+    )?;
+    write_outputs(args, cfg, &result, &mut remote, out)?;
+    remote.close()?;
+    Ok(result)
+}
+
+#[cfg(not(feature = "remote"))]
+fn train_remote(
+    _args: &TrainArgs,
+    _cfg: &ExperimentConfig,
+    _endpoint: &str,
+    _out: &std::path::Path,
+    _progress: impl FnMut(u32, &Episode),
+) -> anyhow::Result<RunResult> {
+    anyhow::bail!("this build has no remote mode: build with --features remote")
+}
+
+fn write_outputs<P: Policy + ?Sized>(
+    args: &TrainArgs,
+    cfg: &ExperimentConfig,
+    result: &RunResult,
+    policy: &mut P,
+    out: &std::path::Path,
+) -> anyhow::Result<()> {
     std::fs::write(out.join("trials.csv"), trials_csv(&result.trials))?;
     learning_curve_png(
         &out.join("learning_curve.png"),
         args.method.as_str(),
         &result.trials,
     )?;
-    trajectories_png(
-        &out.join("trajectories.png"),
-        &cfg.sim,
-        &mut learner,
-        args.seed,
-    )?;
-    print_summary(args.method, &result, &out);
-    Ok(())
+    trajectories_png(&out.join("trajectories.png"), &cfg.sim, policy, args.seed)
 }
 
 /// Greedy episodes from A, B, C and three random starts, one panel each,
 /// like the paper's Fig. 7. Blue docked, orange did not.
-fn trajectories_png(
+fn trajectories_png<P: Policy + ?Sized>(
     path: &std::path::Path,
     sim: &SimConfig,
-    learner: &mut AnyLearner,
+    policy: &mut P,
     seed: u64,
 ) -> anyhow::Result<()> {
     let starts = [
@@ -101,8 +185,8 @@ fn trajectories_png(
     let mut env = DockingEnv::new(sim.clone())?;
     let mut panels = Vec::new();
     for (i, (name, start)) in starts.iter().enumerate() {
-        let (e, trajectory) = run_episode(
-            learner,
+        let (e, trajectory) = run_policy_episode(
+            policy,
             &mut env,
             episode_seed(seed, 200, i as u64),
             *start,
@@ -164,5 +248,44 @@ fn print_summary(method: Method, r: &RunResult, out: &std::path::Path) {
     println!();
     for f in ["trials.csv", "learning_curve.png", "trajectories.png"] {
         println!("wrote {}", out.join(f).display());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        train: TrainArgs,
+    }
+
+    #[test]
+    fn remote_flags_parse() {
+        let cli = Cli::parse_from(["train", "--remote", "tcp/127.0.0.1:7447", "--brain", "dock"]);
+        assert_eq!(cli.train.remote.as_deref(), Some("tcp/127.0.0.1:7447"));
+        assert_eq!(cli.train.brain, "dock");
+        assert!(Cli::try_parse_from(["train", "--brain", "dock"]).is_err());
+    }
+
+    #[cfg(not(feature = "remote"))]
+    #[test]
+    fn remote_without_the_feature_fails_clearly() {
+        let out = std::env::temp_dir().join(format!("topoq-sim-noremote-{}", std::process::id()));
+        let mut cli = Cli::parse_from(
+            ["train", "--remote", "tcp/127.0.0.1:1", "--out"]
+                .into_iter()
+                .map(String::from)
+                .chain([out.display().to_string()]),
+        );
+        cli.train.trials = 1;
+        let err = run(cli.train).unwrap_err().to_string();
+        assert_eq!(
+            err,
+            "this build has no remote mode: build with --features remote"
+        );
+        let _ = std::fs::remove_dir_all(out);
     }
 }

@@ -1,0 +1,227 @@
+//! The docking experiment against a running `topoq-server` daemon (the
+//! `remote` feature): a [`Policy`] whose decisions are an agent's steps on
+//! a brain served over zenoh, through the `topoq-client` library.
+//!
+//! For the numbers of the embedded run, the daemon's brain must start from
+//! the same `LearnerConfig`, seed included, and untrained: start the daemon
+//! with `--brain NAME=CONFIG_FILE` whose `seed` equals `topoq-sim train
+//! --seed`, and a fresh (or no) state directory. [`Remote::connect`]
+//! checks what the daemon's `info` can tell (method, sensor dimension,
+//! action axes, no learning yet) and refuses otherwise; the seed and the
+//! other hyperparameters it cannot see.
+
+use std::time::{Duration, Instant};
+
+use anyhow::{anyhow, bail, Context};
+use topoq_client::{Agent, Client, Done, Info, Mode as WireMode};
+use topoq_server::learn::config::{LearnerConfig, Method};
+use topoq_server::learn::learner::{AnyLearner, Learner, Mode};
+use topoq_server::learn::qlearn::End;
+use topoq_server::learn::schedule;
+
+use crate::experiment::Policy;
+
+/// Per-request timeout: generous, a retry is safe (the daemon answers a
+/// repeated (episode, seq) from its cache without learning twice).
+const TIMEOUT: Duration = Duration::from_secs(10);
+/// How long to wait for the daemon's brain to answer at all.
+const CONNECT_WAIT: Duration = Duration::from_secs(30);
+
+/// One agent of a remote brain, blocking on its own tokio runtime. Do not
+/// call it from inside another tokio runtime.
+pub struct Remote {
+    // Field order is drop order: agent and client before the runtime.
+    agent: Option<Agent>,
+    client: Option<Client>,
+    mode: Mode,
+    config: LearnerConfig,
+    /// Learning episodes this agent finished (the brain was fresh).
+    learning_episodes: u64,
+    rt: tokio::runtime::Runtime,
+}
+
+impl Remote {
+    /// Connects to `endpoint`, checks that brain `brain` matches `config`
+    /// and is untrained, and declares agent `agent_id` on it.
+    pub fn connect(
+        endpoint: &str,
+        brain: &str,
+        agent_id: &str,
+        config: &LearnerConfig,
+    ) -> anyhow::Result<Remote> {
+        let rt = tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(2)
+            .enable_all()
+            .build()
+            .context("starting the tokio runtime")?;
+        let (client, agent) = rt.block_on(async {
+            let client = Client::connect(endpoint)
+                .await
+                .with_context(|| format!("connecting to {endpoint}"))?
+                .with_timeout(TIMEOUT);
+            let b = client.brain(brain)?;
+            // Declarations take a moment to propagate: retry until the
+            // brain answers.
+            let deadline = Instant::now() + CONNECT_WAIT;
+            let info = loop {
+                match b.info().await {
+                    Ok(i) => break i,
+                    Err(e) if Instant::now() < deadline => {
+                        let _ = e;
+                        tokio::time::sleep(Duration::from_millis(200)).await;
+                    }
+                    Err(e) => {
+                        return Err(anyhow!(e))
+                            .with_context(|| format!("brain {brain} at {endpoint}"))
+                    }
+                }
+            };
+            check_info(&info, config)?;
+            let agent = b.agent(agent_id).await?;
+            anyhow::Ok((client, agent))
+        })?;
+        Ok(Remote {
+            agent: Some(agent),
+            client: Some(client),
+            mode: Mode::Learn,
+            config: config.clone(),
+            learning_episodes: 0,
+            rt,
+        })
+    }
+
+    fn agent(&mut self) -> &mut Agent {
+        self.agent.as_mut().expect("agent open until drop")
+    }
+
+    /// Closes the agent and the session.
+    pub fn close(mut self) -> anyhow::Result<()> {
+        let (agent, client) = (self.agent.take(), self.client.take());
+        self.rt.block_on(async {
+            if let Some(a) = agent {
+                a.close().await?;
+            }
+            if let Some(c) = client {
+                c.close().await?;
+            }
+            anyhow::Ok(())
+        })
+    }
+}
+
+impl Drop for Remote {
+    fn drop(&mut self) {
+        let (agent, client) = (self.agent.take(), self.client.take());
+        if agent.is_some() || client.is_some() {
+            self.rt.block_on(async {
+                if let Some(a) = agent {
+                    let _ = a.close().await;
+                }
+                if let Some(c) = client {
+                    let _ = c.close().await;
+                }
+            });
+        }
+    }
+}
+
+/// Refuses a brain that cannot give the embedded run's numbers.
+pub fn check_info(info: &Info, config: &LearnerConfig) -> anyhow::Result<()> {
+    let remote_method = serde_json::to_value(info.method)?;
+    if remote_method.as_str() != Some(config.method.as_str()) {
+        bail!(
+            "brain {} runs method {remote_method}, the local configuration {}: start the daemon \
+             with --brain {}=CONFIG_FILE holding this run's learner configuration",
+            info.brain,
+            config.method.as_str(),
+            info.brain
+        );
+    }
+    if info.sensor_dim != config.sensor_dim {
+        bail!(
+            "brain {} takes {} sensors, the local configuration {}",
+            info.brain,
+            info.sensor_dim,
+            config.sensor_dim
+        );
+    }
+    let local = AnyLearner::new(config.clone())?;
+    let ours: Vec<_> = local
+        .action_space()
+        .axes()
+        .iter()
+        .map(|a| (a.name.clone(), a.min, a.max, a.cells))
+        .collect();
+    let theirs: Vec<_> = info
+        .axes
+        .iter()
+        .map(|a| (a.name.clone(), a.min, a.max, a.cells))
+        .collect();
+    if ours != theirs {
+        bail!(
+            "brain {} has action axes {theirs:?}, the local configuration {ours:?}",
+            info.brain
+        );
+    }
+    if info.episodes != 0 || info.learner_steps != 0 {
+        bail!(
+            "brain {} is not fresh ({} episodes, {} learning steps): restart the daemon with a \
+             fresh state directory for the embedded run's numbers",
+            info.brain,
+            info.episodes,
+            info.learner_steps
+        );
+    }
+    Ok(())
+}
+
+impl Policy for Remote {
+    fn step(
+        &mut self,
+        sensors: &[f64],
+        reward: Option<f64>,
+        mode: Mode,
+    ) -> anyhow::Result<Vec<f64>> {
+        self.mode = mode;
+        let wire = match mode {
+            Mode::Learn => WireMode::Learn,
+            Mode::Greedy => WireMode::Greedy,
+        };
+        let rt = self.rt.handle().clone();
+        let agent = self.agent();
+        agent.set_mode(wire);
+        let reply = rt.block_on(agent.step(sensors, reward))?;
+        reply
+            .action
+            .ok_or_else(|| anyhow!("the daemon answered a step without an action"))
+    }
+
+    fn end(&mut self, sensors: &[f64], reward: f64, end: End) -> anyhow::Result<()> {
+        let done = match end {
+            End::Terminated => Done::Terminated,
+            End::Truncated => Done::Truncated,
+        };
+        let rt = self.rt.handle().clone();
+        rt.block_on(self.agent().end(sensors, reward, done))?;
+        if self.mode == Mode::Learn {
+            self.learning_episodes += 1;
+        }
+        Ok(())
+    }
+
+    /// The reply carries no temperature: computed from the configuration's
+    /// schedule and the learning episodes this agent finished on the fresh
+    /// brain, the formula of `learn::schedule::temperature` (1 for random).
+    fn temperature(&self) -> f64 {
+        let e = &self.config.explore;
+        match self.config.method {
+            Method::Random => 1.0,
+            Method::Nfq | Method::Discrete => schedule::temperature(
+                e.t_initial,
+                e.t_min,
+                e.halving_episodes,
+                self.learning_episodes,
+            ),
+        }
+    }
+}
