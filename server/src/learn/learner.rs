@@ -184,6 +184,21 @@ fn check_reward(r: f64) -> Result<(), StepError> {
     }
 }
 
+/// Checks a step's inputs before anything changes.
+fn check_step(x: &[f64], reward: Option<f64>, dim: usize) -> Result<(), StepError> {
+    check_sensors(x, dim)?;
+    reward.map_or(Ok(()), check_reward)
+}
+
+/// The bookkeeping of an ended episode, the same for every learner.
+fn count_episode(counters: &mut Counters, agent: &mut AgentState) {
+    counters.episodes += 1;
+    if agent.learning {
+        counters.learning_episodes += 1;
+    }
+    agent.learning = false;
+}
+
 /// A learner on the state map: nf-Q with [`FieldModel`], the discrete
 /// baseline with [`TableModel`].
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -268,10 +283,7 @@ impl<M: ActionModel> Learner for Tabular<M> {
         reward: Option<f64>,
         mode: Mode,
     ) -> Result<Decision, StepError> {
-        check_sensors(sensors, self.config.sensor_dim)?;
-        if let Some(r) = reward {
-            check_reward(r)?;
-        }
+        check_step(sensors, reward, self.config.sensor_dim)?;
         self.perceive(sensors);
         if let Some(p) = agent.pending.take() {
             if let Some(r) = reward {
@@ -309,8 +321,7 @@ impl<M: ActionModel> Learner for Tabular<M> {
         reward: f64,
         end: End,
     ) -> Result<(), StepError> {
-        check_sensors(sensors, self.config.sensor_dim)?;
-        check_reward(reward)?;
+        check_step(sensors, Some(reward), self.config.sensor_dim)?;
         if let Some(p) = agent.pending.take() {
             let next = match end {
                 End::Terminated => None,
@@ -321,11 +332,7 @@ impl<M: ActionModel> Learner for Tabular<M> {
             };
             self.learn(p, reward, next);
         }
-        self.counters.episodes += 1;
-        if agent.learning {
-            self.counters.learning_episodes += 1;
-        }
-        agent.learning = false;
+        count_episode(&mut self.counters, agent);
         Ok(())
     }
 
@@ -389,10 +396,7 @@ impl Learner for RandomLearner {
         reward: Option<f64>,
         mode: Mode,
     ) -> Result<Decision, StepError> {
-        check_sensors(sensors, self.config.sensor_dim)?;
-        if let Some(r) = reward {
-            check_reward(r)?;
-        }
+        check_step(sensors, reward, self.config.sensor_dim)?;
         let action: Vec<f64> = self
             .config
             .axes
@@ -419,13 +423,8 @@ impl Learner for RandomLearner {
         reward: f64,
         _end: End,
     ) -> Result<(), StepError> {
-        check_sensors(sensors, self.config.sensor_dim)?;
-        check_reward(reward)?;
-        self.counters.episodes += 1;
-        if agent.learning {
-            self.counters.learning_episodes += 1;
-        }
-        agent.learning = false;
+        check_step(sensors, Some(reward), self.config.sensor_dim)?;
+        count_episode(&mut self.counters, agent);
         Ok(())
     }
 
