@@ -1,0 +1,77 @@
+#!/usr/bin/env python3
+"""One episode against topoq-server over zenoh, with the JSON of README.md.
+
+Usage: python3 episode.py [ENDPOINT]   (or TOPOQ_ENDPOINT; default tcp/127.0.0.1:7447)
+Exits non-zero on an error reply, a bad reply or a timeout.
+"""
+import json
+import os
+import random
+import sys
+import time
+
+import zenoh
+
+BRAIN = "default"
+AGENT = "python-example"
+STEPS = 10
+TIMEOUT_S = 5.0
+
+
+def query(session, key, payload=None):
+    """One zenoh get; returns the reply's JSON, or exits on an error or no reply."""
+    kwargs = {"timeout": TIMEOUT_S}
+    if payload is not None:
+        kwargs["payload"] = json.dumps(payload)
+        kwargs["encoding"] = zenoh.Encoding.APPLICATION_JSON
+    for reply in session.get(key, **kwargs):
+        if reply.ok is not None:
+            return json.loads(reply.ok.payload.to_string())
+        sys.exit(f"error reply from {key}: {reply.err.payload.to_string()}")
+    sys.exit(f"no reply from {key} within {TIMEOUT_S} s (is the daemon up?)")
+
+
+def main():
+    endpoint = sys.argv[1] if len(sys.argv) > 1 else os.environ.get(
+        "TOPOQ_ENDPOINT", "tcp/127.0.0.1:7447")
+    config = zenoh.Config()
+    config.insert_json5("mode", '"client"')
+    config.insert_json5("connect/endpoints", json.dumps([endpoint]))
+    config.insert_json5("scouting/multicast/enabled", "false")
+
+    with zenoh.open(config) as session:
+        info = query(session, f"topoq/v1/{BRAIN}/info")
+        print(f"brain {info['brain']}: method {info['method']}, "
+              f"sensor_dim {info['sensor_dim']}, learner_steps {info['learner_steps']}")
+        dim = info["sensor_dim"]
+
+        step_key = f"topoq/v1/{BRAIN}/step/{AGENT}"
+        episode = int(time.time())  # from the clock: never the daemon's current one
+        reward = None               # seq 0 starts the episode
+        for seq in range(STEPS + 1):
+            last = seq == STEPS
+            request = {
+                "v": 1, "episode": episode, "seq": seq,
+                "sensors": [round(random.random(), 3) for _ in range(dim)],
+                "reward": 1.0 if last else reward,
+                "done": "terminated" if last else None,
+                "mode": "learn",
+            }
+            reply = query(session, step_key, request)
+            if (reply.get("episode"), reply.get("seq")) != (episode, seq):
+                sys.exit(f"reply for the wrong step: {reply}")
+            if last:
+                if reply["action"] is not None:
+                    sys.exit(f"episode end returned an action: {reply}")
+                print(f"seq {seq:2}: done, learner_steps {reply['learner_steps']}")
+            else:
+                print(f"seq {seq:2}: action {reply['action']} cell {reply['cell']} "
+                      f"q {reply['q']:.3f} explored {reply['explored']}")
+            reward = 0.1  # what the made-up world pays for the action just taken
+
+
+if __name__ == "__main__":
+    try:
+        main()
+    except zenoh.ZError as e:
+        sys.exit(f"zenoh: {e}")
