@@ -65,7 +65,8 @@ def main():
                     sys.exit(f"episode end returned an action: {reply}")
                 print(f"seq {seq:2}: done, learner_steps {reply['learner_steps']}")
             else:
-                print(f"seq {seq:2}: action {reply['action']} cell {reply['cell']} "
+                action = [round(a, 4) for a in reply["action"]]
+                print(f"seq {seq:2}: action {action} cell {reply['cell']} "
                       f"q {reply['q']:.3f} explored {reply['explored']}")
             reward = 0.1  # what the made-up world pays for the action just taken
 
