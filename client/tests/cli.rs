@@ -66,6 +66,9 @@ async fn info_step_and_maps_print_json() {
         .await
         .unwrap()
         .unwrap();
-    assert_eq!(maps["neurons"].as_array().unwrap().len(), 64);
+    let neurons = topoq_server::learn::config::LearnerConfig::default()
+        .state_map
+        .neurons;
+    assert_eq!(maps["neurons"].as_array().unwrap().len(), neurons);
     d.shutdown().await.unwrap();
 }
