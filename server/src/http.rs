@@ -268,7 +268,13 @@ mod tests {
         let (st, body) = call(app(None), "GET", "/maps", None).await;
         assert_eq!(st, StatusCode::OK);
         let s: topoq_proto::Snapshot = serde_json::from_slice(&body).unwrap();
-        assert_eq!((s.sensor_dim, s.neurons.len(), s.axes.len()), (8, 64, 2));
+        let neurons = crate::learn::config::LearnerConfig::default()
+            .state_map
+            .neurons;
+        assert_eq!(
+            (s.sensor_dim, s.neurons.len(), s.axes.len()),
+            (8, neurons, 2)
+        );
         let (st, png) = call(app(None), "GET", "/brains/default/maps/0.png", None).await;
         assert_eq!(st, StatusCode::OK);
         let img = image::load_from_memory(&png).unwrap();
@@ -276,7 +282,7 @@ mod tests {
         for uri in [
             "/brains/x/maps",
             "/brains/default/maps/x",
-            "/brains/default/maps/99.png",
+            "/brains/default/maps/9999.png",
         ] {
             assert_eq!(
                 call(app(None), "GET", uri, None).await.0,
