@@ -20,6 +20,8 @@
 //! and retries a request that got no answer with the same (episode, seq),
 //! which the daemon answers from its cache without learning twice.
 
+pub mod bench;
+
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use topoq_proto::{

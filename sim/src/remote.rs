@@ -49,6 +49,20 @@ impl Remote {
         agent_id: &str,
         config: &LearnerConfig,
     ) -> anyhow::Result<Remote> {
+        Self::resume(endpoint, brain, agent_id, config, 0)
+    }
+
+    /// [`Remote::connect`] for a run that continues: the brain must have
+    /// exactly `episodes` episodes behind it (all of them this run's
+    /// learning trials, e.g. before a daemon restart), so that the
+    /// temperature schedule and the numbers go on where they stopped.
+    pub fn resume(
+        endpoint: &str,
+        brain: &str,
+        agent_id: &str,
+        config: &LearnerConfig,
+        episodes: u64,
+    ) -> anyhow::Result<Remote> {
         let rt = tokio::runtime::Builder::new_multi_thread()
             .worker_threads(2)
             .enable_all()
@@ -76,7 +90,7 @@ impl Remote {
                     }
                 }
             };
-            check_info(&info, config)?;
+            check_info(&info, config, episodes)?;
             let agent = b.agent(agent_id).await?;
             anyhow::Ok((client, agent))
         })?;
@@ -85,7 +99,7 @@ impl Remote {
             client: Some(client),
             mode: Mode::Learn,
             config: config.clone(),
-            learning_episodes: 0,
+            learning_episodes: episodes,
             rt,
         })
     }
@@ -125,8 +139,10 @@ impl Drop for Remote {
     }
 }
 
-/// Refuses a brain that cannot give the embedded run's numbers.
-pub fn check_info(info: &Info, config: &LearnerConfig) -> anyhow::Result<()> {
+/// Refuses a brain that cannot give the embedded run's numbers: another
+/// method or shape, or another number of episodes than the `episodes` this
+/// run has behind it (0 for a fresh run).
+pub fn check_info(info: &Info, config: &LearnerConfig, episodes: u64) -> anyhow::Result<()> {
     let remote_method = serde_json::to_value(info.method)?;
     if remote_method.as_str() != Some(config.method.as_str()) {
         bail!(
@@ -162,6 +178,16 @@ pub fn check_info(info: &Info, config: &LearnerConfig) -> anyhow::Result<()> {
             "brain {} has action axes {theirs:?}, the local configuration {ours:?}",
             info.brain
         );
+    }
+    if episodes > 0 {
+        if info.episodes != episodes {
+            bail!(
+                "brain {} has {} episodes, this run expected {episodes} to continue from",
+                info.brain,
+                info.episodes
+            );
+        }
+        return Ok(());
     }
     if info.episodes != 0 || info.learner_steps != 0 {
         bail!(

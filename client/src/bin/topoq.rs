@@ -2,7 +2,7 @@
 //! command is one call of the client library.
 
 use clap::{Parser, Subcommand};
-use topoq_client::{Client, Mode, Suggestion, Width};
+use topoq_client::{bench, Client, Mode, Suggestion, Width};
 
 #[derive(Parser)]
 #[command(name = "topoq", version, about = "Talk to a topoq-server over zenoh")]
@@ -48,7 +48,36 @@ enum Cmd {
         source: String,
     },
     /// Print every ActionEvent of the brain, one JSON per line.
-    Watch,
+    Watch {
+        /// Stop after this many events (default: run until interrupted).
+        #[arg(long)]
+        count: Option<u64>,
+    },
+    /// Measure the step round trip: agents stepping at once, each with its
+    /// own episodes. Prints p50/p99/max in us, steps/s, and the lost,
+    /// duplicated and wrong replies, one named figure per line. The steps
+    /// learn unless --greedy: point it at a scratch brain.
+    Bench {
+        #[arg(long, default_value_t = 1)]
+        agents: usize,
+        /// Steps in all, spread evenly over the agents.
+        #[arg(long, default_value_t = 10_000)]
+        steps: u64,
+        /// Steps per episode (the last one ends it, truncated).
+        #[arg(long, default_value_t = 50)]
+        episode_len: u64,
+        /// Greedy steps: no exploration, no learning, the brain unchanged.
+        #[arg(long)]
+        greedy: bool,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Reply timeout before a query counts as lost, ms.
+        #[arg(long, default_value_t = 2000)]
+        timeout_ms: u64,
+        /// Print the report as JSON instead of lines.
+        #[arg(long)]
+        json: bool,
+    },
 }
 
 fn print<T: serde::Serialize>(v: &T) -> Result<(), Box<dyn std::error::Error>> {
@@ -96,17 +125,49 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
             brain.suggest(agent.as_deref(), &s).await?;
             Ok(())
         }
-        Cmd::Watch => {
-            let key = format!("topoq/v1/{}/action/*", brain.id());
+        Cmd::Watch { count } => {
             let sub = client
                 .session()
-                .declare_subscriber(key)
+                .declare_subscriber(topoq_proto::keyexpr::action_wildcard(brain.id()))
                 .await
                 .map_err(|e| e.to_string())?;
-            while let Ok(s) = sub.recv_async().await {
+            let mut seen = 0u64;
+            while count.is_none_or(|c| seen < c) {
+                let Ok(s) = sub.recv_async().await else { break };
                 println!("{}", String::from_utf8_lossy(&s.payload().to_bytes()));
+                seen += 1;
             }
             Ok(())
+        }
+        Cmd::Bench {
+            agents,
+            steps,
+            episode_len,
+            greedy,
+            seed,
+            timeout_ms,
+            json,
+        } => {
+            let o = bench::BenchOptions {
+                agents,
+                steps,
+                episode_len,
+                mode: if greedy { Mode::Greedy } else { Mode::Learn },
+                seed,
+                timeout: std::time::Duration::from_millis(timeout_ms),
+                ..bench::BenchOptions::default()
+            };
+            let r = bench::run(&brain, &o).await?;
+            if json {
+                print(&r)?;
+            } else {
+                print!("{}", r.lines());
+            }
+            if r.errors > 0 {
+                Err(format!("{} agent(s) stopped on an error", r.errors).into())
+            } else {
+                Ok(())
+            }
         }
     };
     client.close().await?;
