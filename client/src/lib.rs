@@ -21,6 +21,7 @@
 //! which the daemon answers from its cache without learning twice.
 
 pub mod bench;
+pub mod coordinate;
 
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
@@ -150,9 +151,52 @@ impl Client {
         &self.session
     }
 
+    /// Who is present now, from the liveliness tokens: learner processes
+    /// (`topoq/v1/learners/<id>`) and the agents of `brain`
+    /// (`topoq/v1/<brain>/agents/<agent>`), each sorted.
+    pub async fn presence(&self, brain: &str) -> Result<Presence> {
+        let brain = BrainId::new(brain).map_err(|e| Error::Usage(e.to_string()))?;
+        let mut p = Presence::default();
+        for (key, learners) in [
+            (keyexpr::learners_wildcard(), true),
+            (keyexpr::agents_wildcard(&brain), false),
+        ] {
+            let replies = self
+                .session
+                .liveliness()
+                .get(key)
+                .timeout(self.timeout)
+                .await
+                .map_err(zerr)?;
+            while let Ok(r) = replies.recv_async().await {
+                let Ok(sample) = r.result() else { continue };
+                let k = sample.key_expr().as_str();
+                if learners {
+                    if let Ok(id) = keyexpr::parse_learner_token(k) {
+                        p.learners.push(id.to_string());
+                    }
+                } else if let Ok((_, a)) = keyexpr::parse_agent_token(k) {
+                    p.agents.push(a.to_string());
+                }
+            }
+        }
+        p.learners.sort();
+        p.learners.dedup();
+        p.agents.sort();
+        p.agents.dedup();
+        Ok(p)
+    }
+
     pub async fn close(self) -> Result<()> {
         self.session.close().await.map_err(zerr)
     }
+}
+
+/// The learners and agents whose liveliness tokens are alive.
+#[derive(Clone, Debug, Default, PartialEq, Eq, serde::Serialize)]
+pub struct Presence {
+    pub learners: Vec<String>,
+    pub agents: Vec<String>,
 }
 
 /// A brain served by some daemon on the network.

@@ -47,6 +47,11 @@ async fn info_step_and_maps_print_json() {
         .unwrap();
     assert_eq!(info["brain"], "default");
     assert_eq!(info["sensor_dim"], 8);
+    // The daemon's liveliness token; no agent is present yet.
+    let learners = info["learners"].as_array().unwrap();
+    assert_eq!(learners.len(), 1, "{info}");
+    assert!(learners[0].as_str().unwrap().starts_with("topoq-server-"));
+    assert_eq!(info["agents"], serde_json::json!([]));
     let step = tokio::time::timeout(
         timeout,
         run(&[

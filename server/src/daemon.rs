@@ -57,6 +57,28 @@ pub struct Options {
     pub brains: Vec<BrainSpec>,
     pub http_token: Option<String>,
     pub limits: Limits,
+    /// Zenoh mode: `peer` (default), `client` (through a router only) or
+    /// `router` (the daemon routes for robots and other daemons too).
+    /// `None` keeps the configuration file's mode, or peer.
+    pub mode: Option<ZenohMode>,
+}
+
+/// The zenoh role of the daemon's session.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ZenohMode {
+    Peer,
+    Client,
+    Router,
+}
+
+impl ZenohMode {
+    fn as_str(self) -> &'static str {
+        match self {
+            ZenohMode::Peer => "peer",
+            ZenohMode::Client => "client",
+            ZenohMode::Router => "router",
+        }
+    }
 }
 
 /// Builds the zenoh configuration: the file if given (plus explicit
@@ -77,6 +99,10 @@ pub fn zenoh_config(o: &Options) -> anyhow::Result<zenoh::Config> {
             c
         }
     };
+    if let Some(m) = o.mode {
+        c.insert_json5("mode", &format!("\"{}\"", m.as_str()))
+            .map_err(z)?;
+    }
     if !o.listen.is_empty() {
         c.insert_json5("listen/endpoints", &serde_json::to_string(&o.listen)?)
             .map_err(z)?;
@@ -135,6 +161,52 @@ pub fn load_brains(o: &Options) -> anyhow::Result<Registry> {
     Ok(reg)
 }
 
+/// How long a joining daemon listens for brains already served: the first
+/// queries may leave before the routes to the others are known, so it asks
+/// a few times.
+const CLAIM_PROBES: u32 = 5;
+const CLAIM_PROBE_WAIT: Duration = Duration::from_millis(250);
+
+/// A brain has one owner (SPEC.md section 5): refuses to start when another
+/// learner on the network already answers `info` for a brain of ours.
+/// Best effort against two daemons that start at the same instant.
+async fn refuse_claimed_brains(session: &Session, registry: &Registry) -> anyhow::Result<()> {
+    let key = format!("{}/*/info", keyexpr::PREFIX);
+    for _ in 0..CLAIM_PROBES {
+        let replies = session
+            .get(&key)
+            .target(zenoh::query::QueryTarget::All)
+            .timeout(CLAIM_PROBE_WAIT)
+            .await
+            .map_err(|e| anyhow!("zenoh: {e}"))?;
+        let mut heard = false;
+        while let Ok(reply) = replies.recv_async().await {
+            let Ok(sample) = reply.result() else { continue };
+            heard = true;
+            let Ok(info) =
+                serde_json::from_slice::<topoq_proto::Info>(&sample.payload().to_bytes())
+            else {
+                continue;
+            };
+            if registry.contains(info.brain.as_str()) {
+                bail!(
+                    "brain {} is already served by another learner on this zenoh network \
+                     (it answered {}): a brain has one owner; serve another name, or stop that \
+                     daemon first",
+                    info.brain,
+                    sample.key_expr()
+                );
+            }
+        }
+        // One answer means the routes are known: every brain out there
+        // answered this same query.
+        if heard {
+            return Ok(());
+        }
+    }
+    Ok(())
+}
+
 /// A running daemon.
 pub struct Daemon {
     pub registry: Arc<Registry>,
@@ -159,13 +231,26 @@ pub async fn start(o: Options) -> anyhow::Result<Daemon> {
     let session = zenoh::open(zenoh_config(&o)?)
         .await
         .map_err(|e| anyhow!("cannot open the zenoh session: {e}"))?;
+    // Only a daemon that joins a network can meet another owner at start;
+    // one that only listens is met by those that connect to it later.
+    if !o.connect.is_empty() || o.zenoh_config.is_some() || o.multicast {
+        if let Err(e) = refuse_claimed_brains(&session, &registry).await {
+            let _ = session.close().await;
+            return Err(e);
+        }
+    }
     let ctx = zenoh_io::Ctx {
         registry: registry.clone(),
         metrics: metrics.clone(),
     };
     let mut tasks = zenoh_io::serve(&session, ctx).await?;
-    let lid =
-        Id::new(format!("topoq-server-{}", std::process::id())).map_err(|e| anyhow!("{e}"))?;
+    // The session id keeps two daemons of one process (tests) apart.
+    let lid = Id::new(format!(
+        "topoq-server-{}-{}",
+        std::process::id(),
+        session.zid()
+    ))
+    .map_err(|e| anyhow!("{e}"))?;
     let token = session
         .liveliness()
         .declare_token(keyexpr::learner_token(&lid))

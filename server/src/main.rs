@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use clap::Parser;
 use topoq_proto::Limits;
-use topoq_server::daemon::{self, BrainSpec, Options};
+use topoq_server::daemon::{self, BrainSpec, Options, ZenohMode};
 use tracing_subscriber::EnvFilter;
 
 /// The topoq learner daemon: serves brains over zenoh and HTTP.
@@ -23,6 +23,11 @@ struct Args {
     /// Zenoh json5 configuration file, used unchanged (TLS, usrpwd, ACL).
     #[arg(long)]
     zenoh_config: Option<PathBuf>,
+    /// Zenoh mode: peer (default), client (through a router only), or
+    /// router (route for robots and other daemons). Overrides the mode of
+    /// --zenoh-config.
+    #[arg(long, value_enum)]
+    mode: Option<ZenohMode>,
     /// Turn zenoh multicast scouting on (off by default).
     #[arg(long)]
     multicast_scouting: bool,
@@ -69,6 +74,7 @@ async fn main() -> anyhow::Result<()> {
         connect: a.connect,
         zenoh_config: a.zenoh_config,
         multicast: a.multicast_scouting,
+        mode: a.mode,
         http: (!a.no_http).then_some(a.http),
         state_dir: Some(a.state_dir),
         brains: a.brains,

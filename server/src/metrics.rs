@@ -72,6 +72,10 @@ impl Metrics {
         }
     }
 
+    pub fn suggestions_applied(&self) -> u64 {
+        self.suggestions_applied.load(Relaxed)
+    }
+
     pub fn suggestions_rejected(&self) -> u64 {
         self.suggestions_rejected.load(Relaxed)
     }

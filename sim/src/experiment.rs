@@ -7,6 +7,9 @@ use topoq_server::learn::config::LearnerConfig;
 use topoq_server::learn::learner::{AgentState, AnyLearner, Learner, Mode};
 use topoq_server::learn::qlearn::End;
 
+use topoq_server::learn::suggestion::Suggestion;
+
+use crate::teacher::{Controller, Geometric};
 use crate::world::Pose;
 use crate::{DockingEnv, SimConfig, Start};
 
@@ -55,6 +58,11 @@ pub trait Policy {
     fn end(&mut self, sensors: &[f64], reward: f64, end: End) -> anyhow::Result<()>;
     /// The exploration temperature T the next learning episode will use.
     fn temperature(&self) -> f64;
+    /// Superimposes a suggestion on the field of the next decisions (a
+    /// teacher's advice, the paper's section II ii).
+    fn suggest(&mut self, _s: Suggestion) -> anyhow::Result<()> {
+        anyhow::bail!("this policy takes no suggestions")
+    }
 }
 
 /// The embedded learner as a [`Policy`]: a fresh [`AgentState`] every
@@ -81,7 +89,8 @@ impl Policy for Embedded<'_> {
         mode: Mode,
     ) -> anyhow::Result<Vec<f64>> {
         if reward.is_none() {
-            self.agent = AgentState::default();
+            // A new episode; suggestions made for its first decision stay.
+            self.agent.abandon();
         }
         Ok(self
             .learner
@@ -90,11 +99,17 @@ impl Policy for Embedded<'_> {
     }
 
     fn end(&mut self, sensors: &[f64], reward: f64, end: End) -> anyhow::Result<()> {
-        Ok(self.learner.end(&mut self.agent, sensors, reward, end)?)
+        let r = self.learner.end(&mut self.agent, sensors, reward, end);
+        self.agent = AgentState::default();
+        Ok(r?)
     }
 
     fn temperature(&self) -> f64 {
         self.learner.temperature()
+    }
+
+    fn suggest(&mut self, s: Suggestion) -> anyhow::Result<()> {
+        Ok(self.learner.suggest(&mut self.agent, s)?)
     }
 }
 
@@ -119,6 +134,19 @@ pub fn run_policy_episode<P: Policy + ?Sized>(
     start: Start,
     mode: Mode,
 ) -> anyhow::Result<(Episode, Vec<Pose>)> {
+    run_taught_episode(policy, env, env_seed, start, mode, None)
+}
+
+/// [`run_policy_episode`] with an optional teacher, whose advice on the
+/// true state goes into the policy's field before every decision.
+pub fn run_taught_episode<P: Policy + ?Sized>(
+    policy: &mut P,
+    env: &mut DockingEnv,
+    env_seed: u64,
+    start: Start,
+    mode: Mode,
+    mut teacher: Option<&mut Teacher>,
+) -> anyhow::Result<(Episode, Vec<Pose>)> {
     let temperature = match mode {
         Mode::Learn => policy.temperature(),
         Mode::Greedy => 0.0,
@@ -127,6 +155,9 @@ pub fn run_policy_episode<P: Policy + ?Sized>(
     let mut reward = None;
     let mut ret = 0.0;
     loop {
+        if let Some(t) = teacher.as_deref_mut() {
+            policy.suggest(t.advise(env))?;
+        }
         let action = policy.step(x.as_slice(), reward, mode)?;
         let step = env.step(&action)?;
         ret += step.reward;
@@ -272,5 +303,71 @@ pub fn train_policy<P: Policy + ?Sized>(
         a: evaluate_policy(policy, &mut env, seed, Start::A, eval_episodes)?,
         b: evaluate_policy(policy, &mut env, seed, Start::B, eval_episodes)?,
         c: evaluate_policy(policy, &mut env, seed, Start::C, eval_episodes)?,
+    })
+}
+
+/// A teacher: a controller that sees the true geometry, whose action goes
+/// into the learner's field as an excitatory suggestion for one decision.
+/// The learner still decides (its Q part and exploration compete with the
+/// advice) and learns from what it actually did.
+#[derive(Clone, Debug)]
+pub struct Teacher {
+    pub controller: Geometric,
+    /// Height of the advice blob, against the Q part's [0, 1].
+    pub gain: f64,
+    /// Blob width per action axis, in action units.
+    pub width: Vec<f64>,
+}
+
+impl Teacher {
+    /// The advice for the environment's current state.
+    pub fn advise(&mut self, env: &DockingEnv) -> Suggestion {
+        Suggestion {
+            center: self.controller.act(env).to_vec(),
+            width: self.width.clone(),
+            gain: self.gain,
+            ttl_steps: 1,
+        }
+    }
+}
+
+/// [`train_run`] where `teacher` advises during the first `taught` trials
+/// and then stops; the greedy evaluations come after all trials, without
+/// the teacher, so they show what the learner kept.
+pub fn teach_run(
+    cfg: &ExperimentConfig,
+    seed: u64,
+    trials: u32,
+    taught: u32,
+    teacher: &Teacher,
+    eval_episodes: u32,
+    mut progress: impl FnMut(u32, &Episode),
+) -> anyhow::Result<RunResult> {
+    let mut lcfg = cfg.learner.clone();
+    lcfg.seed = seed;
+    let mut learner = AnyLearner::new(lcfg)?;
+    let mut policy = Embedded::new(&mut learner);
+    let mut env = DockingEnv::new(cfg.sim.clone())?;
+    let mut teacher = teacher.clone();
+    let mut episodes = Vec::with_capacity(trials as usize);
+    for t in 0..trials {
+        let (e, _) = run_taught_episode(
+            &mut policy,
+            &mut env,
+            episode_seed(seed, 1, t as u64),
+            Start::Random,
+            Mode::Learn,
+            (t < taught).then_some(&mut teacher),
+        )?;
+        progress(t, &e);
+        episodes.push(e);
+    }
+    Ok(RunResult {
+        seed,
+        trials: episodes,
+        random: evaluate_policy(&mut policy, &mut env, seed, Start::Random, eval_episodes)?,
+        a: evaluate_policy(&mut policy, &mut env, seed, Start::A, eval_episodes)?,
+        b: evaluate_policy(&mut policy, &mut env, seed, Start::B, eval_episodes)?,
+        c: evaluate_policy(&mut policy, &mut env, seed, Start::C, eval_episodes)?,
     })
 }

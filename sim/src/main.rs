@@ -2,7 +2,7 @@
 //! [`Command`] and one module of `topoq_sim::commands`.
 
 use clap::{Parser, Subcommand};
-use topoq_sim::commands::{render, reproduce, train};
+use topoq_sim::commands::{render, reproduce, teach, train};
 
 #[derive(Parser, Debug)]
 #[command(
@@ -23,6 +23,10 @@ enum Command {
     /// The paper's comparison: nf-Q, discrete 5x5 and random over several
     /// runs; writes fig8, fig9 and summary.json.
     Reproduce(reproduce::ReproduceArgs),
+    /// The teacher experiment: a geometric controller advises nf-Q through
+    /// suggestions for the first trials; with and without, over several
+    /// seeds; writes teach.json, teach.csv and teach.png.
+    Teach(teach::TeachArgs),
     /// Render the camera view at a start (PNG, upscaled, with fit bars) and
     /// print the fits as JSON; optionally a top view of a scripted episode.
     Render(render::RenderArgs),
@@ -32,6 +36,7 @@ fn main() -> anyhow::Result<()> {
     match Cli::parse().command {
         Command::Train(args) => train::run(args),
         Command::Reproduce(args) => reproduce::run(args),
+        Command::Teach(args) => teach::run(args),
         Command::Render(args) => render::run(args),
     }
 }

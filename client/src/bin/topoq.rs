@@ -19,7 +19,8 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Cmd {
-    /// Print the brain's Info JSON.
+    /// Print the brain's Info JSON, with the learners and the brain's
+    /// agents present (from their liveliness tokens).
     Info,
     /// Print the Q-map snapshot JSON.
     Maps,
@@ -91,7 +92,15 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
     let client = Client::connect(&cli.connect).await?;
     let brain = client.brain(&cli.brain)?;
     let r = match cli.cmd {
-        Cmd::Info => print(&brain.info().await?),
+        Cmd::Info => {
+            let mut info = serde_json::to_value(brain.info().await?)?;
+            let present = client.presence(brain.id().as_str()).await?;
+            if let Some(o) = info.as_object_mut() {
+                o.insert("learners".into(), serde_json::json!(present.learners));
+                o.insert("agents".into(), serde_json::json!(present.agents));
+            }
+            print(&info)
+        }
         Cmd::Maps => print(&brain.maps().await?),
         Cmd::Step {
             sensors,

@@ -3,6 +3,7 @@
 
 pub mod render;
 pub mod reproduce;
+pub mod teach;
 pub mod train;
 
 use std::path::{Path, PathBuf};
@@ -31,4 +32,50 @@ pub fn out_dir(dir: &Path) -> anyhow::Result<PathBuf> {
     std::fs::create_dir_all(dir)
         .map_err(|e| anyhow::anyhow!("cannot create {}: {e}", dir.display()))?;
     Ok(dir.to_path_buf())
+}
+
+/// Runs every job on `threads` workers (default: the cores). Workers take
+/// jobs in index order and result i is job i's, so the results do not
+/// depend on scheduling.
+pub fn run_parallel<J: Sync, R: Send>(
+    jobs: &[J],
+    threads: Option<usize>,
+    f: impl Fn(&J) -> R + Sync,
+) -> Vec<R> {
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    use std::sync::Mutex;
+    let threads = threads
+        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
+        .max(1)
+        .min(jobs.len().max(1));
+    let next = AtomicUsize::new(0);
+    let slots: Mutex<Vec<Option<R>>> = Mutex::new((0..jobs.len()).map(|_| None).collect());
+    std::thread::scope(|scope| {
+        for _ in 0..threads {
+            scope.spawn(|| loop {
+                let j = next.fetch_add(1, Ordering::Relaxed);
+                let Some(job) = jobs.get(j) else { break };
+                let r = f(job);
+                slots.lock().expect("a worker panicked")[j] = Some(r);
+            });
+        }
+    });
+    slots
+        .into_inner()
+        .expect("a worker panicked")
+        .into_iter()
+        .map(|r| r.expect("every job ran"))
+        .collect()
+}
+
+/// The progress bar of a multi-run command.
+pub fn runs_bar(total_trials: u64) -> anyhow::Result<indicatif::ProgressBar> {
+    let bar = indicatif::ProgressBar::new(total_trials);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(
+            "{spinner} {pos}/{len} trials [{bar:30}] {msg} ({elapsed}, eta {eta})",
+        )?
+        .progress_chars("=> "),
+    );
+    Ok(bar)
 }

@@ -6,10 +6,8 @@
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::Mutex;
 
 use clap::Args;
-use indicatif::{ProgressBar, ProgressStyle};
 use topoq_server::learn::config::Method;
 
 use crate::experiment::{train_run, ExperimentConfig, RunResult};
@@ -78,8 +76,7 @@ pub fn run(args: ReproduceArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Every (method, run) pair is one job; workers take jobs in order, so the
-/// results do not depend on scheduling.
+/// Every (method, run) pair is one job, run in parallel.
 fn run_all(
     cfg: &ExperimentConfig,
     args: &ReproduceArgs,
@@ -89,48 +86,25 @@ fn run_all(
         .iter()
         .flat_map(|m| (0..args.runs as u64).map(move |i| (*m, i)))
         .collect();
-    let total = jobs.len() as u64 * args.trials as u64;
-    let bar = ProgressBar::new(total);
-    bar.set_style(
-        ProgressStyle::with_template(
-            "{spinner} {pos}/{len} trials [{bar:30}] {msg} ({elapsed}, eta {eta})",
-        )?
-        .progress_chars("=> "),
-    );
-    let threads = args
-        .jobs
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
-        .max(1)
-        .min(jobs.len());
-    let next = AtomicUsize::new(0);
+    let bar = super::runs_bar(jobs.len() as u64 * args.trials as u64)?;
     let done = AtomicUsize::new(0);
-    let slots: Mutex<Vec<Option<anyhow::Result<RunResult>>>> =
-        Mutex::new((0..jobs.len()).map(|_| None).collect());
-    std::thread::scope(|scope| {
-        for _ in 0..threads {
-            scope.spawn(|| loop {
-                let j = next.fetch_add(1, Ordering::Relaxed);
-                let Some((method, i)) = jobs.get(j).copied() else {
-                    break;
-                };
-                let mut c = cfg.clone();
-                c.learner.method = method;
-                let r = train_run(
-                    &c,
-                    args.seed + i,
-                    args.trials,
-                    args.eval_episodes,
-                    |_, _| bar.inc(1),
-                )
-                .map(|(r, _)| r);
-                slots.lock().expect("a worker panicked")[j] = Some(r);
-                let d = done.fetch_add(1, Ordering::Relaxed) + 1;
-                bar.set_message(format!("{d}/{} runs done", jobs.len()));
-            });
-        }
-    });
+    let mut slots: Vec<Option<anyhow::Result<RunResult>>> =
+        super::run_parallel(&jobs, args.jobs, |(method, i)| {
+            let mut c = cfg.clone();
+            c.learner.method = *method;
+            let r = train_run(
+                &c,
+                args.seed + i,
+                args.trials,
+                args.eval_episodes,
+                |_, _| bar.inc(1),
+            )
+            .map(|(r, _)| r);
+            let d = done.fetch_add(1, Ordering::Relaxed) + 1;
+            bar.set_message(format!("{d}/{} runs done", jobs.len()));
+            Some(r)
+        });
     bar.finish();
-    let mut slots = slots.into_inner().expect("a worker panicked");
     let mut results = Vec::new();
     for m in &args.methods {
         let mut runs = Vec::new();

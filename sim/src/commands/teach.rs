@@ -1,0 +1,285 @@
+//! `topoq-sim teach`: the teacher experiment. A hand-written docking
+//! controller that sees the true geometry advises an nf-Q learner through
+//! suggestions in its field for the first `--taught` trials, then stops.
+//! Each seed runs with and without the teacher, so the two differ only in
+//! the advice; the greedy evaluations come after all trials, when the
+//! teacher is long gone.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use clap::Args;
+use serde::Serialize;
+use topoq_server::learn::config::Method;
+
+use crate::charts::{method_colour, save_line_panels, Panel, Series};
+use crate::experiment::{teach_run, train_run, RunResult, Teacher};
+use crate::report::{mean_curves, moving_average, summarise, MethodSummary, SUCCESS_WINDOW};
+use crate::teacher::Geometric;
+
+#[derive(Args, Debug)]
+pub struct TeachArgs {
+    #[arg(long, default_value_t = 7)]
+    pub runs: u32,
+    #[arg(long, default_value_t = 500)]
+    pub trials: u32,
+    /// The teacher advises during the first K trials.
+    #[arg(long, default_value_t = 100)]
+    pub taught: u32,
+    /// Height of the advice blob (the Q part spans [0, 1]).
+    #[arg(long, default_value_t = 1.0)]
+    pub gain: f64,
+    /// Width of the advice blob, in cells of each action axis.
+    #[arg(long, default_value_t = 1.5)]
+    pub width_cells: f64,
+    /// Run i uses seed S + i, with and without the teacher.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    #[arg(long, default_value = "results")]
+    pub out: PathBuf,
+    /// Experiment configuration (JSON: `{"learner": {...}, "sim": {...}}`);
+    /// the method is nf-Q whatever it says.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    #[arg(long, default_value_t = 50)]
+    pub eval_episodes: u32,
+    /// Worker threads (default: the number of cores).
+    #[arg(long)]
+    pub jobs: Option<usize>,
+}
+
+/// One arm of the experiment in `teach.json`.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Arm {
+    #[serde(flatten)]
+    pub summary: MethodSummary,
+    /// Mean success per trial (over runs) during the taught trials.
+    pub success_while_taught: f64,
+    /// The same over the 100 trials after the teacher stopped.
+    pub success_after_teacher: f64,
+}
+
+/// `teach.json`.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TeachSummary {
+    pub runs: usize,
+    pub trials: usize,
+    pub taught_trials: usize,
+    pub gain: f64,
+    pub width_cells: f64,
+    pub with_teacher: Arm,
+    pub without_teacher: Arm,
+}
+
+const WITH: &str = "nfq + teacher";
+const WITHOUT: &str = "nfq";
+
+pub fn run(args: TeachArgs) -> anyhow::Result<()> {
+    let mut cfg = super::load_experiment_config(args.config.as_deref())?;
+    cfg.learner.method = Method::Nfq;
+    let out = super::out_dir(&args.out)?;
+    anyhow::ensure!(args.runs > 0, "--runs must be at least 1");
+    anyhow::ensure!(args.trials > 0, "--trials must be at least 1");
+    anyhow::ensure!(
+        args.taught <= args.trials,
+        "--taught must not exceed --trials"
+    );
+    anyhow::ensure!(
+        args.gain.is_finite() && args.gain > 0.0,
+        "--gain must be a positive number (a teacher excites)"
+    );
+    anyhow::ensure!(
+        args.width_cells.is_finite() && args.width_cells > 0.0,
+        "--width-cells must be a positive number"
+    );
+    let teacher = Teacher {
+        controller: Geometric::default(),
+        gain: args.gain,
+        width: cfg
+            .learner
+            .axes
+            .iter()
+            .map(|a| args.width_cells * (a.max - a.min) / (a.cells.max(2) - 1) as f64)
+            .collect(),
+    };
+
+    let started = std::time::Instant::now();
+    let jobs: Vec<(bool, u64)> = [true, false]
+        .into_iter()
+        .flat_map(|taught| (0..args.runs as u64).map(move |i| (taught, i)))
+        .collect();
+    let bar = super::runs_bar(jobs.len() as u64 * args.trials as u64)?;
+    let results = super::run_parallel(&jobs, args.jobs, |(taught, i)| {
+        let seed = args.seed + i;
+        let tick = |_, _: &_| bar.inc(1);
+        if *taught {
+            teach_run(
+                &cfg,
+                seed,
+                args.trials,
+                args.taught,
+                &teacher,
+                args.eval_episodes,
+                tick,
+            )
+        } else {
+            train_run(&cfg, seed, args.trials, args.eval_episodes, tick).map(|(r, _)| r)
+        }
+    });
+    bar.finish();
+    let (mut with, mut without) = (Vec::new(), Vec::new());
+    for ((taught, _), r) in jobs.iter().zip(results) {
+        if *taught { &mut with } else { &mut without }.push(r?);
+    }
+    let seconds = started.elapsed().as_secs_f64();
+
+    let arm = |runs: &[RunResult]| {
+        let c = mean_curves(runs);
+        let mean = |from: usize, to: usize| {
+            let to = to.min(c.success.len());
+            if to > from {
+                c.success[from..to].iter().sum::<f64>() / (to - from) as f64
+            } else {
+                f64::NAN
+            }
+        };
+        let k = args.taught as usize;
+        Arm {
+            summary: summarise(runs),
+            success_while_taught: mean(0, k),
+            success_after_teacher: mean(k, k + 100),
+        }
+    };
+    let summary = TeachSummary {
+        runs: args.runs as usize,
+        trials: args.trials as usize,
+        taught_trials: args.taught as usize,
+        gain: args.gain,
+        width_cells: args.width_cells,
+        with_teacher: arm(&with),
+        without_teacher: arm(&without),
+    };
+    // NaN (no trials after the teacher) is not JSON: written as null.
+    std::fs::write(
+        out.join("teach.json"),
+        serde_json::to_string_pretty(&serde_json::to_value(&summary)?)?,
+    )?;
+    chart(&out, &with, &without, args.taught)?;
+    print_report(&summary, seconds);
+    for f in ["teach.json", "teach.csv", "teach.png"] {
+        println!("wrote {}", out.join(f).display());
+    }
+    Ok(())
+}
+
+/// `teach.csv` and `teach.png`: mean success (moving average over
+/// [`SUCCESS_WINDOW`] trials) and mean return per trial, both arms.
+fn chart(dir: &Path, with: &[RunResult], without: &[RunResult], taught: u32) -> anyhow::Result<()> {
+    let mut csv = String::from("arm,trial,success,mean_return\n");
+    let mut success = Vec::new();
+    let mut ret = Vec::new();
+    for (name, runs) in [(WITH, with), (WITHOUT, without)] {
+        let c = mean_curves(runs);
+        for t in 0..c.success.len() {
+            let _ = writeln!(csv, "{name},{},{:.4},{:.4}", t + 1, c.success[t], c.ret[t]);
+        }
+        let pts = |v: &[f64], w| -> Vec<(f64, f64)> {
+            moving_average(v, w)
+                .into_iter()
+                .enumerate()
+                .map(|(i, y)| ((i + 1) as f64, y))
+                .collect()
+        };
+        success.push((name, pts(&c.success, SUCCESS_WINDOW)));
+        ret.push((name, pts(&c.ret, 10)));
+    }
+    std::fs::write(dir.join("teach.csv"), csv)?;
+    let series = |v: &[(&'static str, Vec<(f64, f64)>)]| -> Vec<Series<'static>> {
+        v.iter()
+            .map(|(n, p)| Series {
+                name: n,
+                colour: method_colour(if *n == WITH { "teacher" } else { "nfq" }),
+                points: p.clone(),
+            })
+            .collect()
+    };
+    let y_ret = ret
+        .iter()
+        .flat_map(|s| s.1.iter().map(|p| p.1))
+        .fold(1.0f64, f64::max);
+    let title = format!("success (MA {SUCCESS_WINDOW}); teacher in trials 1-{taught}");
+    save_line_panels(
+        &dir.join("teach.png"),
+        &[
+            Panel {
+                title: &title,
+                x_label: "trial",
+                y_label: "docked (mean over runs)",
+                y_range: (0.0, 1.0),
+                series: series(&success),
+            },
+            Panel {
+                title: "average reinforcement per trial",
+                x_label: "trial",
+                y_label: "return (mean over runs, MA 10)",
+                y_range: (0.0, y_ret * 1.05),
+                series: series(&ret),
+            },
+        ],
+        (1200, 450),
+    )?;
+    Ok(())
+}
+
+fn print_report(s: &TeachSummary, seconds: f64) {
+    let never = |t: Option<usize>| t.map_or("never".into(), |t| t.to_string());
+    println!();
+    println!(
+        "{} runs x {} trials per arm, teacher in the first {} trials (gain {}, width {} cells), {seconds:.1} s",
+        s.runs, s.trials, s.taught_trials, s.gain, s.width_cells
+    );
+    println!();
+    println!("| arm | trials to 80 % | success while taught | success, 100 trials after | greedy success random | A | B | C |");
+    println!("|---|---|---|---|---|---|---|---|");
+    for (name, a) in [(WITH, &s.with_teacher), (WITHOUT, &s.without_teacher)] {
+        println!(
+            "| {name} | {} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} |",
+            never(a.summary.trials_to_80pct),
+            a.success_while_taught,
+            a.success_after_teacher,
+            a.summary.success_random,
+            a.summary.success_a,
+            a.summary.success_b,
+            a.summary.success_c
+        );
+    }
+    let (w, o) = (&s.with_teacher, &s.without_teacher);
+    let yes = |b: bool| if b { "yes" } else { "no" };
+    let sooner = match (w.summary.trials_to_80pct, o.summary.trials_to_80pct) {
+        (Some(a), Some(b)) => a < b,
+        (Some(_), None) => true,
+        _ => false,
+    };
+    println!();
+    println!("| claim | here | holds |");
+    println!("|---|---|---|");
+    println!(
+        "| the teacher shortens learning (trials to 80 %) | {} vs {} | {} |",
+        never(w.summary.trials_to_80pct),
+        never(o.summary.trials_to_80pct),
+        yes(sooner)
+    );
+    println!(
+        "| learning is ahead after the teacher stops (success, 100 trials after) | {:.2} vs {:.2} | {} |",
+        w.success_after_teacher,
+        o.success_after_teacher,
+        yes(w.success_after_teacher > o.success_after_teacher)
+    );
+    println!(
+        "| what was learned holds (final greedy success, random starts) | {:.2} vs {:.2} | {} |",
+        w.summary.success_random,
+        o.summary.success_random,
+        yes(w.summary.success_random >= o.summary.success_random)
+    );
+    println!();
+}
