@@ -45,9 +45,11 @@ pub struct Panel<'a> {
 /// Colours per method, the same in every chart.
 pub fn method_colour(method: &str) -> RGBColor {
     match method {
-        "nfq" => RGBColor(30, 80, 220),
+        "nfq" | "1 robot" => RGBColor(30, 80, 220),
         "discrete" => RGBColor(230, 120, 20),
         "random" => RGBColor(120, 120, 120),
+        "nfq + teacher" | "2 robots" => RGBColor(40, 160, 60),
+        "4 robots" => RGBColor(170, 40, 160),
         _ => RGBColor(40, 160, 60),
     }
 }

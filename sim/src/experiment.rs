@@ -371,3 +371,97 @@ pub fn teach_run(
         c: evaluate_policy(&mut policy, &mut env, seed, Start::C, eval_episodes)?,
     })
 }
+
+/// One robot of a [`shared_run`]: its own arena and episode state.
+struct Robot {
+    env: DockingEnv,
+    agent: AgentState,
+    x: crate::env::Observation,
+    reward: Option<f64>,
+    ret: f64,
+    temperature: f64,
+    episodes: Vec<Episode>,
+}
+
+/// `robots` robots learn at once on one shared learner (one brain): each
+/// in its own arena with its own station, stepping in turn, each with its
+/// own episode state, so every robot learns from all robots' experience.
+/// Robot 0's trials use the seeds of [`train_run`]'s trials; with one robot
+/// this is [`train_run`]'s training. Returns each robot's `trials` trials.
+pub fn shared_run(
+    cfg: &ExperimentConfig,
+    seed: u64,
+    robots: usize,
+    trials: u32,
+    mut progress: impl FnMut(),
+) -> anyhow::Result<Vec<Vec<Episode>>> {
+    anyhow::ensure!(robots > 0, "at least one robot");
+    let mut lcfg = cfg.learner.clone();
+    lcfg.seed = seed;
+    let mut learner = AnyLearner::new(lcfg)?;
+    let stream = |r: usize| if r == 0 { 1 } else { 1000 + r as u64 };
+    let mut team = Vec::with_capacity(robots);
+    for r in 0..robots {
+        let mut env = DockingEnv::new(cfg.sim.clone())?;
+        let x = env.reset(episode_seed(seed, stream(r), 0), Start::Random)?;
+        team.push(Robot {
+            env,
+            agent: AgentState::default(),
+            x,
+            reward: None,
+            ret: 0.0,
+            temperature: learner.temperature(),
+            episodes: Vec::with_capacity(trials as usize),
+        });
+    }
+    while team.iter().any(|r| r.episodes.len() < trials as usize) {
+        for (r, robot) in team.iter_mut().enumerate() {
+            if robot.episodes.len() >= trials as usize {
+                continue;
+            }
+            let d = learner.step(
+                &mut robot.agent,
+                robot.x.as_slice(),
+                robot.reward,
+                Mode::Learn,
+            )?;
+            let step = robot.env.step(&d.action)?;
+            robot.ret += step.reward;
+            if !(step.terminated || step.truncated) {
+                robot.x = step.observation;
+                robot.reward = Some(step.reward);
+                continue;
+            }
+            let end = if step.terminated {
+                End::Terminated
+            } else {
+                End::Truncated
+            };
+            learner.end(
+                &mut robot.agent,
+                step.observation.as_slice(),
+                step.reward,
+                end,
+            )?;
+            robot.episodes.push(Episode {
+                steps: step.info.steps,
+                ret: robot.ret,
+                docked: step.reward >= 1.0,
+                geometric_docked: step.info.geometric_docked,
+                temperature: robot.temperature,
+            });
+            progress();
+            let t = robot.episodes.len() as u64;
+            robot.agent = AgentState::default();
+            robot.reward = None;
+            robot.ret = 0.0;
+            robot.temperature = learner.temperature();
+            if t < trials as u64 {
+                robot.x = robot
+                    .env
+                    .reset(episode_seed(seed, stream(r), t), Start::Random)?;
+            }
+        }
+    }
+    Ok(team.into_iter().map(|r| r.episodes).collect())
+}

@@ -2,7 +2,7 @@
 //! [`Command`] and one module of `topoq_sim::commands`.
 
 use clap::{Parser, Subcommand};
-use topoq_sim::commands::{render, reproduce, teach, train};
+use topoq_sim::commands::{render, reproduce, share, teach, train};
 
 #[derive(Parser, Debug)]
 #[command(
@@ -27,6 +27,10 @@ enum Command {
     /// suggestions for the first trials; with and without, over several
     /// seeds; writes teach.json, teach.csv and teach.png.
     Teach(teach::TeachArgs),
+    /// Several robots learning at once on one brain, each in its own
+    /// arena, against one robot alone; writes share.json, share.csv and
+    /// share.png.
+    Share(share::ShareArgs),
     /// Render the camera view at a start (PNG, upscaled, with fit bars) and
     /// print the fits as JSON; optionally a top view of a scripted episode.
     Render(render::RenderArgs),
@@ -37,6 +41,7 @@ fn main() -> anyhow::Result<()> {
         Command::Train(args) => train::run(args),
         Command::Reproduce(args) => reproduce::run(args),
         Command::Teach(args) => teach::run(args),
+        Command::Share(args) => share::run(args),
         Command::Render(args) => render::run(args),
     }
 }

@@ -56,11 +56,17 @@ pub struct Curves {
 
 /// Averages the runs trial by trial.
 pub fn mean_curves(runs: &[RunResult]) -> Curves {
-    let n = runs.iter().map(|r| r.trials.len()).min().unwrap_or(0);
-    let k = runs.len().max(1) as f64;
+    let lists: Vec<&[Episode]> = runs.iter().map(|r| r.trials.as_slice()).collect();
+    mean_episode_curves(&lists)
+}
+
+/// Averages lists of episodes trial by trial (over the shortest).
+pub fn mean_episode_curves(lists: &[&[Episode]]) -> Curves {
+    let n = lists.iter().map(|l| l.len()).min().unwrap_or(0);
+    let k = lists.len().max(1) as f64;
     let mean = |f: &dyn Fn(&Episode) -> f64| -> Vec<f64> {
         (0..n)
-            .map(|t| runs.iter().map(|r| f(&r.trials[t])).sum::<f64>() / k)
+            .map(|t| lists.iter().map(|l| f(&l[t])).sum::<f64>() / k)
             .collect()
     };
     Curves {
@@ -68,6 +74,72 @@ pub fn mean_curves(runs: &[RunResult]) -> Curves {
         ret: mean(&|e| e.ret),
         steps: mean(&|e| e.steps as f64),
     }
+}
+
+/// Writes `<stem>.csv` and `<stem>.png`: per arm, the mean success (moving
+/// average over [`SUCCESS_WINDOW`] trials) and the mean return (MA 10) per
+/// trial. Arms are coloured by [`method_colour`] of their name.
+pub fn arms_chart(
+    dir: &Path,
+    stem: &str,
+    success_title: &str,
+    arms: &[(&str, Curves)],
+) -> anyhow::Result<()> {
+    let mut csv = String::from("arm,trial,success,mean_return\n");
+    let mut success = Vec::new();
+    let mut ret = Vec::new();
+    let pts = |v: &[f64], w| -> Vec<(f64, f64)> {
+        moving_average(v, w)
+            .into_iter()
+            .enumerate()
+            .map(|(i, y)| ((i + 1) as f64, y))
+            .collect()
+    };
+    for (name, c) in arms {
+        for t in 0..c.success.len() {
+            let _ = writeln!(csv, "{name},{},{:.4},{:.4}", t + 1, c.success[t], c.ret[t]);
+        }
+        success.push((name.to_string(), pts(&c.success, SUCCESS_WINDOW)));
+        ret.push((name.to_string(), pts(&c.ret, 10)));
+    }
+    std::fs::write(dir.join(format!("{stem}.csv")), csv)?;
+    let y_ret = ret
+        .iter()
+        .flat_map(|s| s.1.iter().map(|p| p.1))
+        .fold(1.0f64, f64::max);
+    let title = format!("{success_title} (success, MA {SUCCESS_WINDOW})");
+    save_line_panels(
+        &dir.join(format!("{stem}.png")),
+        &[
+            Panel {
+                title: &title,
+                x_label: "trial",
+                y_label: "docked (mean over runs)",
+                y_range: (0.0, 1.0),
+                series: series(&success),
+            },
+            Panel {
+                title: "average reinforcement per trial",
+                x_label: "trial",
+                y_label: "return (mean over runs, MA 10)",
+                y_range: (0.0, y_ret * 1.05),
+                series: series(&ret),
+            },
+        ],
+        (1200, 450),
+    )?;
+    Ok(())
+}
+
+/// The first trial (1-based) at which the moving average of success over
+/// [`SUCCESS_WINDOW`] trials reaches `level` (full windows only).
+pub fn trials_to_reach(success: &[f64], level: f64) -> Option<usize> {
+    let ma = moving_average(success, SUCCESS_WINDOW);
+    ma.iter()
+        .enumerate()
+        .skip(SUCCESS_WINDOW - 1)
+        .find(|(_, v)| **v >= level)
+        .map(|(i, _)| i + 1)
 }
 
 /// One method's line of `summary.json`.

@@ -3,6 +3,7 @@
 
 pub mod render;
 pub mod reproduce;
+pub mod share;
 pub mod teach;
 pub mod train;
 

@@ -5,16 +5,14 @@
 //! the advice; the greedy evaluations come after all trials, when the
 //! teacher is long gone.
 
-use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use clap::Args;
 use serde::Serialize;
 use topoq_server::learn::config::Method;
 
-use crate::charts::{method_colour, save_line_panels, Panel, Series};
 use crate::experiment::{teach_run, train_run, RunResult, Teacher};
-use crate::report::{mean_curves, moving_average, summarise, MethodSummary, SUCCESS_WINDOW};
+use crate::report::{arms_chart, mean_curves, summarise, MethodSummary};
 use crate::teacher::Geometric;
 
 #[derive(Args, Debug)]
@@ -164,70 +162,16 @@ pub fn run(args: TeachArgs) -> anyhow::Result<()> {
         out.join("teach.json"),
         serde_json::to_string_pretty(&serde_json::to_value(&summary)?)?,
     )?;
-    chart(&out, &with, &without, args.taught)?;
+    arms_chart(
+        &out,
+        "teach",
+        &format!("teacher in trials 1-{}", args.taught),
+        &[(WITH, mean_curves(&with)), (WITHOUT, mean_curves(&without))],
+    )?;
     print_report(&summary, seconds);
     for f in ["teach.json", "teach.csv", "teach.png"] {
         println!("wrote {}", out.join(f).display());
     }
-    Ok(())
-}
-
-/// `teach.csv` and `teach.png`: mean success (moving average over
-/// [`SUCCESS_WINDOW`] trials) and mean return per trial, both arms.
-fn chart(dir: &Path, with: &[RunResult], without: &[RunResult], taught: u32) -> anyhow::Result<()> {
-    let mut csv = String::from("arm,trial,success,mean_return\n");
-    let mut success = Vec::new();
-    let mut ret = Vec::new();
-    for (name, runs) in [(WITH, with), (WITHOUT, without)] {
-        let c = mean_curves(runs);
-        for t in 0..c.success.len() {
-            let _ = writeln!(csv, "{name},{},{:.4},{:.4}", t + 1, c.success[t], c.ret[t]);
-        }
-        let pts = |v: &[f64], w| -> Vec<(f64, f64)> {
-            moving_average(v, w)
-                .into_iter()
-                .enumerate()
-                .map(|(i, y)| ((i + 1) as f64, y))
-                .collect()
-        };
-        success.push((name, pts(&c.success, SUCCESS_WINDOW)));
-        ret.push((name, pts(&c.ret, 10)));
-    }
-    std::fs::write(dir.join("teach.csv"), csv)?;
-    let series = |v: &[(&'static str, Vec<(f64, f64)>)]| -> Vec<Series<'static>> {
-        v.iter()
-            .map(|(n, p)| Series {
-                name: n,
-                colour: method_colour(if *n == WITH { "teacher" } else { "nfq" }),
-                points: p.clone(),
-            })
-            .collect()
-    };
-    let y_ret = ret
-        .iter()
-        .flat_map(|s| s.1.iter().map(|p| p.1))
-        .fold(1.0f64, f64::max);
-    let title = format!("success (MA {SUCCESS_WINDOW}); teacher in trials 1-{taught}");
-    save_line_panels(
-        &dir.join("teach.png"),
-        &[
-            Panel {
-                title: &title,
-                x_label: "trial",
-                y_label: "docked (mean over runs)",
-                y_range: (0.0, 1.0),
-                series: series(&success),
-            },
-            Panel {
-                title: "average reinforcement per trial",
-                x_label: "trial",
-                y_label: "return (mean over runs, MA 10)",
-                y_range: (0.0, y_ret * 1.05),
-                series: series(&ret),
-            },
-        ],
-        (1200, 450),
-    )?;
     Ok(())
 }
 
