@@ -4,10 +4,15 @@
 //! (step 8 of the paper's algorithm).
 //!
 //! The field runs once per decision, up to k_max iterations, so it is the
-//! learner's hot loop. All buffers live in the struct and are reused; the
-//! Gaussian part of the lateral kernel is applied as one 1-D pass per axis
-//! (it is separable), and the global inhibition H_0 and h_1 act through the
-//! scalar sum of y. Nothing is ever an M x M product.
+//! learner's hot loop. All buffers live in the struct and are reused, and
+//! the global inhibition H_0 and h_1 act through the scalar sum of y, so
+//! nothing is ever an M x M product. The lateral input is kept up to date
+//! incrementally: at the default beta = 14 the field is a few cells of
+//! blob and its rim, and after the first iterations only those change, so
+//! only their changes are spread through the kernel (see
+//! [`LATERAL_TOLERANCE`]); when many cells change at once the Gaussian
+//! part of the kernel is applied densely instead, as one 1-D pass per axis
+//! (it is separable).
 
 use super::action_space::ActionSpace;
 use super::config::FieldConfig;
@@ -54,31 +59,63 @@ pub struct NeuralField {
     /// applied once after all passes, so the kernel's peak is w_0 in any
     /// dimension.
     taps: Vec<f64>,
+    /// The kernel's rows along the last axis, for spreading one cell's
+    /// change: for each row, its offsets along the other axes
+    /// (`dims - 1` per row, flattened), the flat index shift they amount to,
+    /// and the product of their taps.
+    row_offsets: Vec<isize>,
+    row_shift: Vec<isize>,
+    row_weight: Vec<f64>,
     z: Vec<f64>,
     y: Vec<f64>,
+    /// The activity that `lateral` is the unit kernel of, exactly. It
+    /// trails y by at most [`LATERAL_TOLERANCE`] per cell.
+    y_lat: Vec<f64>,
+    /// w_I u of the relaxation in progress.
+    input: Vec<f64>,
     lateral: Vec<f64>,
     tmp: Vec<f64>,
+    changed: Vec<usize>,
+    coords: Vec<usize>,
     search: WinnerSearch,
 }
+
+/// How far the activity that the lateral input is computed from may
+/// trail y, per cell. A cell's change is spread through the kernel only
+/// once it exceeds this, so the lateral input (unit kernel, peak 1) is off
+/// by at most this times the kernel's sum (about 14 at sigma_w = 1.5 in
+/// 2-D), and z by w_s w_0 times that: about 2e-8 at the defaults, far below
+/// anything the winner, its centre or the end detection resolve. Larger
+/// values save little, because the cells that change at all change by
+/// much more than this until the field has settled.
+pub const LATERAL_TOLERANCE: f64 = 1e-9;
 
 impl NeuralField {
     pub fn new(cfg: &FieldConfig, space: &ActionSpace) -> Self {
         let r = cfg.kernel_radius as i64;
-        let taps = (-r..=r)
+        let taps: Vec<f64> = (-r..=r)
             .map(|d| {
                 let d = d as f64;
                 (-(d * d) / (2.0 * cfg.sigma_w * cfg.sigma_w)).exp()
             })
             .collect();
         let m = space.cells();
+        let (row_offsets, row_shift, row_weight) = kernel_rows(space, &taps);
         NeuralField {
             cfg: cfg.clone(),
             space: space.clone(),
             taps,
+            row_offsets,
+            row_shift,
+            row_weight,
             z: vec![0.0; m],
             y: vec![0.0; m],
+            y_lat: vec![0.0; m],
+            input: vec![0.0; m],
             lateral: vec![0.0; m],
             tmp: vec![0.0; m],
+            changed: Vec::with_capacity(m),
+            coords: vec![0; space.dims()],
             search: WinnerSearch::new(m),
         }
     }
@@ -103,28 +140,24 @@ impl NeuralField {
     /// settled when |h_1 - h_2| < theta_d.
     pub fn relax(&mut self, u: &[f64]) -> FieldOutcome {
         let c = self.cfg.clone();
-        let (a, beta) = (c.a, c.beta);
         self.z.fill(0.0);
         self.y.fill(0.0);
+        self.y_lat.fill(0.0);
+        self.lateral.fill(0.0);
+        for (i, ui) in self.input.iter_mut().zip(u) {
+            *i = c.w_input * ui;
+        }
         let (mut h1, mut h2) = (0.0f64, 0.0f64);
+        let mut sum_y = 0.0;
         let mut k = 0u32;
         let mut settled = false;
         while k < c.k_max {
-            let sum_y: f64 = self.y.iter().sum();
-            self.lateral_gaussian();
+            self.update_lateral();
             let global = c.w_h * h1 + c.w_s * c.h0 * sum_y;
-            for ((z, y), (lat, ui)) in self
-                .z
-                .iter_mut()
-                .zip(self.y.iter_mut())
-                .zip(self.lateral.iter().zip(u))
-            {
-                let drive = c.w_input * ui - global + c.w_s * c.w0 * lat;
-                *z = (1.0 - a) * *z + a * drive;
-                *y = 1.0 / (1.0 + (-beta * (*z - 0.5)).exp());
-            }
+            let next_sum = self.update_activity(global);
             h1 = (1.0 - c.a1) * h1 + c.a1 * sum_y;
             h2 = (1.0 - c.a2) * h2 + c.a2 * sum_y;
+            sum_y = next_sum;
             k += 1;
             if k >= c.k_min && (h1 - h2).abs() < c.theta_d {
                 settled = true;
@@ -148,6 +181,84 @@ impl NeuralField {
                 coords: centre,
             },
             None => self.fallback(u, k),
+        }
+    }
+
+    /// Eq. (8)'s z and y for one iteration, given the global inhibition
+    /// w_h h_1 + w_s H_0 sum y; returns the new sum of y. Three plain
+    /// passes rather than one, because each on its own vectorises; the sum
+    /// runs in eight interleaved partial sums, because one running sum
+    /// would be a chain of dependent additions as long as the field.
+    fn update_activity(&mut self, global: f64) -> f64 {
+        let c = &self.cfg;
+        let (a, rest) = (c.a, 1.0 - c.a);
+        let lateral_gain = c.w_s * c.w0;
+        for ((z, input), lat) in self.z.iter_mut().zip(&self.input).zip(&self.lateral) {
+            *z = rest * *z + a * (input - global + lateral_gain * lat);
+        }
+        let (beta, half_beta) = (c.beta, 0.5 * c.beta);
+        for (y, z) in self.y.iter_mut().zip(&self.z) {
+            *y = logistic(beta * z - half_beta);
+        }
+        sum(&self.y)
+    }
+
+    /// Brings `lateral` to the unit kernel applied to y, to within
+    /// [`LATERAL_TOLERANCE`] per cell of y: the cells that moved further
+    /// than that since they were last spread are spread again, by their
+    /// change. When so many moved that spreading them costs more than the
+    /// separable passes, the passes recompute `lateral` from y instead.
+    fn update_lateral(&mut self) {
+        self.changed.clear();
+        for (i, (y, y_lat)) in self.y.iter().zip(&self.y_lat).enumerate() {
+            if (y - y_lat).abs() > LATERAL_TOLERANCE {
+                self.changed.push(i);
+            }
+        }
+        if self.changed.is_empty() {
+            return;
+        }
+        let sparse_cost = self.changed.len() * self.row_weight.len();
+        let dense_cost = self.y.len() * self.space.dims();
+        if sparse_cost >= dense_cost {
+            self.lateral_gaussian();
+            self.y_lat.copy_from_slice(&self.y);
+            return;
+        }
+        for n in 0..self.changed.len() {
+            let i = self.changed[n];
+            let delta = self.y[i] - self.y_lat[i];
+            self.y_lat[i] = self.y[i];
+            self.spread(i, delta);
+        }
+    }
+
+    /// Adds `delta` times the unit kernel centred on cell `i` to
+    /// `lateral`, row by row along the last axis, clipped at the borders
+    /// (the zero padding of the separable passes).
+    fn spread(&mut self, i: usize, delta: f64) {
+        let d = self.space.dims();
+        self.space.coords(i, &mut self.coords);
+        let r = self.taps.len() / 2;
+        let m_last = self.space.axes()[d - 1].cells;
+        let c_last = self.coords[d - 1];
+        let lo = c_last.saturating_sub(r);
+        let hi = (c_last + r).min(m_last - 1);
+        let taps = &self.taps[lo + r - c_last..=hi + r - c_last];
+        let outer = d - 1;
+        'rows: for row in 0..self.row_weight.len() {
+            let offsets = &self.row_offsets[row * outer..(row + 1) * outer];
+            for (axis, off) in offsets.iter().enumerate() {
+                let c = self.coords[axis] as isize + off;
+                if c < 0 || c >= self.space.axes()[axis].cells as isize {
+                    continue 'rows;
+                }
+            }
+            let start = (i as isize + self.row_shift[row]) as usize - (c_last - lo);
+            let w = delta * self.row_weight[row];
+            for (l, t) in self.lateral[start..=start + (hi - lo)].iter_mut().zip(taps) {
+                *l += w * t;
+            }
         }
     }
 
@@ -215,15 +326,21 @@ fn convolve_axis(src: &[f64], dst: &mut [f64], m: usize, stride: usize, taps: &[
     let block = m * stride;
     for (src_block, dst_block) in src.chunks(block).zip(dst.chunks_mut(block)) {
         if stride == 1 {
-            // The innermost axis: one contiguous row, taps over neighbours.
-            for (j, out) in dst_block.iter_mut().enumerate() {
-                let lo = j.saturating_sub(r);
-                let hi = (j + r).min(m - 1);
-                *out = src_block[lo..=hi]
-                    .iter()
-                    .zip(&taps[lo + r - j..=hi + r - j])
-                    .map(|(s, t)| s * t)
-                    .sum();
+            // The innermost axis: one contiguous row. Written as one
+            // shifted axpy per tap, not as a dot product per output cell:
+            // a dot product is a chain of dependent additions, the axpy
+            // has none and vectorises. The sum per cell still runs over
+            // the taps in increasing order, as the dot product did.
+            dst_block.fill(0.0);
+            for (t, &w) in taps.iter().enumerate() {
+                let (dst_lo, src_lo) = if t >= r { (0, t - r) } else { (r - t, 0) };
+                let len = m.saturating_sub(dst_lo.max(src_lo));
+                for (o, s) in dst_block[dst_lo..dst_lo + len]
+                    .iter_mut()
+                    .zip(&src_block[src_lo..src_lo + len])
+                {
+                    *o += w * s;
+                }
             }
             continue;
         }
@@ -255,10 +372,93 @@ pub fn argmax(v: &[f64]) -> usize {
     best
 }
 
+/// The sum of `v` in eight interleaved partial sums, which vectorises and
+/// does not wait on one addition per element; the order is fixed, so the
+/// result is too.
+fn sum(v: &[f64]) -> f64 {
+    const LANES: usize = 8;
+    let mut partial = [0.0f64; LANES];
+    let chunks = v.chunks_exact(LANES);
+    let tail: f64 = chunks.remainder().iter().sum();
+    for chunk in chunks {
+        for (p, x) in partial.iter_mut().zip(chunk) {
+            *p += x;
+        }
+    }
+    partial.iter().sum::<f64>() + tail
+}
+
+/// The rows of the d-dimensional unit kernel along the last axis: every
+/// combination of offsets -R..=R along the other axes, with the flat index
+/// shift it amounts to and the product of its taps (one row, weight 1, in
+/// 1-D).
+fn kernel_rows(space: &ActionSpace, taps: &[f64]) -> (Vec<isize>, Vec<isize>, Vec<f64>) {
+    let outer = space.dims() - 1;
+    let r = (taps.len() / 2) as isize;
+    let (mut offsets, mut shifts, mut weights) = (Vec::new(), Vec::new(), Vec::new());
+    let mut current = vec![-r; outer];
+    loop {
+        offsets.extend_from_slice(&current);
+        shifts.push(
+            current
+                .iter()
+                .enumerate()
+                .map(|(axis, o)| o * space.stride(axis) as isize)
+                .sum(),
+        );
+        weights.push(current.iter().map(|o| taps[(o + r) as usize]).product());
+        // Odometer over the outer offsets; done when it wraps (at once in 1-D).
+        let mut axis = outer;
+        loop {
+            if axis == 0 {
+                return (offsets, shifts, weights);
+            }
+            axis -= 1;
+            current[axis] += 1;
+            if current[axis] <= r {
+                break;
+            }
+            current[axis] = -r;
+        }
+    }
+}
+
+/// Eq. (8)'s output nonlinearity 1 / (1 + exp(-x)), to within 1e-8
+/// absolute, without calling libm: the relaxation evaluates it for every
+/// cell in every iteration, and a call to `exp` cannot be vectorised.
+/// exp(-x) is 2^n e^r with n = round(-x / ln 2), |r| <= ln 2 / 2, and e^r
+/// its Taylor polynomial of degree 8 (relative error below 4e-10). x is
+/// clamped to +-50, where the logistic is 0 or 1 to 2e-22, which keeps 2^n
+/// a normal number. Plain multiplications and additions only (no fused
+/// multiply-add), so the result is the same bit for bit on every x86-64.
+#[inline(always)]
+pub fn logistic(x: f64) -> f64 {
+    // Adding 1.5 * 2^52 rounds to an integer and leaves it in the low
+    // mantissa bits.
+    const ROUND: f64 = 6_755_399_441_055_744.0;
+    const LN2_HI: f64 = 0.693_147_180_369_123_8;
+    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
+    let t = -x.clamp(-50.0, 50.0);
+    let shifted = t * std::f64::consts::LOG2_E + ROUND;
+    let n = shifted - ROUND;
+    let r = (t - n * LN2_HI) - n * LN2_LO;
+    let p = 1.0
+        + r * (1.0
+            + r * (1.0 / 2.0
+                + r * (1.0 / 6.0
+                    + r * (1.0 / 24.0
+                        + r * (1.0 / 120.0
+                            + r * (1.0 / 720.0 + r * (1.0 / 5040.0 + r * (1.0 / 40320.0))))))));
+    let n_bits = shifted.to_bits().wrapping_sub(ROUND.to_bits());
+    let two_n = f64::from_bits(n_bits.wrapping_add(1023) << 52);
+    1.0 / (1.0 + p * two_n)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::learn::config::AxisConfig;
+    use crate::learn::winner::WinnerBlob;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
@@ -310,6 +510,196 @@ mod tests {
                     (cfg.w0 * f.lateral[i] - direct).abs() < 1e-9,
                     "{shape:?} cell {i}"
                 );
+            }
+        }
+    }
+
+    fn space_of(shape: &[usize]) -> ActionSpace {
+        let axes: Vec<AxisConfig> = shape
+            .iter()
+            .map(|m| AxisConfig {
+                name: "a".into(),
+                unit: "u".into(),
+                min: 0.0,
+                max: 1.0,
+                cells: *m,
+            })
+            .collect();
+        ActionSpace::new(&axes)
+    }
+
+    #[test]
+    fn fast_logistic_is_within_1e_8_of_the_exact_one() {
+        let mut worst = 0.0f64;
+        for i in -800_000..=800_000 {
+            let x = i as f64 * 1e-4;
+            let exact = 1.0 / (1.0 + (-x).exp());
+            worst = worst.max((logistic(x) - exact).abs());
+        }
+        for x in [-1e300, -709.0, 709.0, 1e300, f64::MIN, f64::MAX] {
+            let y = logistic(x);
+            assert!((0.0..=1.0).contains(&y), "{x}: {y}");
+        }
+        assert!(worst < 1e-8, "worst error {worst}");
+    }
+
+    /// Spreading cell changes one by one lands within the stated tolerance
+    /// of the dense passes, after many rounds of random changes to a
+    /// mostly quiet field (most cells below the tolerance, a few large),
+    /// in 1, 2 and 3 dimensions and with cells at every border.
+    #[test]
+    fn sparse_lateral_equals_the_dense_one() {
+        for shape in [vec![23], vec![21, 21], vec![9, 8, 11]] {
+            let space = space_of(&shape);
+            let cfg = FieldConfig::default();
+            let mut f = NeuralField::new(&cfg, &space);
+            let mut rng = ChaCha8Rng::seed_from_u64(3);
+            let kernel_sum: f64 = f.row_weight.iter().sum::<f64>() * f.taps.iter().sum::<f64>();
+            let mut spreads = 0;
+            for round in 0..60 {
+                // Few cells change at a time, so the sparse path runs.
+                for _ in 0..(1 + round % 7) {
+                    let i = rng.random_range(0..space.cells());
+                    f.y[i] = if rng.random_bool(0.5) {
+                        rng.random_range(0.0..1.0)
+                    } else {
+                        rng.random_range(0.0..LATERAL_TOLERANCE)
+                    };
+                }
+                f.update_lateral();
+                spreads += f.changed.len();
+                let sparse = f.lateral.clone();
+                f.lateral_gaussian();
+                for (i, (s, d)) in sparse.iter().zip(&f.lateral).enumerate() {
+                    assert!(
+                        (s - d).abs() <= kernel_sum * LATERAL_TOLERANCE + 1e-12,
+                        "{shape:?} round {round} cell {i}: {s} vs {d}"
+                    );
+                }
+                f.lateral.copy_from_slice(&sparse);
+            }
+            assert!(spreads > 100, "{shape:?}: the sparse path hardly ran");
+        }
+    }
+
+    /// The relaxation as first written: the direct sum over the kernel
+    /// and libm's exp, with no tolerance anywhere. The reference the fast
+    /// one is held to.
+    fn relax_reference(
+        cfg: &FieldConfig,
+        space: &ActionSpace,
+        u: &[f64],
+    ) -> (FieldOutcome, Vec<f64>) {
+        let m = space.cells();
+        let r = cfg.kernel_radius as i64;
+        let (mut z, mut y) = (vec![0.0; m], vec![0.0; m]);
+        let coords: Vec<Vec<usize>> = (0..m).map(|i| space.coords_vec(i)).collect();
+        let (mut h1, mut h2) = (0.0f64, 0.0f64);
+        let mut k = 0;
+        let mut settled = false;
+        while k < cfg.k_max {
+            let sum_y: f64 = y.iter().sum();
+            let lateral: Vec<f64> = (0..m)
+                .map(|i| {
+                    let mut acc = 0.0;
+                    for j in 0..m {
+                        let d2: Option<i64> =
+                            coords[i].iter().zip(&coords[j]).try_fold(0, |acc, (a, b)| {
+                                let d = *a as i64 - *b as i64;
+                                (d.abs() <= r).then_some(acc + d * d)
+                            });
+                        if let Some(d2) = d2 {
+                            acc += (-(d2 as f64) / (2.0 * cfg.sigma_w * cfg.sigma_w)).exp() * y[j];
+                        }
+                    }
+                    acc
+                })
+                .collect();
+            let global = cfg.w_h * h1 + cfg.w_s * cfg.h0 * sum_y;
+            for i in 0..m {
+                let drive = cfg.w_input * u[i] - global + cfg.w_s * cfg.w0 * lateral[i];
+                z[i] = (1.0 - cfg.a) * z[i] + cfg.a * drive;
+                y[i] = 1.0 / (1.0 + (-cfg.beta * (z[i] - 0.5)).exp());
+            }
+            h1 = (1.0 - cfg.a1) * h1 + cfg.a1 * sum_y;
+            h2 = (1.0 - cfg.a2) * h2 + cfg.a2 * sum_y;
+            k += 1;
+            if k >= cfg.k_min && (h1 - h2).abs() < cfg.theta_d {
+                settled = true;
+                break;
+            }
+        }
+        let mut f = NeuralField::new(cfg, space);
+        let out = if !settled {
+            FieldOutcome {
+                end: FieldEnd::Unsettled,
+                iterations: k,
+                gate: Vec::new(),
+                coords: f.cell_coords(argmax(u)),
+            }
+        } else {
+            match f.search.find(space, &y) {
+                Some(WinnerBlob { cells, centre }) => FieldOutcome {
+                    end: FieldEnd::Winner,
+                    iterations: k,
+                    gate: cells,
+                    coords: centre,
+                },
+                None => f.fallback(u, k),
+            }
+        };
+        (out, y)
+    }
+
+    /// On seeded inputs (smooth sums of blobs, pure noise as untrained
+    /// maps give it, and inputs with a second blob nearly as high) the fast
+    /// relaxation ends the same way as the reference, after the same
+    /// number of iterations, with the same winner cells, gates within
+    /// 1e-6, the same centre to 1e-6 cells and every activity within 1e-6.
+    #[test]
+    fn relax_equals_the_reference_on_seeded_inputs() {
+        let cfg = FieldConfig::default();
+        for shape in [vec![41], vec![21, 21], vec![11, 11], vec![7, 7, 7]] {
+            let space = space_of(&shape);
+            let mut field = NeuralField::new(&cfg, &space);
+            let mut rng = ChaCha8Rng::seed_from_u64(17);
+            for case in 0..30 {
+                let mut u = vec![0.0; space.cells()];
+                match case % 3 {
+                    0 => u.iter_mut().for_each(|v| *v = rng.random_range(0.0..1.0)),
+                    _ => {
+                        for height in [1.0, rng.random_range(0.5..0.95)] {
+                            let c: Vec<f64> = space
+                                .shape()
+                                .map(|m| rng.random_range(0.0..(m - 1) as f64))
+                                .collect();
+                            let w = vec![rng.random_range(1.0..4.0); space.dims()];
+                            crate::learn::explore::add_gaussian_blob(
+                                &space, &c, &w, height, &mut u,
+                            );
+                        }
+                    }
+                }
+                crate::learn::explore::normalise(
+                    crate::learn::config::Normalisation::MinMax,
+                    &mut u,
+                );
+                let (want, want_y) = relax_reference(&cfg, &space, &u);
+                let got = field.relax(&u);
+                let what = format!("{shape:?} case {case}");
+                assert_eq!(got.end, want.end, "{what}");
+                assert_eq!(got.iterations, want.iterations, "{what}");
+                let cells = |o: &FieldOutcome| o.gate.iter().map(|(c, _)| *c).collect::<Vec<_>>();
+                assert_eq!(cells(&got), cells(&want), "{what}");
+                for ((_, g), (_, w)) in got.gate.iter().zip(&want.gate) {
+                    assert!((g - w).abs() < 1e-6, "{what}: gate {g} vs {w}");
+                }
+                for (g, w) in got.coords.iter().zip(&want.coords) {
+                    assert!((g - w).abs() < 1e-6, "{what}: centre {g} vs {w}");
+                }
+                for (g, w) in field.activity().iter().zip(&want_y) {
+                    assert!((g - w).abs() < 1e-6, "{what}: activity {g} vs {w}");
+                }
             }
         }
     }
