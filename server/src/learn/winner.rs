@@ -66,7 +66,11 @@ impl WinnerSearch {
                 }
             }
         }
-        centre.iter_mut().for_each(|c| *c /= mass);
+        // A weighted mean lies within its values, but rounding can carry it
+        // a few ulps past the last cell: clamp it back into the field.
+        for (axis, c) in centre.iter_mut().enumerate() {
+            *c = (*c / mass).clamp(0.0, (space.axes()[axis].cells - 1) as f64);
+        }
         cells.sort_unstable_by_key(|(i, _)| *i);
         Some(WinnerBlob { cells, centre })
     }
