@@ -139,6 +139,26 @@ impl NeuralField {
     ///
     /// settled when |h_1 - h_2| < theta_d.
     pub fn relax(&mut self, u: &[f64]) -> FieldOutcome {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked just above.
+            return unsafe { self.relax_avx2(u) };
+        }
+        self.relax_portable(u)
+    }
+
+    /// The same code compiled for AVX2: its loops run four cells per
+    /// instruction instead of two. No fused multiply-add is enabled, so
+    /// every operation rounds as in the portable build and the results are
+    /// bit-identical (a test checks this).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn relax_avx2(&mut self, u: &[f64]) -> FieldOutcome {
+        self.relax_portable(u)
+    }
+
+    #[inline(always)]
+    fn relax_portable(&mut self, u: &[f64]) -> FieldOutcome {
         let c = self.cfg.clone();
         self.z.fill(0.0);
         self.y.fill(0.0);
@@ -189,6 +209,7 @@ impl NeuralField {
     /// passes rather than one, because each on its own vectorises; the sum
     /// runs in eight interleaved partial sums, because one running sum
     /// would be a chain of dependent additions as long as the field.
+    #[inline(always)]
     fn update_activity(&mut self, global: f64) -> f64 {
         let c = &self.cfg;
         let (a, rest) = (c.a, 1.0 - c.a);
@@ -208,6 +229,7 @@ impl NeuralField {
     /// than that since they were last spread are spread again, by their
     /// change. When so many moved that spreading them costs more than the
     /// separable passes, the passes recompute `lateral` from y instead.
+    #[inline(always)]
     fn update_lateral(&mut self) {
         self.changed.clear();
         for (i, (y, y_lat)) in self.y.iter().zip(&self.y_lat).enumerate() {
@@ -236,6 +258,7 @@ impl NeuralField {
     /// Adds `delta` times the unit kernel centred on cell `i` to
     /// `lateral`, row by row along the last axis, clipped at the borders
     /// (the zero padding of the separable passes).
+    #[inline(always)]
     fn spread(&mut self, i: usize, delta: f64) {
         let d = self.space.dims();
         self.space.coords(i, &mut self.coords);
@@ -295,6 +318,7 @@ impl NeuralField {
 
     /// `lateral` := the unit Gaussian applied to y, one 1-D
     /// pass per axis with zero padding at the borders.
+    #[inline(always)]
     fn lateral_gaussian(&mut self) {
         let d = self.space.dims();
         // Passes alternate between `lateral` and `tmp`; the first reads y.
@@ -321,6 +345,7 @@ impl NeuralField {
 /// One 1-D convolution along an axis of length `m` and stride `stride`,
 /// with zero padding. Rows along the axis are `stride` apart; for inner
 /// axes the innermost loop runs over contiguous memory.
+#[inline(always)]
 fn convolve_axis(src: &[f64], dst: &mut [f64], m: usize, stride: usize, taps: &[f64]) {
     let r = taps.len() / 2;
     let block = m * stride;
@@ -375,6 +400,7 @@ pub fn argmax(v: &[f64]) -> usize {
 /// The sum of `v` in eight interleaved partial sums, which vectorises and
 /// does not wait on one addition per element; the order is fixed, so the
 /// result is too.
+#[inline(always)]
 fn sum(v: &[f64]) -> f64 {
     const LANES: usize = 8;
     let mut partial = [0.0f64; LANES];
@@ -700,6 +726,35 @@ mod tests {
                 for (g, w) in field.activity().iter().zip(&want_y) {
                     assert!((g - w).abs() < 1e-6, "{what}: activity {g} vs {w}");
                 }
+            }
+        }
+    }
+
+    /// The AVX2 build of the relaxation gives the portable one's results
+    /// bit for bit (where the CPU has AVX2; elsewhere only the portable
+    /// one runs).
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn avx2_relaxation_is_bit_identical_to_the_portable_one() {
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            return;
+        }
+        let cfg = FieldConfig::default();
+        for shape in [vec![21, 21], vec![7, 7, 7]] {
+            let space = space_of(&shape);
+            let mut a = NeuralField::new(&cfg, &space);
+            let mut b = NeuralField::new(&cfg, &space);
+            let mut rng = ChaCha8Rng::seed_from_u64(23);
+            for _ in 0..20 {
+                let u: Vec<f64> = (0..space.cells())
+                    .map(|_| rng.random_range(0.0..1.0))
+                    .collect();
+                // SAFETY: AVX2 was detected above.
+                let fast = unsafe { a.relax_avx2(&u) };
+                let portable = b.relax_portable(&u);
+                assert_eq!(fast, portable, "{shape:?}");
+                let bits = |f: &NeuralField| f.y.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&a), bits(&b), "{shape:?}");
             }
         }
     }
