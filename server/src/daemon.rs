@@ -161,11 +161,14 @@ pub fn load_brains(o: &Options) -> anyhow::Result<Registry> {
     Ok(reg)
 }
 
-/// How long a joining daemon listens for brains already served: the first
-/// queries may leave before the routes to the others are known, so it asks
-/// a few times.
-const CLAIM_PROBES: u32 = 5;
-const CLAIM_PROBE_WAIT: Duration = Duration::from_millis(250);
+/// How long a joining daemon listens for brains already served. Right
+/// after the session opens the routes to the others arrive one by one (a
+/// query with no route ends at once, empty, and one daemon answering does
+/// not mean all routes are known), so it asks again, a pause apart, for
+/// about two seconds.
+const CLAIM_PROBES: u32 = 8;
+const CLAIM_PROBE_TIMEOUT: Duration = Duration::from_millis(500);
+const CLAIM_PROBE_PAUSE: Duration = Duration::from_millis(250);
 
 /// A brain has one owner (SPEC.md section 5): refuses to start when another
 /// learner on the network already answers `info` for a brain of ours.
@@ -176,13 +179,11 @@ async fn refuse_claimed_brains(session: &Session, registry: &Registry) -> anyhow
         let replies = session
             .get(&key)
             .target(zenoh::query::QueryTarget::All)
-            .timeout(CLAIM_PROBE_WAIT)
+            .timeout(CLAIM_PROBE_TIMEOUT)
             .await
             .map_err(|e| anyhow!("zenoh: {e}"))?;
-        let mut heard = false;
         while let Ok(reply) = replies.recv_async().await {
             let Ok(sample) = reply.result() else { continue };
-            heard = true;
             let Ok(info) =
                 serde_json::from_slice::<topoq_proto::Info>(&sample.payload().to_bytes())
             else {
@@ -198,11 +199,7 @@ async fn refuse_claimed_brains(session: &Session, registry: &Registry) -> anyhow
                 );
             }
         }
-        // One answer means the routes are known: every brain out there
-        // answered this same query.
-        if heard {
-            return Ok(());
-        }
+        tokio::time::sleep(CLAIM_PROBE_PAUSE).await;
     }
     Ok(())
 }

@@ -79,6 +79,10 @@ async fn handle_step(session: &Session, ctx: &Ctx, brain: &Brain, query: Query) 
                 Err(e) => return reply_error(&query, &ctx.metrics, e).await,
             };
             reply_ok(&query, body).await;
+            // Dropping the query sends its final message now, so a client
+            // that waits for the end of the query is not held up by the
+            // ActionEvent below.
+            drop(query);
             ctx.metrics.step(
                 out.fresh,
                 out.ended.is_some(),
