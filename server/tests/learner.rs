@@ -401,3 +401,61 @@ fn corrupt_or_foreign_documents_are_refused() {
     v["learner"]["nfq"]["state_map"]["neurons"] = 3.into();
     assert!(from_document(&serde_json::to_vec(&v).unwrap()).is_err());
 }
+
+/// The dashboard's field trace only watches: a traced agent gets the same
+/// decisions and leaves the same brain as an untraced one, and the parts
+/// it reports add up to the input the field relaxed.
+#[test]
+fn field_trace_changes_nothing_and_its_parts_add_up() {
+    for method in [Method::Nfq, Method::Discrete] {
+        let mut plain = AnyLearner::new(toy_config(method, 4)).unwrap();
+        let mut traced = AnyLearner::new(toy_config(method, 4)).unwrap();
+        let (mut a, mut b) = (AgentState::default(), AgentState::default());
+        b.set_field_trace(true);
+        assert!(b.field_trace().is_none(), "no decision yet");
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let suggestion = Suggestion {
+            center: vec![0.3, 2.0],
+            width: vec![0.2, 0.5],
+            gain: 0.8,
+            ttl_steps: 3,
+        };
+        plain.suggest(&mut a, suggestion.clone()).unwrap();
+        traced.suggest(&mut b, suggestion).unwrap();
+        let mut saw_suggestion = false;
+        for i in 0..60 {
+            let x = [rng.random_range(0.0..1.0), rng.random_range(0.0..1.0)];
+            let r = (i > 0).then_some(0.1);
+            let da = plain.step(&mut a, &x, r, Mode::Learn).unwrap();
+            let db = traced.step(&mut b, &x, r, Mode::Learn).unwrap();
+            assert_eq!(da, db, "{method:?} step {i}");
+            let t = b.field_trace().expect("traced");
+            let cells = traced.action_space().cells();
+            assert_eq!(t.input.len(), cells);
+            for c in 0..cells {
+                let sum = t.q[c] + t.exploration[c] + t.suggestions[c];
+                assert!((sum - t.input[c]).abs() < 1e-9, "{method:?} cell {c}");
+            }
+            saw_suggestion |= t.suggestions.iter().any(|v| *v > 0.1);
+            assert_eq!(b.last_winner(), a.last_winner());
+            assert!(b.last_winner().is_some());
+            let chosen = traced.action_space().index(&db.cell);
+            if method == Method::Nfq {
+                assert_eq!(t.settled.len(), cells);
+                assert!(t.temperature > 0.0 && t.stoch_cell.is_some());
+                if db.settled {
+                    assert!(!t.winner.is_empty());
+                }
+            } else {
+                assert_eq!(t.winner, vec![(chosen, 1.0)]);
+            }
+        }
+        assert!(
+            saw_suggestion,
+            "{method:?}: the suggestion shows in its part"
+        );
+        assert_eq!(to_document(&plain), to_document(&traced), "{method:?}");
+        b.set_field_trace(false);
+        assert!(b.field_trace().is_none() && !b.is_tracing());
+    }
+}

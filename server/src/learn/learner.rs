@@ -15,7 +15,7 @@ use super::action_space::ActionSpace;
 use super::config::{LearnerConfig, Method};
 use super::error::{ConfigError, StepError};
 use super::motor_map::MotorMap;
-use super::nfq::{ActionModel, FieldModel, Gate, TableModel};
+use super::nfq::{ActionModel, FieldModel, FieldTrace, Gate, TableModel};
 use super::qlearn::{self, End};
 use super::schedule::temperature;
 use super::state_map::{StateActivity, StateMap};
@@ -81,6 +81,16 @@ pub struct AgentState {
     pending: Option<Pending>,
     suggestions: Suggestions,
     learning: bool,
+    /// The SM1 winner of the latest decision: a usize per step is cheap
+    /// enough to keep for everyone, and a dashboard highlights it.
+    #[serde(skip)]
+    last_winner: Option<usize>,
+    /// Only while someone watches this agent; see [`FieldTrace`].
+    #[serde(skip)]
+    trace: Option<Box<FieldTrace>>,
+    /// `trace` holds a decision (not just an empty buffer).
+    #[serde(skip)]
+    traced: bool,
 }
 
 impl AgentState {
@@ -105,6 +115,33 @@ impl AgentState {
     /// Whether a transition waits for its reward.
     pub fn has_pending(&self) -> bool {
         self.pending.is_some()
+    }
+
+    /// Turns the field trace of the following decisions on or off. Off
+    /// drops the last trace, so what [`AgentState::field_trace`] returns is
+    /// always the latest decision, never an older one.
+    pub fn set_field_trace(&mut self, on: bool) {
+        if on && self.trace.is_none() {
+            self.trace = Some(Box::default());
+            self.traced = false;
+        } else if !on {
+            self.trace = None;
+            self.traced = false;
+        }
+    }
+
+    pub fn is_tracing(&self) -> bool {
+        self.trace.is_some()
+    }
+
+    /// The field of the latest decision made while tracing was on.
+    pub fn field_trace(&self) -> Option<&FieldTrace> {
+        self.trace.as_deref().filter(|_| self.traced)
+    }
+
+    /// The SM1 winner (most activated state neuron) of the latest decision.
+    pub fn last_winner(&self) -> Option<usize> {
+        self.last_winner
     }
 }
 
@@ -301,7 +338,10 @@ impl<M: ActionModel> Learner for Tabular<M> {
             t,
             &mut agent.suggestions,
             &mut self.rng,
+            agent.trace.as_deref_mut(),
         );
+        agent.traced |= agent.trace.is_some();
+        agent.last_winner = Some(self.activity.winner);
         agent.learning = mode == Mode::Learn;
         if mode == Mode::Learn {
             agent.pending = Some(Pending {
