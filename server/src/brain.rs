@@ -22,8 +22,15 @@ use crate::learn::learner::{AnyLearner, Learner};
 use crate::learn::suggestion::Suggestion as FieldSuggestion;
 use crate::session::{self, AgentSession, Outcome};
 
-/// Episodes kept for `/stats`.
+/// Episodes `/stats` reports on (the latest ones).
 pub const STATS_WINDOW: usize = 100;
+/// Episodes kept for the dashboard's learning curve: 16 bytes each, so a
+/// long curve costs little, and a curve of only 100 would not show a run.
+pub const CURVE_KEPT: usize = 2000;
+/// How long one request for an agent's field keeps that agent's decisions
+/// traced: a page polling every second keeps it on; a closed page stops
+/// costing anything at the agent's first step after this.
+pub const WATCH: Duration = Duration::from_secs(30);
 
 /// One ended episode, as `/stats` reports it.
 #[derive(Debug, Clone, Copy, Serialize)]
@@ -40,6 +47,10 @@ struct State {
     /// When each agent last sent a request that was answered.
     seen: HashMap<AgentId, Instant>,
     recent: VecDeque<EpisodeRecord>,
+    /// Episodes that fell off the front of `recent`.
+    dropped: u64,
+    /// Agents whose field someone asked for, until when.
+    watched: HashMap<AgentId, Instant>,
 }
 
 /// One named learner and its agents' sessions.
@@ -93,6 +104,8 @@ impl Brain {
                 agents: HashMap::new(),
                 seen: HashMap::new(),
                 recent: VecDeque::new(),
+                dropped: 0,
+                watched: HashMap::new(),
             }),
             max_agents: limits.max_agents_per_brain,
             max_suggestion_ttl: limits.max_suggestion_ttl,
@@ -110,15 +123,29 @@ impl Brain {
 
     /// Answers one step request for `agent` (SPEC.md section 5).
     pub fn step(&self, agent: &AgentId, req: &StepRequest) -> Result<Outcome, ProtoError> {
+        let now = Instant::now();
         let mut st = self.lock();
         let State {
             learner,
             agents,
             seen,
             recent,
+            dropped,
+            watched,
         } = &mut *st;
         let out = match agents.get_mut(agent) {
-            Some(sess) => session::step(learner, sess, false, req)?,
+            Some(sess) => {
+                let watching = match watched.get(agent) {
+                    Some(until) if now < *until => true,
+                    Some(_) => {
+                        watched.remove(agent);
+                        false
+                    }
+                    None => false,
+                };
+                sess.agent.set_field_trace(watching);
+                session::step(learner, sess, false, req)?
+            }
             None => {
                 if agents.len() >= self.max_agents {
                     return Err(ProtoError::limit(format!(
@@ -132,7 +159,7 @@ impl Brain {
                 out
             }
         };
-        seen.insert(agent.clone(), Instant::now());
+        seen.insert(agent.clone(), now);
         if out.fresh && req.mode == topoq_proto::Mode::Learn {
             self.dirty.store(true, Ordering::Release);
         }
@@ -141,8 +168,9 @@ impl Brain {
                 steps: req.seq,
                 success: done == Done::Terminated && req.reward.unwrap_or(0.0) > 0.0,
             });
-            if recent.len() > STATS_WINDOW {
+            if recent.len() > CURVE_KEPT {
                 recent.pop_front();
+                *dropped += 1;
             }
             self.dirty.store(true, Ordering::Release);
             self.episode_ended.store(true, Ordering::Release);
@@ -278,6 +306,8 @@ impl Brain {
         st.agents.clear();
         st.seen.clear();
         st.recent.clear();
+        st.dropped = 0;
+        st.watched.clear();
         self.dirty.store(true, Ordering::Release);
         Ok(())
     }
@@ -290,6 +320,7 @@ impl Brain {
     pub fn remove_agent(&self, agent: &AgentId) -> bool {
         let mut st = self.lock();
         st.seen.remove(agent);
+        st.watched.remove(agent);
         st.agents.remove(agent).is_some()
     }
 
@@ -297,12 +328,18 @@ impl Brain {
     /// `now`; returns how many went.
     pub fn drop_idle(&self, now: Instant, idle: Duration) -> usize {
         let mut st = self.lock();
-        let State { agents, seen, .. } = &mut *st;
+        let State {
+            agents,
+            seen,
+            watched,
+            ..
+        } = &mut *st;
         let before = agents.len();
         seen.retain(|id, t| {
             let keep = now.saturating_duration_since(*t) <= idle;
             if !keep {
                 agents.remove(id);
+                watched.remove(id);
             }
             keep
         });
@@ -312,8 +349,10 @@ impl Brain {
     pub fn stats(&self) -> Stats {
         let st = self.lock();
         let c = st.learner.counters();
-        let n = st.recent.len();
-        let curve: Vec<u64> = st.recent.iter().map(|e| e.steps).collect();
+        let skip = st.recent.len().saturating_sub(STATS_WINDOW);
+        let last: Vec<EpisodeRecord> = st.recent.iter().skip(skip).copied().collect();
+        let n = last.len();
+        let curve: Vec<u64> = last.iter().map(|e| e.steps).collect();
         Stats {
             brain: self.id.clone(),
             episodes: c.episodes,
@@ -321,11 +360,238 @@ impl Brain {
             agents: st.agents.len(),
             window: n,
             success_rate: (n > 0)
-                .then(|| st.recent.iter().filter(|e| e.success).count() as f64 / n as f64),
+                .then(|| last.iter().filter(|e| e.success).count() as f64 / n as f64),
             mean_steps: (n > 0).then(|| curve.iter().sum::<u64>() as f64 / n as f64),
             learning_curve: curve,
         }
     }
+
+    /// The dashboard's learning curve: every kept episode, and trailing
+    /// moving averages over `window` episodes (fewer at the start).
+    pub fn curve(&self, window: usize) -> Curve {
+        let st = self.lock();
+        let window = window.max(1);
+        let steps: Vec<u64> = st.recent.iter().map(|e| e.steps).collect();
+        let success: Vec<bool> = st.recent.iter().map(|e| e.success).collect();
+        let (mut mean_steps, mut success_rate) = (Vec::new(), Vec::new());
+        let (mut sum, mut wins) = (0u64, 0usize);
+        for i in 0..steps.len() {
+            sum += steps[i];
+            wins += usize::from(success[i]);
+            if i >= window {
+                sum -= steps[i - window];
+                wins -= usize::from(success[i - window]);
+            }
+            let n = (i + 1).min(window) as f64;
+            mean_steps.push(sum as f64 / n);
+            success_rate.push(wins as f64 / n);
+        }
+        Curve {
+            brain: self.id.clone(),
+            episodes: st.learner.counters().episodes,
+            first: st.dropped + 1,
+            window,
+            steps,
+            success,
+            mean_steps,
+            success_rate,
+        }
+    }
+
+    /// The agents present, for the dashboard's picker.
+    pub fn agent_views(&self, now: Instant) -> Vec<AgentView> {
+        let st = self.lock();
+        let mut v: Vec<AgentView> = st
+            .agents
+            .iter()
+            .map(|(id, s)| AgentView {
+                agent: id.clone(),
+                episode: s.episode,
+                seq: s.last_seq,
+                ended: s.ended,
+                winner_neuron: s.agent.last_winner(),
+                action: s.last_decision.as_ref().and_then(|d| d.action.clone()),
+                idle_s: st
+                    .seen
+                    .get(id)
+                    .map(|t| now.saturating_duration_since(*t).as_secs_f64()),
+                watched: st.watched.get(id).is_some_and(|t| now < *t),
+            })
+            .collect();
+        v.sort_by(|a, b| a.agent.cmp(&b.agent));
+        v
+    }
+
+    /// The field of `agent`'s latest decision. Asking also turns tracing on
+    /// for that agent (for [`WATCH`]), so the first answer may be that
+    /// there is nothing yet: the agent's next decision fills it.
+    pub fn field(&self, agent: &str, now: Instant) -> Result<FieldView, ViewError> {
+        let mut st = self.lock();
+        let method = method(st.learner.config());
+        if method == topoq_proto::Method::Random {
+            return Err(ViewError::Conflict(format!(
+                "brain {} is a random learner: it has no field and no Q-maps",
+                self.id
+            )));
+        }
+        let axes = axes(&st.learner);
+        let space = st.learner.action_space().clone();
+        let State {
+            agents, watched, ..
+        } = &mut *st;
+        let (id, sess) = agents
+            .iter_mut()
+            .find(|(id, _)| id.as_str() == agent)
+            .ok_or_else(|| {
+                ViewError::NotFound(format!("brain {} has no agent {agent:?}", self.id))
+            })?;
+        watched.insert(id.clone(), now + WATCH);
+        sess.agent.set_field_trace(true);
+        let (Some(t), Some(d)) = (sess.agent.field_trace(), &sess.last_decision) else {
+            return Err(ViewError::NotFound(format!(
+                "agent {agent} has no traced decision yet: its field is recorded from its next \
+                 decision on, for {} s after each request",
+                WATCH.as_secs()
+            )));
+        };
+        let coords = |c: usize| space.coords_vec(c);
+        Ok(FieldView {
+            brain: self.id.clone(),
+            agent: id.clone(),
+            method,
+            episode: d.episode,
+            seq: d.seq,
+            axes,
+            cells: space.axes().iter().map(|a| a.cells).collect(),
+            action: d.action.clone().unwrap_or_default(),
+            cell: d.cell.clone().unwrap_or_default(),
+            q: d.q,
+            explored: d.explored,
+            settled: d.settled,
+            iterations: d.iterations,
+            suggested: d.suggested,
+            end: t.end,
+            temperature: t.temperature,
+            stoch_cell: t.stoch_cell.map(coords),
+            winner: t
+                .winner
+                .iter()
+                .map(|(c, y)| WinnerCell {
+                    cell: coords(*c),
+                    y: *y,
+                })
+                .collect(),
+            winner_neuron: sess.agent.last_winner(),
+            parts: FieldParts {
+                q: t.q.clone(),
+                exploration: t.exploration.clone(),
+                suggestions: t.suggestions.clone(),
+                input: t.input.clone(),
+                settled: t.settled.clone(),
+            },
+        })
+    }
+
+    /// Every reference vector, each component times the state map's
+    /// distance weight, so that a projection sees the metric the map uses.
+    pub fn weighted_prototypes(&self) -> Option<Vec<Vec<f64>>> {
+        let st = self.lock();
+        let sm = st.learner.state_map()?;
+        let scale = &st.learner.config().state_map.scale;
+        Some(
+            (0..sm.neurons())
+                .map(|s| {
+                    sm.prototype(s)
+                        .iter()
+                        .enumerate()
+                        .map(|(i, w)| w * scale.get(i).copied().unwrap_or(1.0))
+                        .collect()
+                })
+                .collect(),
+        )
+    }
+}
+
+/// Why a dashboard view cannot be given.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ViewError {
+    NotFound(String),
+    Conflict(String),
+}
+
+/// `/brains/{brain}/curve`.
+#[derive(Debug, Clone, Serialize)]
+pub struct Curve {
+    pub brain: BrainId,
+    /// Episodes the brain has ended in all (saved runs included).
+    pub episodes: u64,
+    /// The ordinal, since this process started, of the first episode below.
+    pub first: u64,
+    pub window: usize,
+    /// Steps per episode, oldest first (at most [`CURVE_KEPT`]).
+    pub steps: Vec<u64>,
+    pub success: Vec<bool>,
+    /// Trailing moving averages over `window` episodes.
+    pub mean_steps: Vec<f64>,
+    pub success_rate: Vec<f64>,
+}
+
+/// One agent in `/brains/{brain}/agents`.
+#[derive(Debug, Clone, Serialize)]
+pub struct AgentView {
+    pub agent: AgentId,
+    pub episode: u64,
+    pub seq: u64,
+    pub ended: bool,
+    /// The state neuron its latest decision activated most (the SM1 winner).
+    pub winner_neuron: Option<usize>,
+    pub action: Option<Vec<f64>>,
+    pub idle_s: Option<f64>,
+    /// Its decisions are being traced for a field view.
+    pub watched: bool,
+}
+
+/// A cell of the winner blob and its activity.
+#[derive(Debug, Clone, Serialize)]
+pub struct WinnerCell {
+    pub cell: Vec<usize>,
+    pub y: f64,
+}
+
+/// The maps of one decision, flat and row-major over the cells (first
+/// axis outermost, like the Q-maps' nesting).
+#[derive(Debug, Clone, Serialize)]
+pub struct FieldParts {
+    pub q: Vec<f64>,
+    pub exploration: Vec<f64>,
+    pub suggestions: Vec<f64>,
+    pub input: Vec<f64>,
+    pub settled: Vec<f64>,
+}
+
+/// `/brains/{brain}/agents/{agent}/field`: the latest decision (Fig. 6).
+#[derive(Debug, Clone, Serialize)]
+pub struct FieldView {
+    pub brain: BrainId,
+    pub agent: AgentId,
+    pub method: topoq_proto::Method,
+    pub episode: u64,
+    pub seq: u64,
+    pub axes: Vec<Axis>,
+    pub cells: Vec<usize>,
+    pub action: Vec<f64>,
+    pub cell: Vec<usize>,
+    pub q: f64,
+    pub explored: bool,
+    pub settled: bool,
+    pub iterations: u32,
+    pub suggested: bool,
+    pub end: crate::learn::nfq::TraceEnd,
+    pub temperature: f64,
+    pub stoch_cell: Option<Vec<usize>>,
+    pub winner: Vec<WinnerCell>,
+    pub winner_neuron: Option<usize>,
+    pub parts: FieldParts,
 }
 
 /// `/brains/{brain}/stats`.
@@ -405,5 +671,80 @@ mod tests {
         assert_eq!(b.drop_idle(Instant::now() + idle * 2, idle), 1);
         assert_eq!(b.agents(), 0);
         b.step(&AgentId::new("b").unwrap(), &req).unwrap();
+    }
+
+    fn brain(method: LearnMethod) -> Brain {
+        let cfg = LearnerConfig {
+            method,
+            ..LearnerConfig::default()
+        };
+        let l = AnyLearner::new(cfg).unwrap();
+        Brain::new(BrainId::default_brain(), l, &Limits::default())
+    }
+
+    #[test]
+    fn the_field_is_traced_only_once_asked_for_and_the_table_has_one_too() {
+        let a = AgentId::new("a").unwrap();
+        let now = Instant::now();
+        for m in [LearnMethod::Nfq, LearnMethod::Discrete] {
+            let b = brain(m);
+            assert!(matches!(b.field("a", now), Err(ViewError::NotFound(_))));
+            b.step(&a, &StepRequest::start(1, vec![0.5; 8])).unwrap();
+            // Known agent, but nobody asked before its decision.
+            let e = b.field("a", now).unwrap_err();
+            assert!(
+                matches!(&e, ViewError::NotFound(m) if m.contains("next")),
+                "{e:?}"
+            );
+            b.step(&a, &StepRequest::next(1, 1, vec![0.4; 8], 0.0))
+                .unwrap();
+            let f = b.field("a", now).unwrap();
+            assert_eq!(
+                (f.seq, f.cells.clone()),
+                (1, b.info().axes.iter().map(|x| x.cells).collect())
+            );
+            let cells: usize = f.cells.iter().product();
+            assert_eq!(f.parts.input.len(), cells);
+            let views = b.agent_views(now);
+            assert_eq!(views.len(), 1);
+            assert!(views[0].watched && views[0].winner_neuron == f.winner_neuron);
+            if m == LearnMethod::Discrete {
+                assert_eq!(f.end, crate::learn::nfq::TraceEnd::Table);
+                assert!(f.parts.settled.is_empty() && f.winner.len() == 1);
+            } else {
+                assert_eq!(f.parts.settled.len(), cells);
+            }
+            // The watch ends: the next step drops the trace.
+            b.lock().watched.insert(a.clone(), now);
+            b.step(&a, &StepRequest::next(1, 2, vec![0.3; 8], 0.0))
+                .unwrap();
+            assert!(!b.lock().agents[&a].agent.is_tracing());
+        }
+        let b = brain(LearnMethod::Random);
+        b.step(&a, &StepRequest::start(1, vec![0.5; 8])).unwrap();
+        assert!(matches!(b.field("a", now), Err(ViewError::Conflict(_))));
+        assert!(b.weighted_prototypes().is_none());
+    }
+
+    #[test]
+    fn the_curve_averages_trailing_windows() {
+        let b = brain(LearnMethod::Random);
+        let a = AgentId::new("a").unwrap();
+        for (e, len) in [(1u64, 2u64), (2, 4), (3, 6)] {
+            b.step(&a, &StepRequest::start(e, vec![0.5; 8])).unwrap();
+            for s in 1..len {
+                b.step(&a, &StepRequest::next(e, s, vec![0.5; 8], 0.0))
+                    .unwrap();
+            }
+            let mut end = StepRequest::next(e, len, vec![0.5; 8], 1.0);
+            end.done = Some(Done::Terminated);
+            b.step(&a, &end).unwrap();
+        }
+        let c = b.curve(2);
+        assert_eq!(c.steps, vec![2, 4, 6]);
+        assert_eq!(c.mean_steps, vec![2.0, 3.0, 5.0]);
+        assert_eq!(c.success_rate, vec![1.0, 1.0, 1.0]);
+        assert_eq!((c.first, c.episodes), (1, 3));
+        assert_eq!(b.stats().learning_curve, vec![2, 4, 6]);
     }
 }

@@ -14,6 +14,7 @@ use topoq_proto::{keyexpr, BrainId, Id, Limits};
 use zenoh::Session;
 
 use crate::brain::{Brain, Registry};
+use crate::dashboard::Presence;
 use crate::learn::config::LearnerConfig;
 use crate::learn::learner::AnyLearner;
 use crate::metrics::Metrics;
@@ -164,6 +165,26 @@ pub async fn start(o: Options) -> anyhow::Result<Daemon> {
         metrics: metrics.clone(),
     };
     let mut tasks = zenoh_io::serve(&session, ctx).await?;
+    let presence = Arc::new(Presence::default());
+    // Declared before our own token, with history: the set then holds
+    // every learner already up, this one included.
+    let learners = session
+        .liveliness()
+        .declare_subscriber(keyexpr::learners_wildcard())
+        .history(true)
+        .await
+        .map_err(|e| anyhow!("zenoh: {e}"))?;
+    let p = presence.clone();
+    tasks.push(tokio::spawn(async move {
+        while let Ok(s) = learners.recv_async().await {
+            let key = s.key_expr().as_str();
+            let id = key.rsplit('/').next().unwrap_or(key);
+            match s.kind() {
+                zenoh::sample::SampleKind::Put => p.join(id),
+                zenoh::sample::SampleKind::Delete => p.leave(id),
+            }
+        }
+    }));
     let lid =
         Id::new(format!("topoq-server-{}", std::process::id())).map_err(|e| anyhow!("{e}"))?;
     let token = session
@@ -209,6 +230,7 @@ pub async fn start(o: Options) -> anyhow::Result<Daemon> {
             metrics: metrics.clone(),
             token: o.http_token.clone(),
             persister: persister.as_ref().map(|(p, _)| p.clone()),
+            presence: presence.clone(),
         });
         let (tx, rx) = oneshot::channel::<()>();
         let task = tokio::spawn(async move {

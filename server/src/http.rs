@@ -1,6 +1,7 @@
 //! HTTP API (SPEC.md section 6), axum 0.8. Read-only JSON endpoints, a PNG
-//! heatmap, Prometheus metrics, and two token-protected mutating endpoints
-//! that are off when no token is configured.
+//! heatmap, Prometheus metrics, two token-protected mutating endpoints
+//! that are off when no token is configured, and the dashboard
+//! ([`crate::dashboard`]).
 
 use std::io::Cursor;
 use std::sync::Arc;
@@ -13,6 +14,7 @@ use axum::{Json, Router};
 use serde_json::json;
 
 use crate::brain::{Brain, Registry};
+use crate::dashboard::{self, Presence};
 use crate::metrics::Metrics;
 use crate::persist::Persister;
 
@@ -25,10 +27,11 @@ pub struct AppState {
     pub token: Option<String>,
     /// `None`: no state directory, so checkpoint has nothing to write to.
     pub persister: Option<Arc<Persister>>,
+    pub presence: Arc<Presence>,
 }
 
 /// A JSON error `{"error": message}` with a status.
-pub struct HttpError(StatusCode, String);
+pub struct HttpError(pub StatusCode, pub String);
 
 impl IntoResponse for HttpError {
     fn into_response(self) -> Response {
@@ -36,13 +39,13 @@ impl IntoResponse for HttpError {
     }
 }
 
-type HttpResult<T> = Result<T, HttpError>;
+pub type HttpResult<T> = Result<T, HttpError>;
 
 fn not_found(what: String) -> HttpError {
     HttpError(StatusCode::NOT_FOUND, what)
 }
 
-fn brain<'a>(st: &'a AppState, name: &str) -> HttpResult<&'a Arc<Brain>> {
+pub fn brain<'a>(st: &'a AppState, name: &str) -> HttpResult<&'a Arc<Brain>> {
     st.registry
         .get(name)
         .ok_or_else(|| not_found(format!("no brain named {name:?}")))
@@ -59,6 +62,7 @@ pub fn router(state: AppState) -> Router {
         .route("/brains/{brain}/checkpoint", post(checkpoint))
         .route("/brains/{brain}/reset", post(reset))
         .route("/metrics", get(metrics))
+        .merge(dashboard::routes())
         .with_state(state)
 }
 
@@ -240,6 +244,7 @@ mod tests {
             metrics: Arc::default(),
             token: token.map(str::to_owned),
             persister: None,
+            presence: Arc::default(),
         })
     }
 

@@ -10,12 +10,15 @@
 //! - [`persist`]: versioned brain files, atomic writes, the saver thread.
 //! - [`zenoh_io`]: queryables, subscribers and publications over zenoh.
 //! - [`http`]: the axum router (SPEC.md section 6).
+//! - [`dashboard`]: the live web page and its JSON views.
 //! - [`daemon`]: start-up, wiring and graceful shutdown.
 //!
-//! The last three need the `service` feature (on by default).
+//! The last four need the `service` feature (on by default).
 pub mod brain;
 #[cfg(feature = "service")]
 pub mod daemon;
+#[cfg(feature = "service")]
+pub mod dashboard;
 #[cfg(feature = "service")]
 pub mod http;
 pub mod learn;

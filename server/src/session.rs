@@ -25,6 +25,9 @@ pub struct AgentSession {
     pub last_reply: Option<StepReply>,
     /// Pending transition and suggestions, owned by the learner core.
     pub agent: AgentState,
+    /// The reply to the latest request that made a decision (an episode's
+    /// `done` makes none), for the dashboard's view of that decision.
+    pub last_decision: Option<StepReply>,
 }
 
 /// The result of an accepted request.
@@ -160,6 +163,9 @@ pub fn step(
             }
         }
     };
+    if reply.action.is_some() {
+        session.last_decision = Some(reply.clone());
+    }
     session.episode = req.episode;
     session.last_seq = req.seq;
     session.ended = req.done.is_some();
