@@ -63,11 +63,14 @@ const VIRIDIS = [
   [68, 1, 84], [71, 44, 122], [59, 81, 139], [44, 113, 142], [33, 144, 141],
   [39, 173, 129], [92, 200, 99], [170, 220, 50], [253, 231, 37],
 ];
-function colour(t) {
+function colourRGB(t) {
   const x = Math.min(1, Math.max(0, Number.isFinite(t) ? t : 0)) * (VIRIDIS.length - 1);
   const i = Math.min(VIRIDIS.length - 2, Math.floor(x));
   const f = x - i;
-  const c = VIRIDIS[i].map((a, k) => Math.round(a + f * (VIRIDIS[i + 1][k] - a)));
+  return VIRIDIS[i].map((a, k) => Math.round(a + f * (VIRIDIS[i + 1][k] - a)));
+}
+function colour(t) {
+  const c = colourRGB(t);
   return `rgb(${c[0]},${c[1]},${c[2]})`;
 }
 
@@ -108,17 +111,26 @@ function heatmap(svg, values, cells, axes, o) {
   }
   const span = hi > lo ? hi - lo : 1;
   const cw = L.pw / n0, ch = L.ph / n1;
-  const g = el("g", { "shape-rendering": "crispEdges" }, svg);
+  // The cells go into one pixelated image, one pixel per cell, not one
+  // SVG element each: the page redraws every second, and thousands of
+  // elements would cost the browser (on the daemon's machine, perhaps)
+  // far more than the daemon's answers do.
+  const cv = document.createElement("canvas");
+  cv.width = n0; cv.height = n1;
+  const ctx = cv.getContext("2d");
+  const img = ctx.createImageData(n0, n1);
   for (let i0 = 0; i0 < n0; i0++) {
     for (let i1 = 0; i1 < n1; i1++) {
-      const v = values[i0 * n1 + i1];
-      el("rect", {
-        x: (L.x0 + i0 * cw).toFixed(2), y: (L.y0 + (n1 - 1 - i1) * ch).toFixed(2),
-        width: (cw + 0.3).toFixed(2), height: (ch + 0.3).toFixed(2),
-        fill: colour((v - lo) / span), "data-cell": `${i0},${i1}`,
-      }, g);
+      const c = colourRGB((values[i0 * n1 + i1] - lo) / span);
+      const p = ((n1 - 1 - i1) * n0 + i0) * 4;
+      img.data[p] = c[0]; img.data[p + 1] = c[1]; img.data[p + 2] = c[2]; img.data[p + 3] = 255;
     }
   }
+  ctx.putImageData(img, 0, 0);
+  el("image", {
+    x: L.x0, y: L.y0, width: L.pw, height: L.ph, href: cv.toDataURL(), preserveAspectRatio: "none",
+    style: "image-rendering: pixelated", class: "cells",
+  }, svg);
   const cx = (c0) => L.x0 + (c0 + 0.5) * cw;
   const cy = (c1) => L.y0 + (n1 - 1 - c1 + 0.5) * ch;
   if (o.title) text(svg, L.bare ? 4 : L.x0, L.bare ? 12 : L.y0 - 8, o.title, { class: "title" });
@@ -216,8 +228,16 @@ function drawCurve(c) {
   text(ax, 14, yl, "success rate", { "text-anchor": "middle", transform: `rotate(-90 14 ${yl})`, fill: "var(--success)" });
   text(ax, W - 14, yl, "steps per episode", { "text-anchor": "middle", transform: `rotate(90 ${W - 14} ${yl})`, fill: "var(--steps)" });
   // Raw steps per episode, faint; the two moving averages on top.
-  const dots = el("g", { class: "raw" }, svg);
-  c.steps.forEach((s, i) => el("circle", { cx: ex(i), cy: eyS(s), r: 1.8, fill: c.success[i] ? "#1a7f37" : "#bc4c00", opacity: 0.35 }, dots));
+  // One path per colour of round dots (zero-length round-capped segments):
+  // two elements however long the curve.
+  for (const ok of [true, false]) {
+    let d = "", count = 0;
+    c.steps.forEach((s, i) => {
+      if (c.success[i] === ok) { d += `M${ex(i).toFixed(1)},${eyS(s).toFixed(1)}h0`; count++; }
+    });
+    el("path", { d, stroke: ok ? "#1a7f37" : "#bc4c00", "stroke-width": 4, "stroke-linecap": "round",
+      opacity: 0.4, fill: "none", class: `raw ${ok ? "success" : "failure"}`, "data-count": String(count) }, svg);
+  }
   const path = (ys, f) => ys.map((v, i) => `${i ? "L" : "M"}${ex(i).toFixed(1)},${f(v).toFixed(1)}`).join("");
   el("path", { d: path(c.mean_steps, eyS), fill: "none", stroke: "var(--steps)", "stroke-width": 2, class: "mean-steps" }, svg);
   el("path", { d: path(c.success_rate, eyR), fill: "none", stroke: "var(--success)", "stroke-width": 2, class: "success-rate" }, svg);

@@ -238,6 +238,15 @@ impl Cdp {
     }
 }
 
+/// The Q-map's cell image decoded back into RGBA: [width, height, bytes].
+const PIXELS: &str = "(async () => { \
+    const im = new Image(); \
+    im.src = document.querySelector('#qmap image.cells').getAttribute('href'); \
+    await im.decode(); \
+    const c = document.createElement('canvas'); c.width = im.width; c.height = im.height; \
+    const x = c.getContext('2d'); x.drawImage(im, 0, 0); \
+    return [c.width, c.height, Array.from(x.getImageData(0, 0, c.width, c.height).data)]; })()";
+
 fn data(sel: &str, attr: &str) -> String {
     format!("document.querySelector('{sel}').dataset.{attr}")
 }
@@ -379,11 +388,9 @@ fn the_dashboard_draws_what_the_api_serves() {
             cdp.eval(&data("#curve", "points")).await,
             json!(episodes.to_string())
         );
-        assert_eq!(
-            cdp.eval("document.querySelectorAll('#curve .raw circle').length")
-                .await,
-            json!(episodes)
-        );
+        let dots = "[...document.querySelectorAll('#curve path.raw')]\
+                    .reduce((n, p) => n + Number(p.dataset.count), 0)";
+        assert_eq!(cdp.eval(dots).await, json!(episodes));
         let drawn: f64 = cdp
             .eval(&data("#curve", "lastMeanSteps"))
             .await
@@ -414,9 +421,14 @@ fn the_dashboard_draws_what_the_api_serves() {
         // The Q-map of that neuron: every cell, the served values.
         let qmap_sum = || data("#qmap", "sum");
         assert_eq!(
-            cdp.eval("document.querySelectorAll('#qmap rect[data-cell]').length")
+            cdp.eval(&data("#qmap", "n")).await,
+            json!(cells.to_string())
+        );
+        let img = "document.querySelector('#qmap image.cells').getAttribute('href')";
+        assert_eq!(
+            cdp.eval(&format!("{img}.startsWith('data:image/png')"))
                 .await,
-            json!(cells)
+            json!(true)
         );
         let drawn: f64 = cdp
             .eval(&qmap_sum())
