@@ -492,6 +492,11 @@ impl Brain {
         })
     }
 
+    /// Ends a watch early: the agent's next step drops its trace.
+    pub fn unwatch(&self, agent: &AgentId) {
+        self.lock().watched.remove(agent);
+    }
+
     /// Every reference vector, each component times the state map's
     /// distance weight, so that a projection sees the metric the map uses.
     pub fn weighted_prototypes(&self) -> Option<Vec<Vec<f64>>> {

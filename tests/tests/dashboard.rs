@@ -438,6 +438,22 @@ fn the_dashboard_draws_what_the_api_serves() {
             .parse()
             .unwrap();
         assert_eq!(drawn, sums[winner as usize]);
+        // And the pixels: the map's highest cell is the scale's top colour,
+        // its lowest the bottom one (steering across, speed up).
+        let px = cdp.eval(PIXELS).await;
+        let q = q_flat(&neurons[winner as usize]);
+        let at = |cell: usize| {
+            let (i0, i1) = (cell / 21, cell % 21);
+            let p = ((20 - i1) * 21 + i0) * 4;
+            let rgb = |k: usize| px[2][p + k].as_u64().unwrap();
+            [rgb(0), rgb(1), rgb(2)]
+        };
+        let arg = |better: fn(f64, f64) -> bool| {
+            (0..q.len()).fold(0, |b, i| if better(q[i], q[b]) { i } else { b })
+        };
+        assert_eq!((px[0].as_u64(), px[1].as_u64()), (Some(21), Some(21)));
+        assert_eq!(at(arg(|a, b| a > b)), [253, 231, 37], "viridis top");
+        assert_eq!(at(arg(|a, b| a < b)), [68, 1, 84], "viridis bottom");
 
         // Clicking another neuron shows its map instead.
         cdp.click(&format!("#statemap circle[data-neuron=\"{other}\"]"))
