@@ -257,7 +257,7 @@ function drawCurve(c) {
 function drawStateMap(p) {
   const svg = $("statemap");
   clear(svg);
-  const W = 440, H = 400, x0 = 40, x1 = W - 16, y0 = 16, y1 = H - 44;
+  const W = 440, H = 400, x0 = 54, x1 = W - 16, y0 = 16, y1 = H - 44;
   const pts = p.points;
   $("proj-note").textContent = `PCA of the reference vectors (weighted sensors) · PC1 ${fmt(100 * p.explained[0], 3)} %, PC2 ${fmt(100 * p.explained[1], 3)} % of the variance`;
   svg.dataset.neurons = String(pts.length);

@@ -362,13 +362,15 @@ fn the_dashboard_draws_what_the_api_serves() {
         let neurons = maps["neurons"].as_array().unwrap();
         let sums: Vec<f64> = neurons.iter().map(|n| sum(&q_flat(n))).collect();
         // Another neuron to click: the one whose map differs most.
-        let other = (0..sums.len())
-            .max_by(|a, b| {
-                let da = (sums[*a] - sums[winner as usize]).abs();
-                da.total_cmp(&(sums[*b] - sums[winner as usize]).abs())
-            })
-            .unwrap();
-        assert_ne!(sums[other], sums[winner as usize], "the maps differ at all");
+        // Candidates to click: the neurons whose maps differ most from it.
+        let mut candidates: Vec<usize> = (0..sums.len())
+            .filter(|n| sums[*n] != sums[winner as usize])
+            .collect();
+        candidates.sort_by(|a, b| {
+            let d = |n: usize| (sums[n] - sums[winner as usize]).abs();
+            d(*b).total_cmp(&d(*a))
+        });
+        assert!(!candidates.is_empty(), "the maps differ at all");
 
         let browser = launch(&bin);
         let mut cdp = Cdp::connect(&browser.ws_url).await;
@@ -455,7 +457,18 @@ fn the_dashboard_draws_what_the_api_serves() {
         assert_eq!(at(arg(|a, b| a > b)), [253, 231, 37], "viridis top");
         assert_eq!(at(arg(|a, b| a < b)), [68, 1, 84], "viridis bottom");
 
-        // Clicking another neuron shows its map instead.
+        // Clicking another neuron shows its map instead. Dots may overlap:
+        // take the first candidate whose dot is on top at its own centre.
+        let other = cdp
+            .eval(&format!(
+                "{candidates:?}.find((n) => {{ \
+                   const e = document.querySelector(`#statemap circle[data-neuron=\"${{n}}\"]`); \
+                   e.scrollIntoView({{block: 'center'}}); const r = e.getBoundingClientRect(); \
+                   return document.elementFromPoint(r.x + r.width / 2, r.y + r.height / 2) === e; }})"
+            ))
+            .await
+            .as_u64()
+            .expect("some neuron's dot can be clicked") as usize;
         cdp.click(&format!("#statemap circle[data-neuron=\"{other}\"]"))
             .await;
         cdp.wait_for(&format!("{} === '{other}'", data("#qmap", "neuron")))
