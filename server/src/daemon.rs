@@ -183,6 +183,9 @@ async fn refuse_claimed_brains(session: &Session, registry: &Registry) -> anyhow
             .timeout(CLAIM_PROBE_TIMEOUT)
             .await
             .map_err(|e| anyhow!("zenoh: {e}"))?;
+        // Drained to the end before refusing: closing the session with
+        // the query still open at a router trips zenoh's router.
+        let mut claimed = None;
         while let Ok(reply) = replies.recv_async().await {
             let Ok(sample) = reply.result() else { continue };
             let Ok(info) =
@@ -190,15 +193,16 @@ async fn refuse_claimed_brains(session: &Session, registry: &Registry) -> anyhow
             else {
                 continue;
             };
-            if registry.contains(info.brain.as_str()) {
-                bail!(
-                    "brain {} is already served by another learner on this zenoh network \
-                     (it answered {}): a brain has one owner; serve another name, or stop that \
-                     daemon first",
-                    info.brain,
-                    sample.key_expr()
-                );
+            if claimed.is_none() && registry.contains(info.brain.as_str()) {
+                claimed = Some((info.brain, sample.key_expr().to_string()));
             }
+        }
+        if let Some((brain, key)) = claimed {
+            bail!(
+                "brain {brain} is already served by another learner on this zenoh network \
+                 (it answered {key}): a brain has one owner; serve another name, or stop that \
+                 daemon first"
+            );
         }
         tokio::time::sleep(CLAIM_PROBE_PAUSE).await;
     }
