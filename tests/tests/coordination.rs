@@ -88,6 +88,11 @@ async fn greedy_agent(brain: &Brain, name: &str) -> Agent {
 /// all: the step that should feel it must come after.
 async fn suggest_and_wait(d: &Daemon, brain: &Brain, agent: &str, s: &Suggestion, n: u64) {
     t(brain.suggest(Some(agent), s)).await.unwrap();
+    wait_applied(d, n).await;
+}
+
+/// Waits until the daemon has applied `n` suggestions in all.
+async fn wait_applied(d: &Daemon, n: u64) {
     t(async {
         while d.metrics.suggestions_applied() < n {
             tokio::time::sleep(Duration::from_millis(20)).await;
@@ -244,12 +249,7 @@ async fn a_follower_ends_next_to_its_leader_and_an_avoider_away_from_it() {
             .action
             .unwrap();
         applied += 1;
-        t(async {
-            while d.metrics.suggestions_applied() < applied {
-                tokio::time::sleep(Duration::from_millis(20)).await;
-            }
-        })
-        .await;
+        wait_applied(&d, applied).await;
         let reply = step(&mut follower, &sensors(20 + i), false).await;
         assert!(reply.suggested);
         let fa = reply.action.unwrap();
@@ -281,12 +281,7 @@ async fn a_follower_ends_next_to_its_leader_and_an_avoider_away_from_it() {
     tokio::time::sleep(Duration::from_secs(1)).await;
     let la = step(&mut leader, &x, false).await.action.unwrap();
     assert_eq!(la, own);
-    t(async {
-        while d.metrics.suggestions_applied() < applied + 1 {
-            tokio::time::sleep(Duration::from_millis(20)).await;
-        }
-    })
-    .await;
+    wait_applied(&d, applied + 1).await;
     let reply = step(&mut avoider, &x, false).await;
     assert!(reply.suggested);
     let aa = reply.action.unwrap();

@@ -12,9 +12,10 @@ use common::{free_port, http, t};
 use topoq_proto::BrainId;
 use topoq_server::daemon::{self, BrainSpec, Daemon, Options};
 use topoq_server::learn::config::LearnerConfig;
+use topoq_server::learn::learner::Mode;
 use topoq_sim::experiment::{
-    episode_seed, evaluate_policy, run_policy_episode, train_policy, train_run, ExperimentConfig,
-    RunResult,
+    episode_seed, evaluate_policy, run_policy_episode, train_policy, train_run, Episode,
+    ExperimentConfig, RunResult,
 };
 use topoq_sim::remote::Remote;
 use topoq_sim::{DockingEnv, Start};
@@ -47,6 +48,23 @@ fn start(rt: &tokio::runtime::Runtime, ep: &str, state: &Path, config: &Path) ->
         ..Options::default()
     })))
     .expect("daemon starts")
+}
+
+/// Learning trials `range` of run `seed`, with `train_run`'s episode seeds.
+fn learn(
+    robot: &mut Remote,
+    env: &mut DockingEnv,
+    seed: u64,
+    range: std::ops::Range<u32>,
+) -> Vec<Episode> {
+    range
+        .map(|i| {
+            let s = episode_seed(seed, 1, i as u64);
+            run_policy_episode(robot, env, s, Start::Random, Mode::Learn)
+                .unwrap()
+                .0
+        })
+        .collect()
 }
 
 fn json(body: &[u8]) -> serde_json::Value {
@@ -176,18 +194,7 @@ fn a_restart_in_the_middle_of_training_goes_on_exactly_where_it_stopped() {
     let ep = format!("tcp/127.0.0.1:{}", free_port());
     let d = start(&rt, &ep, &state, &config);
     let mut robot = Remote::connect(&ep, "dock", "sim-1", &lcfg).unwrap();
-    for i in 0..BEFORE {
-        let seed = episode_seed(lcfg.seed, 1, i as u64);
-        let (e, _) = run_policy_episode(
-            &mut robot,
-            &mut env,
-            seed,
-            Start::Random,
-            topoq_server::learn::learner::Mode::Learn,
-        )
-        .unwrap();
-        trials.push(e);
-    }
+    trials.extend(learn(&mut robot, &mut env, lcfg.seed, 0..BEFORE));
     robot.close().unwrap();
     let before = d.registry.get("dock").unwrap().document();
     // SIGINT's path: the final checkpoint, then everything stops.
@@ -208,18 +215,7 @@ fn a_restart_in_the_middle_of_training_goes_on_exactly_where_it_stopped() {
         .to_string();
     assert!(err.contains(&format!("has {BEFORE} episodes")), "{err}");
     let mut robot = Remote::resume(&ep, "dock", "sim-1", &lcfg, BEFORE as u64).unwrap();
-    for i in BEFORE..TRIALS {
-        let seed = episode_seed(lcfg.seed, 1, i as u64);
-        let (e, _) = run_policy_episode(
-            &mut robot,
-            &mut env,
-            seed,
-            Start::Random,
-            topoq_server::learn::learner::Mode::Learn,
-        )
-        .unwrap();
-        trials.push(e);
-    }
+    trials.extend(learn(&mut robot, &mut env, lcfg.seed, BEFORE..TRIALS));
     let mut eval = |start| evaluate_policy(&mut robot, &mut env, lcfg.seed, start, EVAL).unwrap();
     let resumed = RunResult {
         seed: lcfg.seed,
