@@ -11,7 +11,7 @@
 use rand::RngCore;
 
 use crate::config::SimConfig;
-use crate::geometry::{heading_vector, Hit, Surface};
+use crate::geometry::{heading_vector, ray_circle, Hit, Surface};
 use crate::world::{Pose, World};
 
 /// A linear RGB image, intensities in [0, 1], row-major.
@@ -56,9 +56,13 @@ pub mod palette {
     pub const WHITE: [f32; 3] = [0.95, 0.95, 0.95];
     pub const FLOOR: [f32; 3] = [0.55, 0.50, 0.42];
     pub const BACKGROUND: [f32; 3] = [0.92, 0.93, 0.96];
+    /// Another robot: BW 0.5 and |RG| 0.05, so no mask takes it.
+    pub const BODY: [f32; 3] = [0.45, 0.50, 0.60];
 }
 
-/// At most this many walls can be hit by one ray (4 arena + 3 station).
+/// At most this many walls and bodies are drawn per column (4 arena walls
+/// and 3 per station, plus other robots in a shared arena; a ray meets at
+/// most two walls of a bay). Farther hits beyond this are dropped.
 const MAX_HITS: usize = 16;
 
 /// Precomputed projection for one camera configuration.
@@ -144,6 +148,22 @@ impl Camera {
                     }
                 }
             }
+            for body in &world.bodies {
+                if let Some(t) = ray_circle(&origin, &dir, &body.centre, body.radius) {
+                    if n < MAX_HITS {
+                        let surface = Surface::Body;
+                        hits[n] = (
+                            Hit {
+                                t,
+                                along: 0.0,
+                                surface,
+                            },
+                            body.height,
+                        );
+                        n += 1;
+                    }
+                }
+            }
             // Far to near (insertion sort on a handful of hits).
             for i in 1..n {
                 let mut j = i;
@@ -178,6 +198,7 @@ impl Camera {
         match surface {
             Surface::Grey => palette::GREY,
             Surface::Black => palette::BLACK,
+            Surface::Body => palette::BODY,
             Surface::GreenStripes => {
                 if stripe() {
                     palette::GREEN

@@ -60,6 +60,8 @@ pub struct StationConfig {
 #[serde(default)]
 pub struct RobotConfig {
     pub radius: f64,
+    /// Height of the body, as other robots' cameras see it in a shared arena.
+    pub height: f64,
     /// Largest steering angle of one step (rad).
     pub phi_max: f64,
     /// Largest distance of one step, v_max * dt (cm).
@@ -193,6 +195,7 @@ impl Default for RobotConfig {
     fn default() -> Self {
         Self {
             radius: 2.75,
+            height: 3.0,
             phi_max: 30f64.to_radians(),
             step_max: 4.0,
             motor_noise: 0.05,
@@ -343,6 +346,7 @@ impl SimConfig {
 
         let r = &self.robot;
         positive("robot.radius", r.radius)?;
+        positive("robot.height", r.height)?;
         check(
             "robot.radius",
             2.0 * r.radius < s.back_width,

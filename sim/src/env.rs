@@ -14,13 +14,14 @@
 //! `energy_per_step` is configured below 1/max_steps); a learner bootstraps
 //! on truncation.
 
+use nalgebra::Point2;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::camera::{Camera, RgbImage};
 use crate::config::{ConfigError, SimConfig};
-use crate::geometry::{heading_vector, sweep_disc, wrap_angle};
+use crate::geometry::{heading_vector, segment_distance, wrap_angle, Segment, Surface};
 use crate::reward::{fit_reward, geometric_docked, Outcome};
 use crate::vision::{Fits, Vision};
 use crate::world::{Pose, StationFrame, StationPose, World};
@@ -130,6 +131,15 @@ pub struct DockingEnv {
     fits: Fits,
     done: bool,
     trajectory: Vec<Pose>,
+    neighbours: Neighbours,
+}
+
+/// The other robots of a shared arena and their stations, which this
+/// robot's world holds as walls and bodies (empty for a robot alone).
+#[derive(Debug, Clone, Default)]
+struct Neighbours {
+    stations: Vec<StationPose>,
+    robots: Vec<Point2<f64>>,
 }
 
 fn symmetric(rng: &mut ChaCha8Rng, a: f64) -> f64 {
@@ -171,6 +181,7 @@ impl DockingEnv {
             fits: Fits::default(),
             done: true,
             trajectory: Vec::with_capacity(config.episode.max_steps as usize + 1),
+            neighbours: Neighbours::default(),
             config,
         })
     }
@@ -224,6 +235,29 @@ impl DockingEnv {
         Observation::new(&self.fits, self.energy)
     }
 
+    /// Places the other robots of a shared arena (their centres) and their
+    /// stations in this robot's world, from now on: it sees them, bumps
+    /// into them, and its next [`reset`](Self::reset) keeps its station and
+    /// start clear of them. The current view is not re-rendered; the next
+    /// step's is. Empty slices make the robot alone again.
+    pub fn set_neighbours(&mut self, stations: &[StationPose], robots: &[Point2<f64>]) {
+        self.neighbours = Neighbours {
+            stations: stations.to_vec(),
+            robots: robots.to_vec(),
+        };
+        self.world.set_neighbours(&self.config, stations, robots);
+    }
+
+    /// The world with `station` as this robot's own, and its neighbours.
+    fn world_at(&self, station: StationPose) -> World {
+        let mut world = World::new(&self.config, station);
+        let n = &self.neighbours;
+        if !(n.stations.is_empty() && n.robots.is_empty()) {
+            world.set_neighbours(&self.config, &n.stations, &n.robots);
+        }
+        world
+    }
+
     /// Geometric docking truth for the current pose.
     pub fn geometric_docked(&self) -> bool {
         geometric_docked(&self.config, &self.world.station, &self.pose)
@@ -242,10 +276,13 @@ impl DockingEnv {
                 continue;
             };
             let pose = self.sample_start(&station, start);
-            let world = World::new(&self.config, station);
+            let world = self.world_at(station);
             let p = pose.position();
             let clear = self.config.robot.radius + self.config.starts.clearance;
-            if !World::in_arena(&self.config, &p) || world.clearance(&p) < clear {
+            if !World::in_arena(&self.config, &p)
+                || world.clearance(&p) < clear
+                || !self.way_in_is_clear(&world, &p)
+            {
                 continue;
             }
             self.world = world;
@@ -286,9 +323,49 @@ impl DockingEnv {
             s: cfg.station.side_depth + 2.0 * cfg.robot.radius,
             l: 0.0,
         });
-        let world = World::new(cfg, station);
-        (World::in_arena(cfg, &front) && world.clearance(&front) >= cfg.robot.radius)
-            .then_some(station)
+        let world = self.world_at(station);
+        let open = World::in_arena(cfg, &front) && world.clearance(&front) >= cfg.robot.radius;
+        (open && self.clear_of_neighbours(&world)).then_some(station)
+    }
+
+    /// In a shared arena, a new station keeps a robot's width between its
+    /// walls and the other stations', and no other robot stands on its
+    /// walls or in its bay.
+    fn clear_of_neighbours(&self, world: &World) -> bool {
+        let cfg = &self.config;
+        let (r, gap) = (cfg.robot.radius, cfg.starts.clearance);
+        let apart = 2.0 * r + gap;
+        let own = world.own_station_segments();
+        let walls_apart = own.iter().all(|s| {
+            world
+                .other_station_segments()
+                .iter()
+                .all(|o| segment_distance(s, o) >= apart)
+        });
+        let half = cfg.station.back_width / 2.0;
+        let bay_free = world.bodies.iter().all(|b| {
+            let f = world.station.to_frame(&b.centre);
+            let in_bay = f.s < cfg.station.side_depth + 2.0 * r && f.l.abs() < half + r + gap;
+            !in_bay && own.iter().all(|s| s.distance(&b.centre) >= b.radius + gap)
+        });
+        walls_apart && bay_free
+    }
+
+    /// In a shared arena, a start from which the straight way to the bay's
+    /// mouth runs through another station or robot is redrawn: the others
+    /// may get in the way later, but a trial does not begin blocked.
+    fn way_in_is_clear(&self, world: &World, start: &Point2<f64>) -> bool {
+        let r = self.config.robot.radius;
+        let mouth = world.station.mouth_centre(self.config.station.side_depth);
+        let way = Segment::new(*start, mouth, 0.0, Surface::Grey, Surface::Grey);
+        world
+            .other_station_segments()
+            .iter()
+            .all(|o| segment_distance(&way, o) >= r)
+            && world
+                .bodies
+                .iter()
+                .all(|b| way.distance(&b.centre) >= r + b.radius)
     }
 
     fn sample_start(&mut self, station: &StationPose, start: Start) -> Pose {
@@ -360,7 +437,7 @@ impl DockingEnv {
         self.pose.theta = wrap_angle(self.pose.theta + phi);
         let dir = heading_vector(self.pose.theta);
         let centre = self.pose.position();
-        let travel = sweep_disc(&self.world.segments, &centre, &dir, radius, v);
+        let travel = self.world.sweep(&centre, &dir, radius, v);
         let moved = centre + dir * travel;
         self.pose.x = moved.x;
         self.pose.y = moved.y;

@@ -9,6 +9,7 @@ use topoq_server::learn::qlearn::End;
 
 use topoq_server::learn::suggestion::Suggestion;
 
+use crate::arena::SharedArena;
 use crate::teacher::{Controller, Geometric};
 use crate::world::Pose;
 use crate::{DockingEnv, SimConfig, Start};
@@ -372,9 +373,8 @@ pub fn teach_run(
     })
 }
 
-/// One robot of a [`shared_run`]: its own arena and episode state.
+/// One robot of a [`shared_run`]: its episode state on the shared learner.
 struct Robot {
-    env: DockingEnv,
     agent: AgentState,
     x: crate::env::Observation,
     reward: Option<f64>,
@@ -383,16 +383,28 @@ struct Robot {
     episodes: Vec<Episode>,
 }
 
-/// `robots` robots learn at once on one shared learner (one brain): each
-/// in its own arena with its own station, stepping in turn, each with its
-/// own episode state, so every robot learns from all robots' experience.
-/// Robot 0's trials use the seeds of [`train_run`]'s trials; with one robot
-/// this is [`train_run`]'s training. Returns each robot's `trials` trials.
+/// Where the robots of a [`shared_run`] live.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Layout {
+    /// All in one arena, each with its own station: they see each other and
+    /// each other's stations, and bump into them ([`SharedArena`]).
+    #[default]
+    OneArena,
+    /// Each alone in its own copy of the arena.
+    Separate,
+}
+
+/// `robots` robots learn at once on one shared learner (one brain), each
+/// with its own station and episode state, stepping in turn, so every robot
+/// learns from all robots' experience. Robot 0's trials use the seeds of
+/// [`train_run`]'s trials; with one robot this is [`train_run`]'s training.
+/// Returns each robot's `trials` trials.
 pub fn shared_run(
     cfg: &ExperimentConfig,
     seed: u64,
     robots: usize,
     trials: u32,
+    layout: Layout,
     mut progress: impl FnMut(),
 ) -> anyhow::Result<Vec<Vec<Episode>>> {
     anyhow::ensure!(robots > 0, "at least one robot");
@@ -400,12 +412,14 @@ pub fn shared_run(
     lcfg.seed = seed;
     let mut learner = AnyLearner::new(lcfg)?;
     let stream = |r: usize| if r == 0 { 1 } else { 1000 + r as u64 };
+    let mut arena = match layout {
+        Layout::OneArena => SharedArena::new(cfg.sim.clone(), robots)?,
+        Layout::Separate => SharedArena::separate(cfg.sim.clone(), robots)?,
+    };
     let mut team = Vec::with_capacity(robots);
     for r in 0..robots {
-        let mut env = DockingEnv::new(cfg.sim.clone())?;
-        let x = env.reset(episode_seed(seed, stream(r), 0), Start::Random)?;
+        let x = arena.reset(r, episode_seed(seed, stream(r), 0), Start::Random)?;
         team.push(Robot {
-            env,
             agent: AgentState::default(),
             x,
             reward: None,
@@ -425,7 +439,7 @@ pub fn shared_run(
                 robot.reward,
                 Mode::Learn,
             )?;
-            let step = robot.env.step(&d.action)?;
+            let step = arena.step(r, &d.action)?;
             robot.ret += step.reward;
             if !(step.terminated || step.truncated) {
                 robot.x = step.observation;
@@ -457,9 +471,7 @@ pub fn shared_run(
             robot.ret = 0.0;
             robot.temperature = learner.temperature();
             if t < trials as u64 {
-                robot.x = robot
-                    .env
-                    .reset(episode_seed(seed, stream(r), t), Start::Random)?;
+                robot.x = arena.reset(r, episode_seed(seed, stream(r), t), Start::Random)?;
             }
         }
     }

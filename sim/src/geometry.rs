@@ -19,6 +19,10 @@ pub enum Surface {
     GreenStripes,
     /// Red vertical stripes alternating with white.
     RedStripes,
+    /// Another robot's body in a shared arena: a mid grey-blue shell,
+    /// neither dark enough for the black mask nor red or green enough for
+    /// the colour masks.
+    Body,
 }
 
 /// A wall segment from `a` to `b`, `height` tall, with a surface on each face.
@@ -154,7 +158,7 @@ impl Segment {
 
 /// Distance along unit `dir` from `c` until a disc of radius `r` touches the
 /// point `p`; 0 if already within `r` and approaching.
-fn circle_travel(c: &Point2<f64>, dir: &Vector2<f64>, p: &Point2<f64>, r: f64) -> f64 {
+pub fn circle_travel(c: &Point2<f64>, dir: &Vector2<f64>, p: &Point2<f64>, r: f64) -> f64 {
     let m = c - p;
     let b = m.dot(dir);
     let cc = m.norm_squared() - r * r;
@@ -170,6 +174,42 @@ fn circle_travel(c: &Point2<f64>, dir: &Vector2<f64>, p: &Point2<f64>, r: f64) -
         return f64::INFINITY;
     }
     -b - disc.sqrt()
+}
+
+/// Distance along unit `dir` from `origin` to the first point of the circle
+/// (`centre`, `radius`), if the ray meets it ahead of the origin.
+pub fn ray_circle(
+    origin: &Point2<f64>,
+    dir: &Vector2<f64>,
+    centre: &Point2<f64>,
+    radius: f64,
+) -> Option<f64> {
+    let m = origin - centre;
+    let b = m.dot(dir);
+    let c = m.norm_squared() - radius * radius;
+    let disc = b * b - c;
+    if disc < 0.0 {
+        return None;
+    }
+    let root = disc.sqrt();
+    // The near root, or the far one if the origin is inside the circle.
+    [-b - root, -b + root].into_iter().find(|&t| t > 1e-9)
+}
+
+/// Smallest distance between two segments (0 if they cross).
+pub fn segment_distance(s: &Segment, o: &Segment) -> f64 {
+    let (e, f) = (s.b - s.a, o.b - o.a);
+    let d1 = cross(&e, &(o.a - s.a));
+    let d2 = cross(&e, &(o.b - s.a));
+    let d3 = cross(&f, &(s.a - o.a));
+    let d4 = cross(&f, &(s.b - o.a));
+    if d1 * d2 < 0.0 && d3 * d4 < 0.0 {
+        return 0.0;
+    }
+    s.distance(&o.a)
+        .min(s.distance(&o.b))
+        .min(o.distance(&s.a))
+        .min(o.distance(&s.b))
 }
 
 /// Moves a disc from `c` by up to `dist` along unit `dir`, stopping at the

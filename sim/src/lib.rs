@@ -4,9 +4,11 @@
 //! rays, disc collision), [`world`] (arena, station, station frame),
 //! [`camera`] (ray-cast rendering), [`vision`] (opponent colours, masks,
 //! fits), [`reward`] (the paper's reward and the geometric truth), [`env`]
-//! (the Gymnasium-style environment), [`teacher`] (scripted controllers)
+//! (the Gymnasium-style environment), [`arena`] (several robots, each with
+//! its own station, in one arena), [`teacher`] (scripted controllers)
 //! and [`plot`] (PNG output of the camera view and the top view).
 
+pub mod arena;
 pub mod camera;
 pub mod charts;
 pub mod commands;

@@ -95,6 +95,7 @@ fn surface_colour(s: Surface) -> RGBColor {
     match s {
         Surface::Grey => RGBColor(150, 150, 150),
         Surface::Black => RGBColor(0, 0, 0),
+        Surface::Body => RGBColor(115, 128, 153),
         Surface::GreenStripes => RGBColor(20, 170, 40),
         Surface::RedStripes => RGBColor(210, 30, 30),
     }

@@ -12,7 +12,7 @@ use nalgebra::{Point2, Vector2};
 
 use crate::config::SimConfig;
 use crate::env::DockingEnv;
-use crate::geometry::{heading_vector, sweep_disc, wrap_angle};
+use crate::geometry::{heading_vector, ray_circle, wrap_angle};
 use crate::world::{Pose, StationFrame, World, BACK_SEGMENT};
 
 /// Something that picks an action [phi, v] for the environment's state.
@@ -78,7 +78,10 @@ fn back_view_margin(config: &SimConfig, world: &World, pose: &Pose) -> f64 {
         let dir = to / dist;
         let occluded = world.segments.iter().enumerate().any(|(k, s)| {
             k != BACK_SEGMENT && s.ray_hit(&cam, &dir).is_some_and(|hit| hit.t < dist - 1e-6)
-        });
+        }) || world
+            .bodies
+            .iter()
+            .any(|b| ray_circle(&cam, &dir, &b.centre, b.radius).is_some_and(|t| t < dist - 1e-6));
         let facing_black = back
             .ray_hit(&cam, &dir)
             .is_some_and(|hit| hit.surface == crate::geometry::Surface::Black);
@@ -123,7 +126,7 @@ impl Controller for Geometric {
             let theta = wrap_angle(pose.theta + phi);
             let v = cfg.robot.step_max;
             let dir = heading_vector(theta);
-            let travel = sweep_disc(&world.segments, &pose.position(), &dir, cfg.robot.radius, v);
+            let travel = world.sweep(&pose.position(), &dir, cfg.robot.radius, v);
             let p = pose.position() + dir * travel;
             let next = Pose {
                 x: p.x,

@@ -8,7 +8,7 @@ use nalgebra::{Point2, Vector2};
 use serde::{Deserialize, Serialize};
 
 use crate::config::SimConfig;
-use crate::geometry::{rot90, Segment, Surface};
+use crate::geometry::{circle_travel, rot90, sweep_disc, Segment, Surface};
 
 /// A robot pose: centre and heading (rad, counter-clockwise from +x).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -81,20 +81,35 @@ impl StationPose {
     }
 }
 
-/// All wall segments of one episode's world.
+/// Another robot, as this robot's camera and bumper meet it: an upright
+/// cylinder.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Body {
+    pub centre: Point2<f64>,
+    pub radius: f64,
+    pub height: f64,
+}
+
+/// All wall segments of one episode's world, and the other robots in it.
 #[derive(Debug, Clone)]
 pub struct World {
     pub station: StationPose,
-    /// Arena walls first, then the station's back, right and left walls.
+    /// Arena walls first, then the station's back, right and left walls,
+    /// then (in a shared arena) the other robots' stations, three walls each.
     pub segments: Vec<Segment>,
+    /// The other robots in a shared arena (empty for a robot alone).
+    pub bodies: Vec<Body>,
 }
 
 /// Index of the station's back wall in [`World::segments`].
 pub const BACK_SEGMENT: usize = 4;
 
+/// Arena walls and one station.
+const OWN_SEGMENTS: usize = 7;
+
 impl World {
     pub fn new(config: &SimConfig, station: StationPose) -> Self {
-        let mut segments = Vec::with_capacity(7);
+        let mut segments = Vec::with_capacity(OWN_SEGMENTS);
         let (w, d, h) = (
             config.arena.width,
             config.arena.depth,
@@ -115,39 +130,56 @@ impl World {
                 Surface::Grey,
             ));
         }
-        let st = &config.station;
-        let c = station.back_centre();
-        let u = station.axis();
-        let lat = station.lateral();
-        let half = st.back_width / 2.0;
-        // Back: a -> b along +lat; its left normal is -u (outside, grey),
-        // its right face looks into the bay (black).
-        segments.push(Segment::new(
-            c - lat * half,
-            c + lat * half,
-            st.height,
-            Surface::Grey,
-            Surface::Black,
-        ));
-        // Side wall at +lat (the approaching robot's right): along +u, left
-        // normal +lat points outwards (grey), inner face red.
-        segments.push(Segment::new(
-            c + lat * half,
-            c + lat * half + u * st.side_depth,
-            st.height,
-            Surface::Grey,
-            Surface::RedStripes,
-        ));
-        // Side wall at -lat (the robot's left): left normal +lat points into
-        // the bay (green), outer face grey.
-        segments.push(Segment::new(
-            c - lat * half,
-            c - lat * half + u * st.side_depth,
-            st.height,
-            Surface::GreenStripes,
-            Surface::Grey,
-        ));
-        Self { station, segments }
+        segments.extend(station_segments(config, &station));
+        Self {
+            station,
+            segments,
+            bodies: Vec::new(),
+        }
+    }
+
+    /// Puts the other robots of a shared arena, and their stations, into
+    /// this robot's world (replacing any earlier ones). Their stations are
+    /// walls like its own, which it sees and bumps into; their bodies are
+    /// cylinders of `config.robot.radius` and `config.robot.height`.
+    pub fn set_neighbours(
+        &mut self,
+        config: &SimConfig,
+        stations: &[StationPose],
+        robots: &[Point2<f64>],
+    ) {
+        self.segments.truncate(OWN_SEGMENTS);
+        for st in stations {
+            self.segments.extend(station_segments(config, st));
+        }
+        self.bodies.clear();
+        self.bodies.extend(robots.iter().map(|&centre| Body {
+            centre,
+            radius: config.robot.radius,
+            height: config.robot.height,
+        }));
+    }
+
+    /// The walls of this robot's own station (back, right, left).
+    pub fn own_station_segments(&self) -> &[Segment] {
+        &self.segments[BACK_SEGMENT..OWN_SEGMENTS]
+    }
+
+    /// The walls of the other robots' stations.
+    pub fn other_station_segments(&self) -> &[Segment] {
+        &self.segments[OWN_SEGMENTS..]
+    }
+
+    /// How far a disc of radius `r` at `c` moves along unit `dir`, up to
+    /// `dist`, before it touches a wall or another robot.
+    pub fn sweep(&self, c: &Point2<f64>, dir: &Vector2<f64>, r: f64, dist: f64) -> f64 {
+        const SKIN: f64 = 1e-7;
+        let walls = sweep_disc(&self.segments, c, dir, r, dist);
+        self.bodies
+            .iter()
+            .map(|b| circle_travel(c, dir, &b.centre, r + b.radius + SKIN))
+            .fold(walls, f64::min)
+            .max(0.0)
     }
 
     /// True if every corner of the station is inside the arena with `margin`.
@@ -176,16 +208,59 @@ impl World {
         })
     }
 
-    /// Smallest distance from `p` to any wall.
+    /// Smallest distance from `p` to any wall or other robot's body.
     pub fn clearance(&self, p: &Point2<f64>) -> f64 {
-        self.segments
+        let walls = self
+            .segments
             .iter()
             .map(|s| s.distance(p))
-            .fold(f64::INFINITY, f64::min)
+            .fold(f64::INFINITY, f64::min);
+        self.bodies
+            .iter()
+            .map(|b| (p - b.centre).norm() - b.radius)
+            .fold(walls, f64::min)
     }
 
     /// True if `p` is strictly inside the arena rectangle.
     pub fn in_arena(config: &SimConfig, p: &Point2<f64>) -> bool {
         p.x > 0.0 && p.y > 0.0 && p.x < config.arena.width && p.y < config.arena.depth
     }
+}
+
+/// The back, right and left walls of the U-shaped bay at `station`.
+fn station_segments(config: &SimConfig, station: &StationPose) -> [Segment; 3] {
+    let st = &config.station;
+    let c = station.back_centre();
+    let u = station.axis();
+    let lat = station.lateral();
+    let half = st.back_width / 2.0;
+    [
+        // Back: a -> b along +lat; its left normal is -u (outside, grey),
+        // its right face looks into the bay (black).
+        Segment::new(
+            c - lat * half,
+            c + lat * half,
+            st.height,
+            Surface::Grey,
+            Surface::Black,
+        ),
+        // Side wall at +lat (the approaching robot's right): along +u, left
+        // normal +lat points outwards (grey), inner face red.
+        Segment::new(
+            c + lat * half,
+            c + lat * half + u * st.side_depth,
+            st.height,
+            Surface::Grey,
+            Surface::RedStripes,
+        ),
+        // Side wall at -lat (the robot's left): left normal +lat points into
+        // the bay (green), outer face grey.
+        Segment::new(
+            c - lat * half,
+            c - lat * half + u * st.side_depth,
+            st.height,
+            Surface::GreenStripes,
+            Surface::Grey,
+        ),
+    ]
 }

@@ -2,13 +2,13 @@
 //! `train_run`, and with fixed seeds two robots on one brain dock more in
 //! their first 150 trials each than one robot alone does.
 
-use topoq_sim::experiment::{shared_run, train_run, ExperimentConfig};
+use topoq_sim::experiment::{shared_run, train_run, ExperimentConfig, Layout};
 
 #[test]
 fn one_robot_is_train_run_and_two_learn_sooner_per_robot() {
     let cfg = ExperimentConfig::default();
     let (single, _) = train_run(&cfg, 4, 40, 1, |_, _| {}).unwrap();
-    let alone = shared_run(&cfg, 4, 1, 40, || {}).unwrap();
+    let alone = shared_run(&cfg, 4, 1, 40, Layout::OneArena, || {}).unwrap();
     assert_eq!(alone.len(), 1);
     assert_eq!(alone[0], single.trials);
 
@@ -21,8 +21,8 @@ fn one_robot_is_train_run_and_two_learn_sooner_per_robot() {
     };
     let (mut one, mut two) = (0.0, 0.0);
     for seed in [1, 2, 3] {
-        one += docked(&shared_run(&cfg, seed, 1, 150, || {}).unwrap());
-        let pair = shared_run(&cfg, seed, 2, 150, || {}).unwrap();
+        one += docked(&shared_run(&cfg, seed, 1, 150, Layout::OneArena, || {}).unwrap());
+        let pair = shared_run(&cfg, seed, 2, 150, Layout::OneArena, || {}).unwrap();
         assert_eq!(pair.len(), 2);
         assert!(pair.iter().all(|l| l.len() == 150));
         two += docked(&pair);

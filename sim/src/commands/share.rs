@@ -1,15 +1,16 @@
-//! `topoq-sim share`: several robots learning at once on one brain. Each
-//! robot has its own arena and station (they do not meet; see the README)
-//! and its own episode state, and every step of every robot trains the
-//! shared maps. Compared, per robot trial, with one robot alone on the same
+//! `topoq-sim share`: several robots learning at once on one brain. By
+//! default they are in one arena, each with its own station: they see and
+//! bump into each other and each other's stations (`--arena separate` gives
+//! each its own copy instead). Each has its own episode state, and every
+//! step of every robot trains the shared maps. Compared, per robot trial, with one robot alone on the same
 //! seeds: how much sooner each robot learns.
 
 use std::path::PathBuf;
 
-use clap::Args;
+use clap::{Args, ValueEnum};
 use serde::Serialize;
 
-use crate::experiment::{shared_run, Episode};
+use crate::experiment::{shared_run, Episode, Layout};
 use crate::report::{arms_chart, mean_episode_curves, trials_to_reach, Curves};
 
 #[derive(Args, Debug)]
@@ -32,6 +33,26 @@ pub struct ShareArgs {
     /// Worker threads (default: the number of cores).
     #[arg(long)]
     pub jobs: Option<usize>,
+    /// `one`: the robots share one arena; `separate`: each has its own copy.
+    #[arg(long, value_enum, default_value_t = ArenaArg::One)]
+    pub arena: ArenaArg,
+}
+
+/// Where the sharing robots live.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ArenaArg {
+    One,
+    Separate,
+}
+
+impl From<ArenaArg> for Layout {
+    fn from(a: ArenaArg) -> Self {
+        match a {
+            ArenaArg::One => Layout::OneArena,
+            ArenaArg::Separate => Layout::Separate,
+        }
+    }
 }
 
 /// Success levels whose per-robot trial counts are compared.
@@ -51,6 +72,8 @@ pub struct Team {
 /// `share.json`.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct ShareSummary {
+    /// Whether the sharing robots were in one arena or in separate copies.
+    pub arena: ArenaArg,
     pub runs: usize,
     pub trials_per_robot: usize,
     pub alone: Team,
@@ -104,7 +127,8 @@ pub fn run(args: ShareArgs) -> anyhow::Result<()> {
         .sum();
     let bar = super::runs_bar(total)?;
     let results = super::run_parallel(&jobs, args.jobs, |(n, i)| {
-        shared_run(&cfg, args.seed + i, *n, args.trials, || bar.inc(1))
+        let layout = args.arena.into();
+        shared_run(&cfg, args.seed + i, *n, args.trials, layout, || bar.inc(1))
     });
     bar.finish();
     let (mut alone, mut shared): (Vec<Vec<Episode>>, Vec<Vec<Episode>>) = (Vec::new(), Vec::new());
@@ -125,6 +149,7 @@ pub fn run(args: ShareArgs) -> anyhow::Result<()> {
         .map(|((l, a), (_, s))| (*l, a.zip(*s).map(|(a, s)| a as f64 / s as f64)))
         .collect();
     let summary = ShareSummary {
+        arena: args.arena,
         runs: args.runs as usize,
         trials_per_robot: args.trials as usize,
         alone: ta,
@@ -141,8 +166,14 @@ pub fn run(args: ShareArgs) -> anyhow::Result<()> {
     let never = |t: Option<usize>| t.map_or("never".into(), |t| t.to_string());
     println!();
     println!(
-        "{} runs x {} trials per robot, {} robots on one brain vs one alone, {seconds:.1} s",
-        summary.runs, summary.trials_per_robot, args.robots
+        "{} runs x {} trials per robot, {} robots on one brain ({}) vs one alone, {seconds:.1} s",
+        summary.runs,
+        summary.trials_per_robot,
+        args.robots,
+        match args.arena {
+            ArenaArg::One => "in one arena",
+            ArenaArg::Separate => "in separate arenas",
+        }
     );
     println!();
     println!(
