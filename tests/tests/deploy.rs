@@ -2,7 +2,7 @@
 //! multicast scouting off: two daemons in peer mode, each serving its own
 //! brain, reached by a client that knows only one of them; a third that
 //! claims a brain already served is refused; and the routed deployment,
-//! a router with two daemons and a robot all in client mode.
+//! a daemon in router mode with two daemons and a robot in client mode.
 
 mod common;
 
@@ -115,15 +115,13 @@ async fn two_peer_daemons_serve_their_brains_and_a_brain_has_one_owner() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn a_router_joins_daemons_and_robots_in_client_mode() {
-    // What `zenohd` does, in-process: a router on loopback.
+    // The router is a daemon in router mode (the README's "a daemon that
+    // also routes"; zenohd plays the same part): it serves its own brain
+    // and routes for the daemons and the robot, which all run as clients.
     let er = ep();
-    let mut rc = zenoh::Config::default();
-    rc.insert_json5("mode", "\"router\"").unwrap();
-    rc.insert_json5("listen/endpoints", &serde_json::to_string(&[&er]).unwrap())
+    let router = start(Some(er.clone()), None, "hub", ZenohMode::Router)
+        .await
         .unwrap();
-    rc.insert_json5("scouting/multicast/enabled", "false")
-        .unwrap();
-    let router = t(zenoh::open(rc)).await.unwrap();
 
     let one = start(None, Some(&er), "left", ZenohMode::Client)
         .await
@@ -139,14 +137,15 @@ async fn a_router_joins_daemons_and_robots_in_client_mode() {
     cc.insert_json5("scouting/multicast/enabled", "false")
         .unwrap();
     let c = t(Client::with_config(cc)).await.unwrap();
-    for name in ["left", "right"] {
+    for name in ["left", "right", "hub"] {
         let brain = c.brain(name).unwrap();
         assert_eq!(reach(&brain).await.brain.as_str(), name);
         episode(&brain, "robot").await;
     }
     assert_eq!(one.registry.get("left").unwrap().info().episodes, 1);
     assert_eq!(two.registry.get("right").unwrap().info().episodes, 1);
-    assert_eq!(t(c.presence("left")).await.unwrap().learners.len(), 2);
+    assert_eq!(router.registry.get("hub").unwrap().info().episodes, 1);
+    assert_eq!(t(c.presence("left")).await.unwrap().learners.len(), 3);
 
     let err = start(None, Some(&er), "right", ZenohMode::Client)
         .await
@@ -157,5 +156,5 @@ async fn a_router_joins_daemons_and_robots_in_client_mode() {
     t(c.close()).await.unwrap();
     t(two.shutdown()).await.unwrap();
     t(one.shutdown()).await.unwrap();
-    t(router.close()).await.unwrap();
+    t(router.shutdown()).await.unwrap();
 }
