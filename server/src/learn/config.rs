@@ -241,6 +241,10 @@ pub struct FieldConfig {
     pub h0: f64,
     pub beta: f64,
     pub a1: f64,
+    /// The slower end-detection neuron's rate. 0.15 rather than SPEC's
+    /// 0.1: h_2 then catches up in about half the iterations once the blob
+    /// has formed, while faster rates let eq. (9) fire on an early crossing
+    /// of h_1 and h_2 before any winner exists (README, field constants).
     pub a2: f64,
     pub theta_d: f64,
     pub k_min: u32,
@@ -261,7 +265,7 @@ impl Default for FieldConfig {
             h0: 0.2,
             beta: 14.0,
             a1: 0.3,
-            a2: 0.1,
+            a2: 0.15,
             theta_d: 0.2,
             k_min: 5,
             k_max: 100,
