@@ -136,10 +136,21 @@ pub struct DockingEnv {
 
 /// The other robots of a shared arena and their stations, which this
 /// robot's world holds as walls and bodies (empty for a robot alone).
+/// `stations[j]` is the station of the robot at `robots[j]`.
 #[derive(Debug, Clone, Default)]
 struct Neighbours {
     stations: Vec<StationPose>,
     robots: Vec<Point2<f64>>,
+}
+
+impl Neighbours {
+    /// Each other robot's straight way from where it stands to its mouth.
+    fn ways_in<'a>(&'a self, cfg: &'a SimConfig) -> impl Iterator<Item = Segment> + 'a {
+        self.stations.iter().zip(&self.robots).map(|(st, at)| {
+            let mouth = st.mouth_centre(cfg.station.side_depth);
+            Segment::new(*at, mouth, 0.0, Surface::Grey, Surface::Grey)
+        })
+    }
 }
 
 fn symmetric(rng: &mut ChaCha8Rng, a: f64) -> f64 {
@@ -352,8 +363,9 @@ impl DockingEnv {
     }
 
     /// In a shared arena, a start from which the straight way to the bay's
-    /// mouth runs through another station or robot is redrawn: the others
-    /// may get in the way later, but a trial does not begin blocked.
+    /// mouth runs through another station or robot, or that stands in
+    /// another robot's straight way to its own mouth, is redrawn: the
+    /// robots may get in each other's way later, but no trial begins blocked.
     fn way_in_is_clear(&self, world: &World, start: &Point2<f64>) -> bool {
         let r = self.config.robot.radius;
         let mouth = world.station.mouth_centre(self.config.station.side_depth);
@@ -366,6 +378,10 @@ impl DockingEnv {
                 .bodies
                 .iter()
                 .all(|b| way.distance(&b.centre) >= r + b.radius)
+            && self
+                .neighbours
+                .ways_in(&self.config)
+                .all(|w| w.distance(start) >= 2.0 * r)
     }
 
     fn sample_start(&mut self, station: &StationPose, start: Start) -> Pose {

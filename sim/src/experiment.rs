@@ -10,6 +10,7 @@ use topoq_server::learn::qlearn::End;
 use topoq_server::learn::suggestion::Suggestion;
 
 use crate::arena::SharedArena;
+use crate::plot::TopViewEpisode;
 use crate::teacher::{Controller, Geometric};
 use crate::world::Pose;
 use crate::{DockingEnv, SimConfig, Start};
@@ -405,8 +406,20 @@ pub fn shared_run(
     robots: usize,
     trials: u32,
     layout: Layout,
-    mut progress: impl FnMut(),
+    progress: impl FnMut(),
 ) -> anyhow::Result<Vec<Vec<Episode>>> {
+    shared_run_learner(cfg, seed, robots, trials, layout, progress).map(|(trials, _)| trials)
+}
+
+/// [`shared_run`], also handing back the shared learner as it ends.
+pub fn shared_run_learner(
+    cfg: &ExperimentConfig,
+    seed: u64,
+    robots: usize,
+    trials: u32,
+    layout: Layout,
+    mut progress: impl FnMut(),
+) -> anyhow::Result<(Vec<Vec<Episode>>, AnyLearner)> {
     anyhow::ensure!(robots > 0, "at least one robot");
     let mut lcfg = cfg.learner.clone();
     lcfg.seed = seed;
@@ -475,5 +488,44 @@ pub fn shared_run(
             }
         }
     }
-    Ok(team.into_iter().map(|r| r.episodes).collect())
+    Ok((team.into_iter().map(|r| r.episodes).collect(), learner))
+}
+
+/// One greedy trial of `robots` robots at once in one arena, on a learned
+/// `learner`: each from a random start at its own station, stepping in
+/// turn until all have ended. Their stations, trajectories and outcomes,
+/// for a top view of the arena they shared.
+pub fn shared_greedy_round(
+    learner: &mut AnyLearner,
+    sim: &SimConfig,
+    seed: u64,
+    robots: usize,
+) -> anyhow::Result<Vec<TopViewEpisode>> {
+    let mut arena = SharedArena::new(sim.clone(), robots)?;
+    let mut agents = Vec::with_capacity(robots);
+    for r in 0..robots {
+        let x = arena.reset(r, episode_seed(seed, 300 + r as u64, 0), Start::Random)?;
+        agents.push((AgentState::default(), Some(x), None::<bool>));
+    }
+    while agents.iter().any(|a| a.2.is_none()) {
+        for (r, (agent, x, docked)) in agents.iter_mut().enumerate() {
+            let Some(obs) = x.take() else { continue };
+            let d = learner.step(agent, obs.as_slice(), None, Mode::Greedy)?;
+            let step = arena.step(r, &d.action)?;
+            if step.terminated || step.truncated {
+                *docked = Some(step.reward >= 1.0);
+            } else {
+                *x = Some(step.observation);
+            }
+        }
+    }
+    Ok(agents
+        .iter()
+        .enumerate()
+        .map(|(r, a)| TopViewEpisode {
+            station: arena.robot(r).station(),
+            trajectory: arena.robot(r).trajectory().to_vec(),
+            docked: a.2 == Some(true),
+        })
+        .collect())
 }

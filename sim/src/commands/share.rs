@@ -10,7 +10,8 @@ use std::path::PathBuf;
 use clap::{Args, ValueEnum};
 use serde::Serialize;
 
-use crate::experiment::{shared_run, Episode, Layout};
+use crate::experiment::{shared_greedy_round, shared_run_learner, Episode, Layout};
+use crate::plot::{draw_top_view, top_view_size};
 use crate::report::{arms_chart, mean_episode_curves, trials_to_reach, Curves};
 
 #[derive(Args, Debug)]
@@ -128,12 +129,28 @@ pub fn run(args: ShareArgs) -> anyhow::Result<()> {
     let bar = super::runs_bar(total)?;
     let results = super::run_parallel(&jobs, args.jobs, |(n, i)| {
         let layout = args.arena.into();
-        shared_run(&cfg, args.seed + i, *n, args.trials, layout, || bar.inc(1))
+        shared_run_learner(&cfg, args.seed + i, *n, args.trials, layout, || bar.inc(1))
     });
     bar.finish();
     let (mut alone, mut shared): (Vec<Vec<Episode>>, Vec<Vec<Episode>>) = (Vec::new(), Vec::new());
+    let mut team_brain = None;
     for ((n, _), r) in jobs.iter().zip(results) {
-        if *n == 1 { &mut alone } else { &mut shared }.extend(r?);
+        let (trials, learner) = r?;
+        if *n == 1 {
+            alone.extend(trials);
+        } else {
+            shared.extend(trials);
+            team_brain.get_or_insert(learner);
+        }
+    }
+    if let Some(mut brain) = team_brain {
+        arena_picture(
+            &mut brain,
+            &cfg.sim,
+            args.seed,
+            args.robots,
+            &out.join("share_arena.png"),
+        )?;
     }
     let seconds = started.elapsed().as_secs_f64();
     let curves = |v: &[Vec<Episode>]| {
@@ -212,8 +229,42 @@ pub fn run(args: ShareArgs) -> anyhow::Result<()> {
         println!("| {}-{} | {a:.2} | {s:.2} |", i * 100 + 1, (i + 1) * 100);
     }
     println!();
-    for f in ["share.json", "share.csv", "share.png"] {
+    for f in ["share.json", "share.csv", "share.png", "share_arena.png"] {
         println!("wrote {}", out.join(f).display());
     }
+    Ok(())
+}
+
+/// `share_arena.png`: three greedy rounds of the first run's robots, after
+/// learning, all at once in one arena (whatever `--arena` was), each robot
+/// with its own station: blue trajectories docked, orange did not.
+fn arena_picture(
+    brain: &mut topoq_server::learn::learner::AnyLearner,
+    sim: &crate::SimConfig,
+    seed: u64,
+    robots: usize,
+    path: &std::path::Path,
+) -> anyhow::Result<()> {
+    use plotters::prelude::*;
+    crate::charts::fonts()?;
+    let px = 8;
+    let (w, h) = top_view_size(sim, px);
+    let title_h = 28;
+    let root = BitMapBackend::new(path, (3 * w, h + title_h)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    for (round, area) in root.split_evenly((1, 3)).into_iter().enumerate() {
+        let episodes = shared_greedy_round(brain, sim, seed + round as u64, robots)?;
+        let docked = episodes.iter().filter(|e| e.docked).count();
+        let (top, view) = area.split_vertically(title_h);
+        let title = format!("round {}: {docked} of {robots} docked", round + 1);
+        top.draw_text(
+            &title,
+            &("sans-serif", 18).into_font().color(&BLACK),
+            (8, 5),
+        )
+        .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        draw_top_view(&view, sim, &episodes, px)?;
+    }
+    root.present().map_err(|e| anyhow::anyhow!("{e:?}"))?;
     Ok(())
 }
