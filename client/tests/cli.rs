@@ -3,15 +3,15 @@
 use std::process::Command;
 use std::time::Duration;
 
-use topoq_server::daemon::{self, Options};
+use topoq_server::daemon::{self, Daemon, Options};
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
-async fn info_step_and_maps_print_json() {
-    let port = {
+/// A daemon with the default brain, listening on a free loopback port, and
+/// its endpoint.
+async fn start_daemon() -> (Daemon, String) {
+    let ep = {
         let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
-        l.local_addr().unwrap().port()
+        format!("tcp/127.0.0.1:{}", l.local_addr().unwrap().port())
     };
-    let ep = format!("tcp/127.0.0.1:{port}");
     let d = tokio::time::timeout(
         Duration::from_secs(60),
         daemon::start(Options {
@@ -20,8 +20,14 @@ async fn info_step_and_maps_print_json() {
         }),
     )
     .await
-    .unwrap()
+    .expect("the daemon starts within 60 s")
     .unwrap();
+    (d, ep)
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn info_step_and_maps_print_json() {
+    let (d, ep) = start_daemon().await;
     let run = |args: &[&str]| {
         let ep = ep.clone();
         let args: Vec<String> = args.iter().map(|s| s.to_string()).collect();
@@ -78,25 +84,10 @@ async fn info_step_and_maps_print_json() {
     d.shutdown().await.unwrap();
 }
 
-fn free_endpoint() -> String {
-    let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
-    format!("tcp/127.0.0.1:{}", l.local_addr().unwrap().port())
-}
-
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn watch_prints_the_action_events_of_steps() {
-    let ep = free_endpoint();
+    let (d, ep) = start_daemon().await;
     let timeout = Duration::from_secs(60);
-    let d = tokio::time::timeout(
-        timeout,
-        daemon::start(Options {
-            listen: vec![ep.clone()],
-            ..Options::default()
-        }),
-    )
-    .await
-    .unwrap()
-    .unwrap();
     let watcher = Command::new(env!("CARGO_BIN_EXE_topoq"))
         .args(["-e", &ep, "watch", "--count", "3"])
         .stdout(std::process::Stdio::piped())
@@ -152,17 +143,7 @@ async fn watch_prints_the_action_events_of_steps() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn bench_prints_one_named_figure_per_line() {
-    let ep = free_endpoint();
-    let d = tokio::time::timeout(
-        Duration::from_secs(60),
-        daemon::start(Options {
-            listen: vec![ep.clone()],
-            ..Options::default()
-        }),
-    )
-    .await
-    .unwrap()
-    .unwrap();
+    let (d, ep) = start_daemon().await;
     let out = tokio::task::spawn_blocking(move || {
         Command::new(env!("CARGO_BIN_EXE_topoq"))
             .args(["-e", &ep, "bench", "--agents", "2", "--steps", "60"])
