@@ -374,9 +374,68 @@ pub fn teach_run(
     })
 }
 
-/// One robot of a [`shared_run`]: its episode state on the shared learner.
+/// The one brain a team of robots shares: the embedded learner with an
+/// episode state per robot ([`EmbeddedTeam`]) or, with the `remote`
+/// feature, one agent per robot on a daemon's brain
+/// (`crate::remote::RemoteTeam`). The calls are the learner's, in the same
+/// order, so both give the same numbers.
+pub trait TeamBrain {
+    /// One decision of robot `robot` (`reward: None` starts its episode).
+    fn step(
+        &mut self,
+        robot: usize,
+        sensors: &[f64],
+        reward: Option<f64>,
+        mode: Mode,
+    ) -> anyhow::Result<Vec<f64>>;
+    /// Ends robot `robot`'s episode.
+    fn end(&mut self, robot: usize, sensors: &[f64], reward: f64, end: End) -> anyhow::Result<()>;
+    /// The temperature the next learning episode of any robot will use.
+    fn temperature(&self) -> f64;
+}
+
+/// The embedded learner shared by `agents.len()` robots.
+pub struct EmbeddedTeam {
+    pub learner: AnyLearner,
+    agents: Vec<AgentState>,
+}
+
+impl EmbeddedTeam {
+    pub fn new(learner: AnyLearner, robots: usize) -> Self {
+        EmbeddedTeam {
+            learner,
+            agents: vec![AgentState::default(); robots],
+        }
+    }
+}
+
+impl TeamBrain for EmbeddedTeam {
+    fn step(
+        &mut self,
+        robot: usize,
+        sensors: &[f64],
+        reward: Option<f64>,
+        mode: Mode,
+    ) -> anyhow::Result<Vec<f64>> {
+        let agent = &mut self.agents[robot];
+        Ok(self.learner.step(agent, sensors, reward, mode)?.action)
+    }
+
+    fn end(&mut self, robot: usize, sensors: &[f64], reward: f64, end: End) -> anyhow::Result<()> {
+        let r = self
+            .learner
+            .end(&mut self.agents[robot], sensors, reward, end);
+        self.agents[robot] = AgentState::default();
+        Ok(r?)
+    }
+
+    fn temperature(&self) -> f64 {
+        self.learner.temperature()
+    }
+}
+
+/// One robot of a [`shared_run`]: where its episode stands.
 struct Robot {
-    agent: AgentState,
     x: crate::env::Observation,
     reward: Option<f64>,
     ret: f64,
@@ -418,26 +477,41 @@ pub fn shared_run_learner(
     robots: usize,
     trials: u32,
     layout: Layout,
-    mut progress: impl FnMut(),
+    progress: impl FnMut(),
 ) -> anyhow::Result<(Vec<Vec<Episode>>, AnyLearner)> {
-    anyhow::ensure!(robots > 0, "at least one robot");
     let mut lcfg = cfg.learner.clone();
     lcfg.seed = seed;
-    let mut learner = AnyLearner::new(lcfg)?;
+    let mut team = EmbeddedTeam::new(AnyLearner::new(lcfg)?, robots);
+    let trials = shared_run_with(&mut team, &cfg.sim, seed, robots, trials, layout, progress)?;
+    Ok((trials, team.learner))
+}
+
+/// [`shared_run`] on any [`TeamBrain`] of `robots` robots (fresh, with the
+/// learner configuration's seed equal to `seed` for [`shared_run`]'s
+/// numbers).
+pub fn shared_run_with<B: TeamBrain + ?Sized>(
+    brain: &mut B,
+    sim: &SimConfig,
+    seed: u64,
+    robots: usize,
+    trials: u32,
+    layout: Layout,
+    mut progress: impl FnMut(),
+) -> anyhow::Result<Vec<Vec<Episode>>> {
+    anyhow::ensure!(robots > 0, "at least one robot");
     let stream = |r: usize| if r == 0 { 1 } else { 1000 + r as u64 };
     let mut arena = match layout {
-        Layout::OneArena => SharedArena::new(cfg.sim.clone(), robots)?,
-        Layout::Separate => SharedArena::separate(cfg.sim.clone(), robots)?,
+        Layout::OneArena => SharedArena::new(sim.clone(), robots)?,
+        Layout::Separate => SharedArena::separate(sim.clone(), robots)?,
     };
     let mut team = Vec::with_capacity(robots);
     for r in 0..robots {
         let x = arena.reset(r, episode_seed(seed, stream(r), 0), Start::Random)?;
         team.push(Robot {
-            agent: AgentState::default(),
             x,
             reward: None,
             ret: 0.0,
-            temperature: learner.temperature(),
+            temperature: brain.temperature(),
             episodes: Vec::with_capacity(trials as usize),
         });
     }
@@ -446,13 +520,8 @@ pub fn shared_run_learner(
             if robot.episodes.len() >= trials as usize {
                 continue;
             }
-            let d = learner.step(
-                &mut robot.agent,
-                robot.x.as_slice(),
-                robot.reward,
-                Mode::Learn,
-            )?;
-            let step = arena.step(r, &d.action)?;
+            let action = brain.step(r, robot.x.as_slice(), robot.reward, Mode::Learn)?;
+            let step = arena.step(r, &action)?;
             robot.ret += step.reward;
             if !(step.terminated || step.truncated) {
                 robot.x = step.observation;
@@ -464,12 +533,7 @@ pub fn shared_run_learner(
             } else {
                 End::Truncated
             };
-            learner.end(
-                &mut robot.agent,
-                step.observation.as_slice(),
-                step.reward,
-                end,
-            )?;
+            brain.end(r, step.observation.as_slice(), step.reward, end)?;
             robot.episodes.push(Episode {
                 steps: step.info.steps,
                 ret: robot.ret,
@@ -479,16 +543,15 @@ pub fn shared_run_learner(
             });
             progress();
             let t = robot.episodes.len() as u64;
-            robot.agent = AgentState::default();
             robot.reward = None;
             robot.ret = 0.0;
-            robot.temperature = learner.temperature();
+            robot.temperature = brain.temperature();
             if t < trials as u64 {
                 robot.x = arena.reset(r, episode_seed(seed, stream(r), t), Start::Random)?;
             }
         }
     }
-    Ok((team.into_iter().map(|r| r.episodes).collect(), learner))
+    Ok(team.into_iter().map(|r| r.episodes).collect())
 }
 
 /// One greedy trial of `robots` robots at once in one arena, on a learned

@@ -19,7 +19,7 @@ use topoq_server::learn::learner::{AnyLearner, Learner, Mode};
 use topoq_server::learn::qlearn::End;
 use topoq_server::learn::schedule;
 
-use crate::experiment::Policy;
+use crate::experiment::{Policy, TeamBrain};
 
 /// Per-request timeout: generous, a retry is safe (the daemon answers a
 /// repeated (episode, seq) from its cache without learning twice).
@@ -237,17 +237,74 @@ impl Policy for Remote {
 
     /// The reply carries no temperature: computed from the configuration's
     /// schedule and the learning episodes this agent finished on the fresh
-    /// brain, the formula of `learn::schedule::temperature` (1 for random).
+    /// brain.
     fn temperature(&self) -> f64 {
-        let e = &self.config.explore;
-        match self.config.method {
-            Method::Random => 1.0,
-            Method::Nfq | Method::Discrete => schedule::temperature(
-                e.t_initial,
-                e.t_min,
-                e.halving_episodes,
-                self.learning_episodes,
-            ),
+        temperature_after(&self.config, self.learning_episodes)
+    }
+}
+
+/// The temperature of a brain with `config` after `episodes` learning
+/// episodes: the formula of `learn::schedule::temperature` (1 for random).
+fn temperature_after(config: &LearnerConfig, episodes: u64) -> f64 {
+    let e = &config.explore;
+    match config.method {
+        Method::Random => 1.0,
+        Method::Nfq | Method::Discrete => {
+            schedule::temperature(e.t_initial, e.t_min, e.halving_episodes, episodes)
+        }
+    }
+}
+
+/// Several robots sharing one remote brain, each as its own agent (and
+/// zenoh session) `<prefix>-<i>`: the [`TeamBrain`] of
+/// [`crate::experiment::shared_run_with`] over the service.
+pub struct RemoteTeam {
+    robots: Vec<Remote>,
+}
+
+impl RemoteTeam {
+    /// Connects `robots` agents to the fresh brain `brain` at `endpoint`,
+    /// checked against `config` as [`Remote::connect`] does.
+    pub fn connect(
+        endpoint: &str,
+        brain: &str,
+        prefix: &str,
+        config: &LearnerConfig,
+        robots: usize,
+    ) -> anyhow::Result<RemoteTeam> {
+        let robots = (0..robots)
+            .map(|i| Remote::connect(endpoint, brain, &format!("{prefix}-{i}"), config))
+            .collect::<anyhow::Result<Vec<_>>>()?;
+        Ok(RemoteTeam { robots })
+    }
+
+    /// Closes every agent and session.
+    pub fn close(self) -> anyhow::Result<()> {
+        self.robots.into_iter().try_for_each(Remote::close)
+    }
+}
+
+impl TeamBrain for RemoteTeam {
+    fn step(
+        &mut self,
+        robot: usize,
+        sensors: &[f64],
+        reward: Option<f64>,
+        mode: Mode,
+    ) -> anyhow::Result<Vec<f64>> {
+        self.robots[robot].step(sensors, reward, mode)
+    }
+
+    fn end(&mut self, robot: usize, sensors: &[f64], reward: f64, end: End) -> anyhow::Result<()> {
+        self.robots[robot].end(sensors, reward, end)
+    }
+
+    /// From the learning episodes all the team's agents finished.
+    fn temperature(&self) -> f64 {
+        let episodes = self.robots.iter().map(|r| r.learning_episodes).sum();
+        match self.robots.first() {
+            Some(r) => temperature_after(&r.config, episodes),
+            None => 1.0,
         }
     }
 }

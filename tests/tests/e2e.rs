@@ -1,8 +1,9 @@
 //! The whole service on one machine, as a user runs it: a daemon with a
 //! state directory and HTTP, the docking simulator training through the
 //! client library over real zenoh sessions on loopback, then curl-style
-//! reads of what it learned; and a daemon restarted in the middle of
-//! training, which must go on exactly where it stopped.
+//! reads of what it learned; a daemon restarted in the middle of
+//! training, which must go on exactly where it stopped; and two robots in
+//! one arena sharing a daemon's brain with the embedded run's numbers.
 
 mod common;
 
@@ -14,10 +15,10 @@ use topoq_server::daemon::{self, BrainSpec, Daemon, Options};
 use topoq_server::learn::config::LearnerConfig;
 use topoq_server::learn::learner::Mode;
 use topoq_sim::experiment::{
-    episode_seed, evaluate_policy, run_policy_episode, train_policy, train_run, Episode,
-    ExperimentConfig, RunResult,
+    episode_seed, evaluate_policy, run_policy_episode, shared_run, shared_run_with, train_policy,
+    train_run, Episode, ExperimentConfig, Layout, RunResult,
 };
-use topoq_sim::remote::Remote;
+use topoq_sim::remote::{Remote, RemoteTeam};
 use topoq_sim::{DockingEnv, Start};
 
 /// The daemon runs on its own runtime; [`Remote`] blocks on another, so
@@ -227,5 +228,48 @@ fn a_restart_in_the_middle_of_training_goes_on_exactly_where_it_stopped() {
     };
     robot.close().unwrap();
     assert_eq!(resumed, uninterrupted);
+    rt.block_on(t(d.shutdown())).unwrap();
+}
+
+#[test]
+fn two_robots_in_one_arena_share_a_daemon_brain_with_the_embedded_numbers() {
+    const TRIALS: u32 = 8;
+    let cfg = ExperimentConfig::default();
+    let mut lcfg = cfg.learner.clone();
+    lcfg.seed = 3;
+    let embedded = shared_run(&cfg, lcfg.seed, 2, TRIALS, Layout::OneArena, || {}).unwrap();
+
+    let dir = tempfile::tempdir().unwrap();
+    let config = brain_file(dir.path(), &lcfg);
+    let rt = runtime();
+    let ep = format!("tcp/127.0.0.1:{}", free_port());
+    let d = start(&rt, &ep, &dir.path().join("state"), &config);
+    let mut team = RemoteTeam::connect(&ep, "dock", "robot", &lcfg, 2).expect("brain accepted");
+    let remote = shared_run_with(
+        &mut team,
+        &cfg.sim,
+        lcfg.seed,
+        2,
+        TRIALS,
+        Layout::OneArena,
+        || {},
+    )
+    .unwrap();
+    // Both robots were agents of the one brain while they learned.
+    let agents = rt
+        .block_on(async {
+            let c = t(topoq_client::Client::connect(&ep)).await?;
+            let p = t(c.presence("dock")).await;
+            t(c.close()).await?;
+            p
+        })
+        .unwrap()
+        .agents;
+    team.close().unwrap();
+
+    assert_eq!(agents, ["robot-0", "robot-1"]);
+    assert_eq!(remote, embedded);
+    let info = d.registry.get("dock").unwrap().info();
+    assert_eq!(info.episodes, 2 * TRIALS as u64);
     rt.block_on(t(d.shutdown())).unwrap();
 }
