@@ -37,6 +37,21 @@ pub struct ShareArgs {
     /// `one`: the robots share one arena; `separate`: each has its own copy.
     #[arg(long, value_enum, default_value_t = ArenaArg::One)]
     pub arena: ArenaArg,
+    /// Run the team (one run, seed --seed, no one-robot baseline) on a
+    /// running topoq-server daemon at this zenoh endpoint, the robots as
+    /// agents robot-0, robot-1, ... of its brain --brain. Needs a build with
+    /// `--features remote`.
+    #[arg(long, value_name = "ENDPOINT")]
+    pub remote: Option<String>,
+    /// The daemon's brain (with --remote). It must start from this run's
+    /// learner configuration with seed = --seed, untrained.
+    #[arg(
+        long,
+        value_name = "NAME",
+        default_value = "default",
+        requires = "remote"
+    )]
+    pub brain: String,
 }
 
 /// Where the sharing robots live.
@@ -117,6 +132,9 @@ pub fn run(args: ShareArgs) -> anyhow::Result<()> {
         args.runs > 0 && args.trials > 0,
         "--runs and --trials must be at least 1"
     );
+    if let Some(endpoint) = &args.remote {
+        return share_remote(&args, &cfg, endpoint, &out);
+    }
     let started = std::time::Instant::now();
     let jobs: Vec<(usize, u64)> = [1, args.robots]
         .into_iter()
@@ -267,4 +285,83 @@ fn arena_picture(
     }
     root.present().map_err(|e| anyhow::anyhow!("{e:?}"))?;
     Ok(())
+}
+
+/// `--remote`: one run of the team on the daemon's brain. Writes
+/// `share_remote.csv` (a row per robot trial) and prints each robot's
+/// success per 100 trials.
+#[cfg(feature = "remote")]
+fn share_remote(
+    args: &ShareArgs,
+    cfg: &crate::experiment::ExperimentConfig,
+    endpoint: &str,
+    out: &std::path::Path,
+) -> anyhow::Result<()> {
+    use std::fmt::Write as _;
+    let mut lcfg = cfg.learner.clone();
+    lcfg.seed = args.seed;
+    let mut team =
+        crate::remote::RemoteTeam::connect(endpoint, &args.brain, "robot", &lcfg, args.robots)?;
+    let bar = super::runs_bar(args.robots as u64 * args.trials as u64)?;
+    let trials = crate::experiment::shared_run_with(
+        &mut team,
+        &cfg.sim,
+        args.seed,
+        args.robots,
+        args.trials,
+        args.arena.into(),
+        || bar.inc(1),
+    )?;
+    bar.finish();
+    team.close()?;
+    let mut csv = String::from("robot,trial,steps,return,docked,geometric_docked,temperature\n");
+    for (r, list) in trials.iter().enumerate() {
+        for (t, e) in list.iter().enumerate() {
+            writeln!(
+                csv,
+                "robot-{r},{},{},{:.4},{},{},{:.4}",
+                t + 1,
+                e.steps,
+                e.ret,
+                e.docked as u8,
+                e.geometric_docked as u8,
+                e.temperature
+            )?;
+        }
+    }
+    let path = out.join("share_remote.csv");
+    std::fs::write(&path, csv)?;
+    println!();
+    println!(
+        "{} robots on brain {} at {endpoint}, {} trials each",
+        args.robots, args.brain, args.trials
+    );
+    println!();
+    println!("| robot | success per 100 trials |");
+    println!("|---|---|");
+    for (r, list) in trials.iter().enumerate() {
+        let blocks: Vec<String> = list
+            .chunks(100)
+            .map(|b| {
+                format!(
+                    "{:.2}",
+                    b.iter().filter(|e| e.docked).count() as f64 / b.len() as f64
+                )
+            })
+            .collect();
+        println!("| robot-{r} | {} |", blocks.join(", "));
+    }
+    println!();
+    println!("wrote {}", path.display());
+    Ok(())
+}
+
+#[cfg(not(feature = "remote"))]
+fn share_remote(
+    _: &ShareArgs,
+    _: &crate::experiment::ExperimentConfig,
+    _: &str,
+    _: &std::path::Path,
+) -> anyhow::Result<()> {
+    anyhow::bail!("this build has no remote mode: build with --features remote")
 }
