@@ -102,7 +102,9 @@ async fn watch_prints_the_action_events_of_steps() {
     let mut agent = c.brain("default").unwrap().agent("w").await.unwrap();
     let mut sent = Vec::new();
     let deadline = std::time::Instant::now() + timeout;
-    agent.step(&[0.5; 8], None).await.unwrap();
+    let r = agent.step(&[0.5; 8], None).await.unwrap();
+    // The watcher may already see this first step's event.
+    sent.push((r.episode, r.seq, r.action.unwrap()));
     while !watched.is_finished() && std::time::Instant::now() < deadline {
         let r = agent.step(&[0.4; 8], Some(0.0)).await.unwrap();
         sent.push((r.episode, r.seq, r.action.unwrap()));
