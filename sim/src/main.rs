@@ -27,9 +27,10 @@ enum Command {
     /// suggestions for the first trials; with and without, over several
     /// seeds; writes teach.json, teach.csv and teach.png.
     Teach(teach::TeachArgs),
-    /// Several robots learning at once on one brain, each in its own
-    /// arena, against one robot alone; writes share.json, share.csv and
-    /// share.png.
+    /// Several robots learning at once on one brain, in one arena with a
+    /// station each, against one robot alone; writes share.json, share.csv,
+    /// share.png and share_arena.png. With --remote: one run of the team on
+    /// a daemon's brain (agents robot-0, robot-1, ...), share_remote.csv.
     Share(share::ShareArgs),
     /// Render the camera view at a start (PNG, upscaled, with fit bars) and
     /// print the fits as JSON; optionally a top view of a scripted episode.

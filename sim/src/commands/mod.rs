@@ -11,6 +11,26 @@ use std::path::{Path, PathBuf};
 
 use crate::experiment::ExperimentConfig;
 
+/// Where an experiment's learner lives: embedded (the default) or a brain
+/// of a running daemon.
+#[derive(clap::Args, Debug, Clone)]
+pub struct DaemonArgs {
+    /// Run against a running topoq-server daemon at this zenoh endpoint
+    /// (e.g. tcp/127.0.0.1:7447) instead of an embedded learner. Needs a
+    /// build with `--features remote`.
+    #[arg(long, value_name = "ENDPOINT")]
+    pub remote: Option<String>,
+    /// The daemon's brain (with --remote). It must start from this run's
+    /// learner configuration with seed = --seed, untrained.
+    #[arg(
+        long,
+        value_name = "NAME",
+        default_value = "default",
+        requires = "remote"
+    )]
+    pub brain: String,
+}
+
 /// Loads an experiment configuration file (JSON: `{"learner": {...},
 /// "sim": {...}}`, both partial), or the defaults. Both halves are
 /// validated here, so a bad file fails before any work starts.

@@ -37,21 +37,8 @@ pub struct ShareArgs {
     /// `one`: the robots share one arena; `separate`: each has its own copy.
     #[arg(long, value_enum, default_value_t = ArenaArg::One)]
     pub arena: ArenaArg,
-    /// Run the team (one run, seed --seed, no one-robot baseline) on a
-    /// running topoq-server daemon at this zenoh endpoint, the robots as
-    /// agents robot-0, robot-1, ... of its brain --brain. Needs a build with
-    /// `--features remote`.
-    #[arg(long, value_name = "ENDPOINT")]
-    pub remote: Option<String>,
-    /// The daemon's brain (with --remote). It must start from this run's
-    /// learner configuration with seed = --seed, untrained.
-    #[arg(
-        long,
-        value_name = "NAME",
-        default_value = "default",
-        requires = "remote"
-    )]
-    pub brain: String,
+    #[command(flatten)]
+    pub daemon: super::DaemonArgs,
 }
 
 /// Where the sharing robots live.
@@ -132,7 +119,7 @@ pub fn run(args: ShareArgs) -> anyhow::Result<()> {
         args.runs > 0 && args.trials > 0,
         "--runs and --trials must be at least 1"
     );
-    if let Some(endpoint) = &args.remote {
+    if let Some(endpoint) = &args.daemon.remote {
         return share_remote(&args, &cfg, endpoint, &out);
     }
     let started = std::time::Instant::now();
@@ -300,8 +287,13 @@ fn share_remote(
     use std::fmt::Write as _;
     let mut lcfg = cfg.learner.clone();
     lcfg.seed = args.seed;
-    let mut team =
-        crate::remote::RemoteTeam::connect(endpoint, &args.brain, "robot", &lcfg, args.robots)?;
+    let mut team = crate::remote::RemoteTeam::connect(
+        endpoint,
+        &args.daemon.brain,
+        "robot",
+        &lcfg,
+        args.robots,
+    )?;
     let bar = super::runs_bar(args.robots as u64 * args.trials as u64)?;
     let trials = crate::experiment::shared_run_with(
         &mut team,
@@ -334,7 +326,7 @@ fn share_remote(
     println!();
     println!(
         "{} robots on brain {} at {endpoint}, {} trials each",
-        args.robots, args.brain, args.trials
+        args.robots, args.daemon.brain, args.trials
     );
     println!();
     println!("| robot | success per 100 trials |");

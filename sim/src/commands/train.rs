@@ -48,20 +48,8 @@ pub struct TrainArgs {
     /// Greedy evaluation episodes per start after training.
     #[arg(long, default_value_t = 50)]
     pub eval_episodes: u32,
-    /// Train against a running topoq-server daemon at this zenoh endpoint
-    /// (e.g. tcp/127.0.0.1:7447) instead of an embedded learner. Needs a
-    /// build with `--features remote`.
-    #[arg(long, value_name = "ENDPOINT")]
-    pub remote: Option<String>,
-    /// The daemon's brain to train (with --remote). It must start from
-    /// this run's learner configuration with seed = --seed, untrained.
-    #[arg(
-        long,
-        value_name = "NAME",
-        default_value = "default",
-        requires = "remote"
-    )]
-    pub brain: String,
+    #[command(flatten)]
+    pub daemon: super::DaemonArgs,
     /// The agent id on the remote brain (with --remote).
     #[arg(
         long,
@@ -97,7 +85,7 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
         ));
         bar.inc(1);
     };
-    let result = match &args.remote {
+    let result = match &args.daemon.remote {
         None => {
             let (result, mut learner) =
                 train_run(&cfg, args.seed, args.trials, args.eval_episodes, progress)?;
@@ -125,7 +113,8 @@ fn train_remote(
 ) -> anyhow::Result<RunResult> {
     let mut lcfg = cfg.learner.clone();
     lcfg.seed = args.seed;
-    let mut remote = crate::remote::Remote::connect(endpoint, &args.brain, &args.agent, &lcfg)?;
+    let mut remote =
+        crate::remote::Remote::connect(endpoint, &args.daemon.brain, &args.agent, &lcfg)?;
     let result = crate::experiment::train_policy(
         &mut remote,
         &cfg.sim,
@@ -265,8 +254,11 @@ mod tests {
     #[test]
     fn remote_flags_parse() {
         let cli = Cli::parse_from(["train", "--remote", "tcp/127.0.0.1:7447", "--brain", "dock"]);
-        assert_eq!(cli.train.remote.as_deref(), Some("tcp/127.0.0.1:7447"));
-        assert_eq!(cli.train.brain, "dock");
+        assert_eq!(
+            cli.train.daemon.remote.as_deref(),
+            Some("tcp/127.0.0.1:7447")
+        );
+        assert_eq!(cli.train.daemon.brain, "dock");
         assert!(Cli::try_parse_from(["train", "--brain", "dock"]).is_err());
     }
 
