@@ -255,16 +255,21 @@ fn two_robots_in_one_arena_share_a_daemon_brain_with_the_embedded_numbers() {
         || {},
     )
     .unwrap();
-    // Both robots were agents of the one brain while they learned.
-    let agents = rt
-        .block_on(async {
-            let c = t(topoq_client::Client::connect(&ep)).await?;
-            let p = t(c.presence("dock")).await;
-            t(c.close()).await?;
-            p
-        })
-        .unwrap()
-        .agents;
+    // Both robots are agents of the one brain. A session just opened may
+    // not know the tokens yet, so ask until both show (or time runs out).
+    let agents = rt.block_on(async {
+        let c = t(topoq_client::Client::connect(&ep)).await.unwrap();
+        let deadline = std::time::Instant::now() + common::HANG;
+        let agents = loop {
+            let a = t(c.presence("dock")).await.unwrap().agents;
+            if a.len() >= 2 || std::time::Instant::now() > deadline {
+                break a;
+            }
+            tokio::time::sleep(std::time::Duration::from_millis(100)).await;
+        };
+        t(c.close()).await.unwrap();
+        agents
+    });
     team.close().unwrap();
 
     assert_eq!(agents, ["robot-0", "robot-1"]);
