@@ -19,7 +19,7 @@ pub struct ConfigError {
 
 /// The whole simulator configuration.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct SimConfig {
     pub arena: ArenaConfig,
     pub station: StationConfig,
@@ -33,7 +33,7 @@ pub struct SimConfig {
 
 /// The rectangular arena, walls light grey.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct ArenaConfig {
     pub width: f64,
     pub depth: f64,
@@ -42,7 +42,7 @@ pub struct ArenaConfig {
 
 /// The U-shaped docking station.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct StationConfig {
     /// Width of the black back wall.
     pub back_width: f64,
@@ -57,7 +57,7 @@ pub struct StationConfig {
 
 /// The Khepera: a disc with differential drive.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct RobotConfig {
     pub radius: f64,
     /// Height of the body, as other robots' cameras see it in a shared arena.
@@ -72,7 +72,7 @@ pub struct RobotConfig {
 
 /// The on-board camera.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct CameraConfig {
     /// Height of the optical centre above the floor.
     pub height: f64,
@@ -94,7 +94,7 @@ pub struct CameraConfig {
 /// The receptive fields are Gaussians on the 2x2-reduced image, positions
 /// and widths given as fractions of the reduced image's width/height.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct VisionConfig {
     /// A reduced pixel is black when BW < theta_black.
     pub theta_black: f64,
@@ -121,7 +121,7 @@ pub struct VisionConfig {
 
 /// The paper's fit-based reward and the geometric docking truth.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct RewardConfig {
     /// Docked needs b_c > theta_b1.
     pub theta_b1: f64,
@@ -138,7 +138,7 @@ pub struct RewardConfig {
 
 /// Episode length and energy.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct EpisodeConfig {
     /// Energy lost per step; E starts at 1.
     pub energy_per_step: f64,
@@ -148,7 +148,7 @@ pub struct EpisodeConfig {
 
 /// Start poses.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default)]
+#[serde(default, deny_unknown_fields)]
 pub struct StartConfig {
     /// Random starts: distance from the mouth's centre, in [min, max].
     pub random_distance_min: f64,

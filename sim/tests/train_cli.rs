@@ -84,3 +84,23 @@ fn a_bad_configuration_file_is_refused_with_its_field() {
     assert!(!dir.join("out").join("trials.csv").exists());
     let _ = std::fs::remove_dir_all(dir);
 }
+
+#[test]
+fn an_unknown_simulator_setting_is_refused_by_name() {
+    let dir = scratch("unknowncfg");
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = dir.join("typo.json");
+    std::fs::write(&cfg, r#"{"sim": {"camera": {"hfov_deg": 90.0}}}"#).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_topoq-sim"))
+        .args(["train", "--trials", "1", "--config"])
+        .arg(&cfg)
+        .arg("--out")
+        .arg(dir.join("out"))
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("hfov_deg"), "{err}");
+    assert!(!dir.join("out").join("trials.csv").exists());
+    let _ = std::fs::remove_dir_all(dir);
+}
