@@ -283,17 +283,35 @@ pub fn train_policy<P: Policy + ?Sized>(
     seed: u64,
     trials: u32,
     eval_episodes: u32,
+    progress: impl FnMut(u32, &Episode),
+) -> anyhow::Result<RunResult> {
+    train_taught(policy, sim, seed, trials, None, eval_episodes, progress)
+}
+
+/// [`train_policy`] where `teacher`, if given, advises during the first
+/// `.1` trials; the greedy evaluations come after all trials, unadvised.
+fn train_taught<P: Policy + ?Sized>(
+    policy: &mut P,
+    sim: &SimConfig,
+    seed: u64,
+    trials: u32,
+    mut teacher: Option<(Teacher, u32)>,
+    eval_episodes: u32,
     mut progress: impl FnMut(u32, &Episode),
 ) -> anyhow::Result<RunResult> {
     let mut env = DockingEnv::new(sim.clone())?;
     let mut episodes = Vec::with_capacity(trials as usize);
     for t in 0..trials {
-        let (e, _) = run_policy_episode(
+        let advice = teacher
+            .as_mut()
+            .and_then(|(teacher, taught)| (t < *taught).then_some(teacher));
+        let (e, _) = run_taught_episode(
             policy,
             &mut env,
             episode_seed(seed, 1, t as u64),
             Start::Random,
             Mode::Learn,
+            advice,
         )?;
         progress(t, &e);
         episodes.push(e);
@@ -343,35 +361,20 @@ pub fn teach_run(
     taught: u32,
     teacher: &Teacher,
     eval_episodes: u32,
-    mut progress: impl FnMut(u32, &Episode),
+    progress: impl FnMut(u32, &Episode),
 ) -> anyhow::Result<RunResult> {
     let mut lcfg = cfg.learner.clone();
     lcfg.seed = seed;
     let mut learner = AnyLearner::new(lcfg)?;
-    let mut policy = Embedded::new(&mut learner);
-    let mut env = DockingEnv::new(cfg.sim.clone())?;
-    let mut teacher = teacher.clone();
-    let mut episodes = Vec::with_capacity(trials as usize);
-    for t in 0..trials {
-        let (e, _) = run_taught_episode(
-            &mut policy,
-            &mut env,
-            episode_seed(seed, 1, t as u64),
-            Start::Random,
-            Mode::Learn,
-            (t < taught).then_some(&mut teacher),
-        )?;
-        progress(t, &e);
-        episodes.push(e);
-    }
-    Ok(RunResult {
+    train_taught(
+        &mut Embedded::new(&mut learner),
+        &cfg.sim,
         seed,
-        trials: episodes,
-        random: evaluate_policy(&mut policy, &mut env, seed, Start::Random, eval_episodes)?,
-        a: evaluate_policy(&mut policy, &mut env, seed, Start::A, eval_episodes)?,
-        b: evaluate_policy(&mut policy, &mut env, seed, Start::B, eval_episodes)?,
-        c: evaluate_policy(&mut policy, &mut env, seed, Start::C, eval_episodes)?,
-    })
+        trials,
+        Some((teacher.clone(), taught)),
+        eval_episodes,
+        progress,
+    )
 }
 
 /// The one brain a team of robots shares: the embedded learner with an
