@@ -65,12 +65,13 @@ fn a_short_train_run_writes_its_files_and_beats_random() {
     let _ = std::fs::remove_dir_all(random_dir);
 }
 
-#[test]
-fn a_bad_configuration_file_is_refused_with_its_field() {
-    let dir = scratch("badcfg");
+/// Runs `train` on a configuration file holding `json`; it must fail
+/// before writing anything. Returns its stderr.
+fn refused_config(name: &str, json: &str) -> String {
+    let dir = scratch(name);
     std::fs::create_dir_all(&dir).unwrap();
-    let cfg = dir.join("bad.json");
-    std::fs::write(&cfg, r#"{"learner": {"qlearn": {"alpha": -1.0}}}"#).unwrap();
+    let cfg = dir.join("config.json");
+    std::fs::write(&cfg, json).unwrap();
     let out = Command::new(env!("CARGO_BIN_EXE_topoq-sim"))
         .args(["train", "--trials", "1", "--config"])
         .arg(&cfg)
@@ -79,28 +80,19 @@ fn a_bad_configuration_file_is_refused_with_its_field() {
         .output()
         .unwrap();
     assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("qlearn.alpha"), "{err}");
     assert!(!dir.join("out").join("trials.csv").exists());
     let _ = std::fs::remove_dir_all(dir);
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+#[test]
+fn a_bad_configuration_file_is_refused_with_its_field() {
+    let err = refused_config("badcfg", r#"{"learner": {"qlearn": {"alpha": -1.0}}}"#);
+    assert!(err.contains("qlearn.alpha"), "{err}");
 }
 
 #[test]
 fn an_unknown_simulator_setting_is_refused_by_name() {
-    let dir = scratch("unknowncfg");
-    std::fs::create_dir_all(&dir).unwrap();
-    let cfg = dir.join("typo.json");
-    std::fs::write(&cfg, r#"{"sim": {"camera": {"hfov_deg": 90.0}}}"#).unwrap();
-    let out = Command::new(env!("CARGO_BIN_EXE_topoq-sim"))
-        .args(["train", "--trials", "1", "--config"])
-        .arg(&cfg)
-        .arg("--out")
-        .arg(dir.join("out"))
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
+    let err = refused_config("unknowncfg", r#"{"sim": {"camera": {"hfov_deg": 90.0}}}"#);
     assert!(err.contains("hfov_deg"), "{err}");
-    assert!(!dir.join("out").join("trials.csv").exists());
-    let _ = std::fs::remove_dir_all(dir);
 }
