@@ -9,7 +9,8 @@ use std::sync::OnceLock;
 use plotters::prelude::*;
 use plotters::style::FontStyle;
 
-use crate::plot::PlotError;
+use crate::config::SimConfig;
+use crate::plot::{draw_top_view, top_view_size, PlotError, TopViewEpisode};
 
 fn err<E: std::fmt::Debug>(e: E) -> PlotError {
     PlotError(format!("{e:?}"))
@@ -177,6 +178,30 @@ pub fn save_bar_panels(
             .label_font(("sans-serif", 14))
             .draw()
             .map_err(err)?;
+    }
+    root.present().map_err(err)
+}
+
+/// Top views of the arena in a `rows` x `cols` grid in one PNG, each under
+/// its title (the paper's Fig. 7 layout), at 8 pixels per cm.
+pub fn save_top_view_grid(
+    path: &Path,
+    sim: &SimConfig,
+    (rows, cols): (usize, usize),
+    panels: &[(String, Vec<TopViewEpisode>)],
+) -> Result<(), PlotError> {
+    fonts()?;
+    let px = 8;
+    let (w, h) = top_view_size(sim, px);
+    let title_h = 28;
+    let size = (cols as u32 * w, rows as u32 * (h + title_h));
+    let root = BitMapBackend::new(path, size).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    for (area, (title, episodes)) in root.split_evenly((rows, cols)).into_iter().zip(panels) {
+        let (top, view) = area.split_vertically(title_h);
+        top.draw_text(title, &("sans-serif", 18).into_font().color(&BLACK), (8, 5))
+            .map_err(err)?;
+        draw_top_view(&view, sim, episodes, px)?;
     }
     root.present().map_err(err)
 }

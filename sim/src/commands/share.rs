@@ -11,7 +11,6 @@ use clap::{Args, ValueEnum};
 use serde::Serialize;
 
 use crate::experiment::{shared_greedy_round, shared_run_learner, Episode, Layout};
-use crate::plot::{draw_top_view, top_view_size};
 use crate::report::{arms_chart, mean_episode_curves, trials_to_reach, Curves};
 
 #[derive(Args, Debug)]
@@ -250,27 +249,14 @@ fn arena_picture(
     robots: usize,
     path: &std::path::Path,
 ) -> anyhow::Result<()> {
-    use plotters::prelude::*;
-    crate::charts::fonts()?;
-    let px = 8;
-    let (w, h) = top_view_size(sim, px);
-    let title_h = 28;
-    let root = BitMapBackend::new(path, (3 * w, h + title_h)).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| anyhow::anyhow!("{e:?}"))?;
-    for (round, area) in root.split_evenly((1, 3)).into_iter().enumerate() {
+    let mut panels = Vec::with_capacity(3);
+    for round in 0..3 {
         let episodes = shared_greedy_round(brain, sim, seed + round as u64, robots)?;
         let docked = episodes.iter().filter(|e| e.docked).count();
-        let (top, view) = area.split_vertically(title_h);
         let title = format!("round {}: {docked} of {robots} docked", round + 1);
-        top.draw_text(
-            &title,
-            &("sans-serif", 18).into_font().color(&BLACK),
-            (8, 5),
-        )
-        .map_err(|e| anyhow::anyhow!("{e:?}"))?;
-        draw_top_view(&view, sim, &episodes, px)?;
+        panels.push((title, episodes));
     }
-    root.present().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    crate::charts::save_top_view_grid(path, sim, (1, 3), &panels)?;
     Ok(())
 }
 

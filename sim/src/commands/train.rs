@@ -16,7 +16,6 @@ use std::path::PathBuf;
 
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use plotters::prelude::*;
 use topoq_server::learn::config::Method;
 use topoq_server::learn::learner::Mode;
 
@@ -24,7 +23,7 @@ use crate::experiment::{
     episode_seed, run_policy_episode, train_run, Embedded, Episode, Evaluation, ExperimentConfig,
     Policy, RunResult,
 };
-use crate::plot::{draw_top_view, top_view_size, TopViewEpisode};
+use crate::plot::TopViewEpisode;
 use crate::report::{learning_curve_png, trials_csv};
 use crate::{DockingEnv, SimConfig, Start};
 
@@ -188,26 +187,14 @@ fn trajectories_png<P: Policy + ?Sized>(
         );
         panels.push((
             title,
-            TopViewEpisode {
+            vec![TopViewEpisode {
                 station: env.station(),
                 trajectory,
                 docked: e.docked,
-            },
+            }],
         ));
     }
-    crate::charts::fonts()?;
-    let px = 8;
-    let (w, h) = top_view_size(sim, px);
-    let title_h = 28;
-    let root = BitMapBackend::new(path, (3 * w, 2 * (h + title_h))).into_drawing_area();
-    root.fill(&WHITE).map_err(|e| anyhow::anyhow!("{e:?}"))?;
-    for (area, (title, episode)) in root.split_evenly((2, 3)).into_iter().zip(&panels) {
-        let (top, view) = area.split_vertically(title_h);
-        top.draw_text(title, &("sans-serif", 18).into_font().color(&BLACK), (8, 5))
-            .map_err(|e| anyhow::anyhow!("{e:?}"))?;
-        draw_top_view(&view, sim, std::slice::from_ref(episode), px)?;
-    }
-    root.present().map_err(|e| anyhow::anyhow!("{e:?}"))?;
+    crate::charts::save_top_view_grid(path, sim, (2, 3), &panels)?;
     Ok(())
 }
 
