@@ -212,6 +212,10 @@ pub fn segment_distance(s: &Segment, o: &Segment) -> f64 {
         .min(o.distance(&s.b))
 }
 
+/// A hair of skin added to a moving disc's radius, so that rounding never
+/// places it inside a wall or another body.
+pub const CONTACT_SKIN: f64 = 1e-7;
+
 /// Moves a disc from `c` by up to `dist` along unit `dir`, stopping at the
 /// first contact with any segment. Returns the distance actually travelled.
 pub fn sweep_disc(
@@ -221,11 +225,9 @@ pub fn sweep_disc(
     r: f64,
     dist: f64,
 ) -> f64 {
-    // A hair of skin keeps rounding from ever placing the disc inside a wall.
-    const SKIN: f64 = 1e-7;
     let mut travel = dist;
     for s in segments {
-        let t = s.disc_travel(c, dir, r + SKIN);
+        let t = s.disc_travel(c, dir, r + CONTACT_SKIN);
         if t < travel {
             travel = t;
         }

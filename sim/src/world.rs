@@ -8,7 +8,7 @@ use nalgebra::{Point2, Vector2};
 use serde::{Deserialize, Serialize};
 
 use crate::config::SimConfig;
-use crate::geometry::{circle_travel, rot90, sweep_disc, Segment, Surface};
+use crate::geometry::{circle_travel, rot90, sweep_disc, Segment, Surface, CONTACT_SKIN};
 
 /// A robot pose: centre and heading (rad, counter-clockwise from +x).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -173,11 +173,10 @@ impl World {
     /// How far a disc of radius `r` at `c` moves along unit `dir`, up to
     /// `dist`, before it touches a wall or another robot.
     pub fn sweep(&self, c: &Point2<f64>, dir: &Vector2<f64>, r: f64, dist: f64) -> f64 {
-        const SKIN: f64 = 1e-7;
         let walls = sweep_disc(&self.segments, c, dir, r, dist);
         self.bodies
             .iter()
-            .map(|b| circle_travel(c, dir, &b.centre, r + b.radius + SKIN))
+            .map(|b| circle_travel(c, dir, &b.centre, r + b.radius + CONTACT_SKIN))
             .fold(walls, f64::min)
             .max(0.0)
     }
