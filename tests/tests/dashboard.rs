@@ -18,12 +18,10 @@ use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use common::{free_port, http, t};
+use common::{brain_file, dock_daemon, free_port, http, runtime, t};
 use futures_util::{SinkExt, StreamExt};
 use serde_json::{json, Value};
 use tokio_tungstenite::tungstenite::Message;
-use topoq_proto::BrainId;
-use topoq_server::daemon::{self, BrainSpec, Options};
 use topoq_sim::experiment::{train_policy, ExperimentConfig};
 use topoq_sim::remote::Remote;
 
@@ -291,25 +289,10 @@ fn the_dashboard_draws_what_the_api_serves() {
     let mut lcfg = cfg.learner.clone();
     lcfg.seed = SEED;
     let dir = tempfile::tempdir().unwrap();
-    let brain_file = dir.path().join("dock.json");
-    std::fs::write(&brain_file, serde_json::to_vec(&lcfg).unwrap()).unwrap();
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .unwrap();
+    let config = brain_file(dir.path(), &lcfg);
+    let rt = runtime();
     let ep = format!("tcp/127.0.0.1:{}", free_port());
-    let d = rt
-        .block_on(t(daemon::start(Options {
-            listen: vec![ep.clone()],
-            http: Some("127.0.0.1:0".parse().unwrap()),
-            brains: vec![BrainSpec {
-                name: BrainId::new("dock").unwrap(),
-                config: Some(brain_file),
-            }],
-            ..Options::default()
-        })))
-        .expect("daemon starts");
+    let d = dock_daemon(&rt, &ep, None, &config);
     let addr = d.http_addr.unwrap();
 
     // A few docking episodes through the simulator's remote mode.

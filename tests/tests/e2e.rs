@@ -7,12 +7,7 @@
 
 mod common;
 
-use std::path::Path;
-
-use common::{free_port, http, t};
-use topoq_proto::BrainId;
-use topoq_server::daemon::{self, BrainSpec, Daemon, Options};
-use topoq_server::learn::config::LearnerConfig;
+use common::{brain_file, dock_daemon, free_port, http, runtime, t};
 use topoq_server::learn::learner::Mode;
 use topoq_sim::experiment::{
     episode_seed, evaluate_policy, run_policy_episode, shared_run, shared_run_with, train_policy,
@@ -20,36 +15,6 @@ use topoq_sim::experiment::{
 };
 use topoq_sim::remote::{Remote, RemoteTeam};
 use topoq_sim::{DockingEnv, Start};
-
-/// The daemon runs on its own runtime; [`Remote`] blocks on another, so
-/// the test thread stays outside both.
-fn runtime() -> tokio::runtime::Runtime {
-    tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .unwrap()
-}
-
-fn brain_file(dir: &Path, cfg: &LearnerConfig) -> std::path::PathBuf {
-    let f = dir.join("dock.config.json");
-    std::fs::write(&f, serde_json::to_vec_pretty(cfg).unwrap()).unwrap();
-    f
-}
-
-fn start(rt: &tokio::runtime::Runtime, ep: &str, state: &Path, config: &Path) -> Daemon {
-    rt.block_on(t(daemon::start(Options {
-        listen: vec![ep.to_owned()],
-        http: Some("127.0.0.1:0".parse().unwrap()),
-        state_dir: Some(state.to_path_buf()),
-        brains: vec![BrainSpec {
-            name: BrainId::new("dock").unwrap(),
-            config: Some(config.to_path_buf()),
-        }],
-        ..Options::default()
-    })))
-    .expect("daemon starts")
-}
 
 /// Learning trials `range` of run `seed`, with `train_run`'s episode seeds.
 fn learn(
@@ -86,7 +51,7 @@ fn the_simulator_trains_through_the_daemon_and_http_shows_what_it_learned() {
     let config = brain_file(dir.path(), &lcfg);
     let rt = runtime();
     let ep = format!("tcp/127.0.0.1:{}", free_port());
-    let d = start(&rt, &ep, &state, &config);
+    let d = dock_daemon(&rt, &ep, Some(&state), &config);
     let addr = d.http_addr.expect("HTTP bound");
 
     let mut robot = Remote::connect(&ep, "dock", "sim-1", &lcfg).expect("brain accepted");
@@ -193,7 +158,7 @@ fn a_restart_in_the_middle_of_training_goes_on_exactly_where_it_stopped() {
     let mut trials = Vec::new();
 
     let ep = format!("tcp/127.0.0.1:{}", free_port());
-    let d = start(&rt, &ep, &state, &config);
+    let d = dock_daemon(&rt, &ep, Some(&state), &config);
     let mut robot = Remote::connect(&ep, "dock", "sim-1", &lcfg).unwrap();
     trials.extend(learn(&mut robot, &mut env, lcfg.seed, 0..BEFORE));
     robot.close().unwrap();
@@ -203,7 +168,7 @@ fn a_restart_in_the_middle_of_training_goes_on_exactly_where_it_stopped() {
 
     // Another port too: nothing of the old process is reused.
     let ep = format!("tcp/127.0.0.1:{}", free_port());
-    let d = start(&rt, &ep, &state, &config);
+    let d = dock_daemon(&rt, &ep, Some(&state), &config);
     assert_eq!(d.registry.get("dock").unwrap().document(), before);
     let err = Remote::connect(&ep, "dock", "sim-1", &lcfg)
         .err()
@@ -243,7 +208,7 @@ fn two_robots_in_one_arena_share_a_daemon_brain_with_the_embedded_numbers() {
     let config = brain_file(dir.path(), &lcfg);
     let rt = runtime();
     let ep = format!("tcp/127.0.0.1:{}", free_port());
-    let d = start(&rt, &ep, &dir.path().join("state"), &config);
+    let d = dock_daemon(&rt, &ep, Some(&dir.path().join("state")), &config);
     let mut team = RemoteTeam::connect(&ep, "dock", "robot", &lcfg, 2).expect("brain accepted");
     let remote = shared_run_with(
         &mut team,

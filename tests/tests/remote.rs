@@ -6,9 +6,7 @@
 
 mod common;
 
-use common::{free_port, t};
-use topoq_proto::BrainId;
-use topoq_server::daemon::{self, BrainSpec, Options};
+use common::{brain_file, dock_daemon, free_port, runtime, t};
 use topoq_server::learn::config::Method;
 use topoq_sim::experiment::{train_policy, train_run, ExperimentConfig};
 use topoq_sim::remote::Remote;
@@ -23,27 +21,10 @@ fn remote_train_gives_the_embedded_numbers() {
     let mut lcfg = cfg.learner.clone();
     lcfg.seed = SEED;
     let dir = tempfile::tempdir().unwrap();
-    let brain_file = dir.path().join("dock.json");
-    std::fs::write(&brain_file, serde_json::to_vec_pretty(&lcfg).unwrap()).unwrap();
-
-    // The daemon runs on its own runtime; the remote policy blocks on its
-    // own, so this test thread is outside both.
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(2)
-        .enable_all()
-        .build()
-        .unwrap();
+    let config = brain_file(dir.path(), &lcfg);
+    let rt = runtime();
     let ep = format!("tcp/127.0.0.1:{}", free_port());
-    let d = rt
-        .block_on(t(daemon::start(Options {
-            listen: vec![ep.clone()],
-            brains: vec![BrainSpec {
-                name: BrainId::new("dock").unwrap(),
-                config: Some(brain_file),
-            }],
-            ..Options::default()
-        })))
-        .expect("daemon starts");
+    let d = dock_daemon(&rt, &ep, None, &config);
 
     let (embedded, _) = train_run(&cfg, SEED, TRIALS, EVAL, |_, _| {}).unwrap();
 

@@ -2,13 +2,15 @@
 #![allow(dead_code)]
 
 use std::future::IntoFuture;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Duration;
 
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use topoq_client::Client;
+use topoq_proto::BrainId;
 use topoq_proto::{ErrorReply, Limits};
-use topoq_server::daemon::{self, Daemon, Options};
+use topoq_server::daemon::{self, BrainSpec, Daemon, Options};
+use topoq_server::learn::config::LearnerConfig;
 
 /// Generous: only there so a broken test fails instead of hanging.
 pub const HANG: Duration = Duration::from_secs(60);
@@ -45,6 +47,45 @@ pub async fn daemon(s: Setup) -> (Daemon, String) {
     .await
     .expect("daemon starts");
     (d, ep)
+}
+
+/// A runtime for a daemon that blocking callers (the simulator's remote
+/// mode) reach from outside it: the test thread stays outside both.
+pub fn runtime() -> tokio::runtime::Runtime {
+    tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .unwrap()
+}
+
+/// Writes `cfg` to `dir/dock.config.json`, for `--brain dock=FILE`.
+pub fn brain_file(dir: &Path, cfg: &LearnerConfig) -> PathBuf {
+    let f = dir.join("dock.config.json");
+    std::fs::write(&f, serde_json::to_vec_pretty(cfg).unwrap()).unwrap();
+    f
+}
+
+/// A daemon on `rt` listening on `ep`, HTTP on 127.0.0.1:0, serving brain
+/// `dock` from the configuration file `config`, with `state` as its state
+/// directory if given.
+pub fn dock_daemon(
+    rt: &tokio::runtime::Runtime,
+    ep: &str,
+    state: Option<&Path>,
+    config: &Path,
+) -> Daemon {
+    rt.block_on(t(daemon::start(Options {
+        listen: vec![ep.to_owned()],
+        http: Some("127.0.0.1:0".parse().unwrap()),
+        state_dir: state.map(Path::to_path_buf),
+        brains: vec![BrainSpec {
+            name: BrainId::new("dock").unwrap(),
+            config: Some(config.to_path_buf()),
+        }],
+        ..Options::default()
+    })))
+    .expect("daemon starts")
 }
 
 /// A client connected to `ep`, after declarations had time to propagate.
