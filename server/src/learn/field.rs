@@ -75,6 +75,10 @@ pub struct NeuralField {
     input: Vec<f64>,
     lateral: Vec<f64>,
     tmp: Vec<f64>,
+    /// The dense passes' layout and its two buffers.
+    padded: PaddedGrid,
+    pad_a: Vec<f64>,
+    pad_b: Vec<f64>,
     changed: Vec<usize>,
     coords: Vec<usize>,
     search: WinnerSearch,
@@ -101,6 +105,7 @@ impl NeuralField {
             .collect();
         let m = space.cells();
         let (row_offsets, row_shift, row_weight) = kernel_rows(space, &taps);
+        let padded = PaddedGrid::new(space, cfg.kernel_radius);
         NeuralField {
             cfg: cfg.clone(),
             space: space.clone(),
@@ -114,6 +119,9 @@ impl NeuralField {
             input: vec![0.0; m],
             lateral: vec![0.0; m],
             tmp: vec![0.0; m],
+            pad_a: vec![0.0; padded.total],
+            pad_b: vec![0.0; padded.total],
+            padded,
             changed: Vec::with_capacity(m),
             coords: vec![0; space.dims()],
             search: WinnerSearch::new(m),
@@ -140,6 +148,11 @@ impl NeuralField {
     /// settled when |h_1 - h_2| < theta_d.
     pub fn relax(&mut self, u: &[f64]) -> FieldOutcome {
         #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the CPU has AVX-512F, checked just above.
+            return unsafe { self.relax_avx512(u) };
+        }
+        #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU has AVX2, checked just above.
             return unsafe { self.relax_avx2(u) };
@@ -154,6 +167,13 @@ impl NeuralField {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     unsafe fn relax_avx2(&mut self, u: &[f64]) -> FieldOutcome {
+        self.relax_portable(u)
+    }
+
+    /// The same again for AVX-512: eight doubles per instruction.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn relax_avx512(&mut self, u: &[f64]) -> FieldOutcome {
         self.relax_portable(u)
     }
 
@@ -316,70 +336,103 @@ impl NeuralField {
             .collect()
     }
 
-    /// `lateral` := the unit Gaussian applied to y, one 1-D
-    /// pass per axis with zero padding at the borders.
+    /// `lateral` := the unit Gaussian applied to y, one 1-D pass per axis
+    /// (axis 0 first) with zero padding at the borders, run in the padded
+    /// layout of [`PaddedGrid`] so that every pass is one long shifted axpy
+    /// per tap.
     #[inline(always)]
     fn lateral_gaussian(&mut self) {
-        let d = self.space.dims();
-        // Passes alternate between `lateral` and `tmp`; the first reads y.
-        let mut src_is_y = true;
-        for axis in 0..d {
-            let m = self.space.axes()[axis].cells;
-            let stride = self.space.stride(axis);
-            let last = axis + 1 == d;
-            // The last pass must land in `lateral`.
-            let into_lateral = (d - axis) % 2 == 1;
-            let (src, dst): (&[f64], &mut [f64]) = match (src_is_y, into_lateral) {
-                (true, true) => (&self.y, &mut self.lateral),
-                (true, false) => (&self.y, &mut self.tmp),
-                (false, true) => (&self.tmp, &mut self.lateral),
-                (false, false) => (&self.lateral, &mut self.tmp),
+        let g = &self.padded;
+        let (a, b) = (&mut self.pad_a, &mut self.pad_b);
+        a[g.start..g.start + g.len].fill(0.0);
+        for &(cell, at) in &g.rows {
+            a[at..at + g.row_len].copy_from_slice(&self.y[cell..cell + g.row_len]);
+        }
+        for axis in 0..self.space.dims() {
+            let (src, dst) = if axis % 2 == 0 {
+                (&*a, &mut *b)
+            } else {
+                (&*b, &mut *a)
             };
-            convolve_axis(src, dst, m, stride, &self.taps);
-            src_is_y = false;
-            debug_assert!(!last || into_lateral);
+            g.pass(src, dst, axis, &self.taps);
+        }
+        let out = if self.space.dims() % 2 == 1 { &*b } else { &*a };
+        for &(cell, at) in &g.rows {
+            self.lateral[cell..cell + g.row_len].copy_from_slice(&out[at..at + g.row_len]);
         }
     }
 }
 
-/// One 1-D convolution along an axis of length `m` and stride `stride`,
-/// with zero padding. Rows along the axis are `stride` apart; for inner
-/// axes the innermost loop runs over contiguous memory.
-#[inline(always)]
-fn convolve_axis(src: &[f64], dst: &mut [f64], m: usize, stride: usize, taps: &[f64]) {
-    let r = taps.len() / 2;
-    let block = m * stride;
-    for (src_block, dst_block) in src.chunks(block).zip(dst.chunks_mut(block)) {
-        if stride == 1 {
-            // The innermost axis: one contiguous row. Written as one
-            // shifted axpy per tap, not as a dot product per output cell:
-            // a dot product is a chain of dependent additions, the axpy
-            // has none and vectorises. The sum per cell still runs over
-            // the taps in increasing order, as the dot product did.
-            dst_block.fill(0.0);
-            for (t, &w) in taps.iter().enumerate() {
-                let (dst_lo, src_lo) = if t >= r { (0, t - r) } else { (r - t, 0) };
-                let len = m.saturating_sub(dst_lo.max(src_lo));
-                for (o, s) in dst_block[dst_lo..dst_lo + len]
-                    .iter_mut()
-                    .zip(&src_block[src_lo..src_lo + len])
-                {
-                    *o += w * s;
-                }
-            }
-            continue;
+/// The field embedded in a zero-padded box for the dense passes: each axis
+/// gets R cells of padding after its cells, which also pads the next row
+/// (or slab) from before, and R outermost strides of zeros lie before and
+/// after the box. A pass along any axis is then, for every tap, one axpy
+/// over the whole box with the tap's shift, never a short loop per row with
+/// its borders clipped: the taps that fall outside the field read zeros.
+/// The sum per cell still runs over the taps in increasing order from 0, as
+/// the clipped passes did (a zero tap adds +0), so the result is the same
+/// to the bit.
+#[derive(Clone, Debug)]
+struct PaddedGrid {
+    /// Strides of the padded box, the last axis contiguous.
+    strides: Vec<usize>,
+    /// Where the box starts in a buffer (R outermost strides of zeros lie
+    /// before it).
+    start: usize,
+    /// The part of the box any pass needs: the outermost axis's cells,
+    /// without its padding slab (every later pass reads along inner axes
+    /// only, and zeros outside are only ever read for padding outputs).
+    len: usize,
+    /// A buffer's length.
+    total: usize,
+    /// Each contiguous run of cells along the last axis: its first cell's
+    /// index and its position in the box.
+    rows: Vec<(usize, usize)>,
+    row_len: usize,
+}
+
+impl PaddedGrid {
+    fn new(space: &ActionSpace, r: usize) -> Self {
+        let d = space.dims();
+        let mut strides = vec![1usize; d];
+        for i in (0..d - 1).rev() {
+            strides[i] = strides[i + 1] * (space.axes()[i + 1].cells + r);
         }
-        for j in 0..m {
-            let out = &mut dst_block[j * stride..(j + 1) * stride];
-            out.fill(0.0);
-            let lo = j.saturating_sub(r);
-            let hi = (j + r).min(m - 1);
-            for jj in lo..=hi {
-                let t = taps[jj + r - j];
-                let inp = &src_block[jj * stride..(jj + 1) * stride];
-                for (o, i) in out.iter_mut().zip(inp) {
-                    *o += t * i;
-                }
+        let start = r * strides[0];
+        let len = space.axes()[0].cells * strides[0];
+        let row_len = space.axes()[d - 1].cells;
+        let mut coords = vec![0; d];
+        let rows = (0..space.cells())
+            .step_by(row_len)
+            .map(|cell| {
+                space.coords(cell, &mut coords);
+                let at: usize = coords.iter().zip(&strides).map(|(c, s)| c * s).sum();
+                (cell, start + at)
+            })
+            .collect();
+        PaddedGrid {
+            strides,
+            start,
+            len,
+            total: start + len + start,
+            rows,
+            row_len,
+        }
+    }
+
+    /// One 1-D convolution along `axis`, `dst` := taps applied to `src`,
+    /// over the needed part of the box. `src` must hold zeros in the
+    /// padding along `axis`.
+    #[inline(always)]
+    fn pass(&self, src: &[f64], dst: &mut [f64], axis: usize, taps: &[f64]) {
+        let r = taps.len() / 2;
+        let stride = self.strides[axis];
+        let out = &mut dst[self.start..self.start + self.len];
+        out.fill(0.0);
+        for (t, &w) in taps.iter().enumerate() {
+            let from = self.start + t * stride - r * stride;
+            for (o, s) in out.iter_mut().zip(&src[from..from + self.len]) {
+                *o += w * s;
             }
         }
     }
@@ -730,31 +783,42 @@ mod tests {
         }
     }
 
-    /// The AVX2 build of the relaxation gives the portable one's results
-    /// bit for bit (where the CPU has AVX2; elsewhere only the portable
-    /// one runs).
+    /// The AVX2 and AVX-512 builds of the relaxation give the portable
+    /// one's results bit for bit (each where the CPU has it; elsewhere only
+    /// the portable one runs).
     #[cfg(target_arch = "x86_64")]
     #[test]
-    fn avx2_relaxation_is_bit_identical_to_the_portable_one() {
-        if !std::arch::is_x86_feature_detected!("avx2") {
-            return;
-        }
+    fn vector_builds_of_the_relaxation_are_bit_identical_to_the_portable_one() {
         let cfg = FieldConfig::default();
-        for shape in [vec![21, 21], vec![7, 7, 7]] {
-            let space = space_of(&shape);
-            let mut a = NeuralField::new(&cfg, &space);
-            let mut b = NeuralField::new(&cfg, &space);
-            let mut rng = ChaCha8Rng::seed_from_u64(23);
-            for _ in 0..20 {
-                let u: Vec<f64> = (0..space.cells())
-                    .map(|_| rng.random_range(0.0..1.0))
-                    .collect();
-                // SAFETY: AVX2 was detected above.
-                let fast = unsafe { a.relax_avx2(&u) };
-                let portable = b.relax_portable(&u);
-                assert_eq!(fast, portable, "{shape:?}");
-                let bits = |f: &NeuralField| f.y.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
-                assert_eq!(bits(&a), bits(&b), "{shape:?}");
+        let builds: [(&str, unsafe fn(&mut NeuralField, &[f64]) -> FieldOutcome); 2] = [
+            ("avx2", NeuralField::relax_avx2),
+            ("avx512f", NeuralField::relax_avx512),
+        ];
+        for (feature, relax) in builds {
+            let available = match feature {
+                "avx2" => std::arch::is_x86_feature_detected!("avx2"),
+                _ => std::arch::is_x86_feature_detected!("avx512f"),
+            };
+            if !available {
+                continue;
+            }
+            for shape in [vec![21, 21], vec![7, 7, 7], vec![30]] {
+                let space = space_of(&shape);
+                let mut a = NeuralField::new(&cfg, &space);
+                let mut b = NeuralField::new(&cfg, &space);
+                let mut rng = ChaCha8Rng::seed_from_u64(23);
+                for _ in 0..20 {
+                    let u: Vec<f64> = (0..space.cells())
+                        .map(|_| rng.random_range(0.0..1.0))
+                        .collect();
+                    // SAFETY: the feature was detected above.
+                    let fast = unsafe { relax(&mut a, &u) };
+                    let portable = b.relax_portable(&u);
+                    assert_eq!(fast, portable, "{feature} {shape:?}");
+                    let bits =
+                        |f: &NeuralField| f.y.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                    assert_eq!(bits(&a), bits(&b), "{feature} {shape:?}");
+                }
             }
         }
     }
