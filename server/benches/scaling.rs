@@ -8,13 +8,13 @@
 //! SM2, adaptation) plus O(N log N) for the Neural Gas ranking; the field
 //! input O(k M) with SM2 over the k = 4 nearest neurons; the relaxation
 //! O(M d R) per dense iteration and O(c (2R+1)^d) per sparse one, where c
-//! cells changed, for about 45 iterations.
+//! cells changed, for about 25 iterations.
 
 use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::time::Duration;
-use topoq_server::learn::config::{AxisConfig, LearnerConfig};
+use topoq_server::learn::config::{AxisConfig, FieldConfig, LearnerConfig};
 use topoq_server::learn::learner::{AgentState, AnyLearner, Learner, Mode};
 use topoq_server::learn::qlearn::End;
 
@@ -35,9 +35,12 @@ fn axes(shape: &[usize]) -> Vec<AxisConfig> {
 /// A learner warmed up on a seeded input stream (so that its maps are no
 /// longer flat), and the inputs to time it on.
 fn warmed(neurons: usize, shape: &[usize]) -> (AnyLearner, Vec<Vec<f64>>) {
+    // The field constants of the field's dimension, as a configuration
+    // document that names only the axes gets them.
     let mut cfg = LearnerConfig {
         seed: 1,
         axes: axes(shape),
+        field: FieldConfig::for_dims(shape.len()),
         ..LearnerConfig::default()
     };
     cfg.state_map.neurons = neurons;

@@ -92,8 +92,9 @@ fn dist(a: &[f64], b: &[f64]) -> f64 {
         .sqrt()
 }
 
+/// Relaxes at the defaults of the field's dimension.
 fn relax(s: &ActionSpace, u: &[f64]) -> (FieldOutcome, Vec<f64>) {
-    let mut f = NeuralField::new(&FieldConfig::default(), s);
+    let mut f = NeuralField::new(&FieldConfig::for_dims(s.dims()), s);
     let out = f.relax(u);
     (out, f.activity().to_vec())
 }
@@ -128,14 +129,25 @@ fn one_blob_gives_one_winner_at_its_peak_in_1d_2d_3d() {
 #[test]
 fn the_higher_of_two_blobs_wins() {
     let s = space(&[21, 21]);
-    for (hi, lo) in [([5.0, 5.0], [15.0, 15.0]), ([15.0, 4.0], [4.0, 16.0])] {
+    let pairs: [(&[f64], &[f64]); 2] = [(&[5.0, 5.0], &[15.0, 15.0]), (&[15.0, 4.0], &[4.0, 16.0])];
+    the_higher_wins(&s, &pairs);
+    let s = space(&[15, 15, 15]);
+    let pairs: [(&[f64], &[f64]); 2] = [
+        (&[3.0, 4.0, 5.0], &[11.0, 10.0, 9.0]),
+        (&[12.0, 3.0, 7.0], &[3.0, 12.0, 7.0]),
+    ];
+    the_higher_wins(&s, &pairs);
+}
+
+fn the_higher_wins(s: &ActionSpace, pairs: &[(&[f64], &[f64])]) {
+    for &(hi, lo) in pairs {
         let mut u = vec![0.0; s.cells()];
-        blob(&s, &hi, 2.0, 1.0, &mut u);
-        blob(&s, &lo, 2.0, 0.8, &mut u);
-        let (out, y) = relax(&s, &u);
+        blob(s, hi, 2.0, 1.0, &mut u);
+        blob(s, lo, 2.0, 0.8, &mut u);
+        let (out, y) = relax(s, &u);
         assert_eq!(out.end, FieldEnd::Winner);
-        assert_eq!(components(&s, &y), 1, "both blobs survived");
-        assert!(dist(&out.coords, &hi) <= 1.0, "winner {:?}", out.coords);
+        assert_eq!(components(s, &y), 1, "both blobs survived");
+        assert!(dist(&out.coords, hi) <= 1.0, "winner {:?}", out.coords);
     }
 }
 
@@ -155,15 +167,20 @@ fn assert_bounded(s: &ActionSpace, out: &FieldOutcome, what: &str) {
 
 #[test]
 fn smooth_inputs_settle_with_one_bounded_winner() {
-    let s = space(&[21, 21]);
+    for (shape, inputs) in [(vec![21, 21], 40), (vec![15, 15, 15], 20)] {
+        smooth_inputs_settle(&space(&shape), inputs);
+    }
+}
+
+fn smooth_inputs_settle(s: &ActionSpace, inputs: usize) {
     let mut rng = ChaCha8Rng::seed_from_u64(5);
-    for i in 0..40 {
-        let u = smooth_random(&s, &mut rng);
-        let (out, y) = relax(&s, &u);
+    for i in 0..inputs {
+        let u = smooth_random(s, &mut rng);
+        let (out, y) = relax(s, &u);
         assert!(out.settled(), "input {i} did not settle");
         assert_eq!(out.end, FieldEnd::Winner, "input {i}: no winner");
-        assert_eq!(components(&s, &y), 1, "input {i}");
-        assert_bounded(&s, &out, &format!("input {i}"));
+        assert_eq!(components(s, &y), 1, "input {i}");
+        assert_bounded(s, &out, &format!("input {i}"));
         assert!(out.iterations < FieldConfig::default().k_max);
     }
 }
@@ -191,6 +208,23 @@ fn noise_settles_with_a_bounded_winner() {
         several <= 3,
         "{several} of 60 noise inputs kept several blobs"
     );
+}
+
+/// In a 15^3 field pure noise holds 3375 cells of activity, whose sum
+/// inhibits every cell below 0.5: no winner forms, and the kernel-shaped
+/// fallback at the input's maximum stands in. What must hold is that the
+/// field settles (so the step learns) and that the gate stays bounded.
+#[test]
+fn noise_settles_with_a_bounded_gate_in_3d() {
+    let s = space(&[15, 15, 15]);
+    let mut rng = ChaCha8Rng::seed_from_u64(6);
+    for i in 0..20 {
+        let u = noise(&s, &mut rng);
+        let (out, _) = relax(&s, &u);
+        assert!(out.settled(), "noise {i} did not settle");
+        assert!(!out.gate.is_empty(), "noise {i}: no gate");
+        assert_bounded(&s, &out, &format!("noise {i}"));
+    }
 }
 
 #[test]

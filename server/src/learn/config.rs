@@ -61,9 +61,10 @@ pub struct AxisConfig {
 }
 
 /// The whole learner. The defaults are the docking task's: 8 sensors and a
-/// 21 x 21 steering x speed field.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
+/// 21 x 21 steering x speed field. A document that leaves the field
+/// constants out, in part or whole, gets those of its field's dimension
+/// ([`FieldConfig::for_dims`]), not the 2-D ones.
+#[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct LearnerConfig {
     pub method: Method,
     /// The one seed that drives every random draw of this learner.
@@ -76,6 +77,75 @@ pub struct LearnerConfig {
     pub field: FieldConfig,
     pub qlearn: QLearnConfig,
     pub discrete: DiscreteConfig,
+}
+
+/// [`LearnerConfig`] as a document holds it: the field section stays raw
+/// until the axes are known, so that its missing keys can come from the
+/// defaults of the field's dimension.
+#[derive(Deserialize)]
+#[serde(default, deny_unknown_fields)]
+struct LearnerDocument {
+    method: Method,
+    seed: u64,
+    sensor_dim: usize,
+    axes: Vec<AxisConfig>,
+    state_map: StateMapConfig,
+    motor_map: MotorMapConfig,
+    explore: ExploreConfig,
+    field: Option<serde_json::Map<String, serde_json::Value>>,
+    qlearn: QLearnConfig,
+    discrete: DiscreteConfig,
+}
+
+impl Default for LearnerDocument {
+    fn default() -> Self {
+        let c = LearnerConfig::default();
+        LearnerDocument {
+            method: c.method,
+            seed: c.seed,
+            sensor_dim: c.sensor_dim,
+            axes: c.axes,
+            state_map: c.state_map,
+            motor_map: c.motor_map,
+            explore: c.explore,
+            field: None,
+            qlearn: c.qlearn,
+            discrete: c.discrete,
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for LearnerConfig {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        use serde::de::Error;
+        let doc = LearnerDocument::deserialize(d)?;
+        let base = FieldConfig::for_dims(doc.axes.len());
+        let field = match doc.field {
+            None => base,
+            Some(given) => {
+                let serde_json::Value::Object(mut merged) =
+                    serde_json::to_value(&base).map_err(D::Error::custom)?
+                else {
+                    unreachable!("FieldConfig serialises to an object");
+                };
+                merged.extend(given);
+                serde_json::from_value(serde_json::Value::Object(merged))
+                    .map_err(|e| D::Error::custom(format!("field: {e}")))?
+            }
+        };
+        Ok(LearnerConfig {
+            method: doc.method,
+            seed: doc.seed,
+            sensor_dim: doc.sensor_dim,
+            axes: doc.axes,
+            state_map: doc.state_map,
+            motor_map: doc.motor_map,
+            explore: doc.explore,
+            field,
+            qlearn: doc.qlearn,
+            discrete: doc.discrete,
+        })
+    }
 }
 
 impl Default for LearnerConfig {
@@ -253,7 +323,34 @@ pub struct FieldConfig {
     pub kernel_radius: usize,
 }
 
+impl FieldConfig {
+    /// The defaults for a field of `dims` axes. The constants were found on
+    /// a 21 x 21 field, and they balance how strongly a saturated blob
+    /// excites itself (the kernel's mass, (2 pi sigma_w^2)^(d/2): 14 cells
+    /// at sigma_w = 1.5 in 2-D but 53 in 3-D) against the inhibition by
+    /// the sum of y. With them a 15^3 field fails to settle in a fifth of a
+    /// learner's steps (which then do not learn) and lets two blobs survive
+    /// smooth input. From 3 axes on the kernel is therefore narrower,
+    /// sigma_w = 1.3 truncated at radius 4 (mass 35), and H_0 is 0.3
+    /// instead of 0.2; the rest is unchanged. These pass the field tests in
+    /// 3-D for every H_0 from 0.25 to 0.4 (README, field constants). One
+    /// and two axes keep the 2-D constants.
+    pub fn for_dims(dims: usize) -> Self {
+        let two_d = FieldConfig::default();
+        if dims < 3 {
+            return two_d;
+        }
+        FieldConfig {
+            sigma_w: 1.3,
+            kernel_radius: 4,
+            h0: 0.3,
+            ..two_d
+        }
+    }
+}
+
 impl Default for FieldConfig {
+    /// The 1-D and 2-D defaults; see [`FieldConfig::for_dims`].
     fn default() -> Self {
         FieldConfig {
             a: 0.7,
@@ -585,5 +682,52 @@ mod tests {
         assert_eq!(err.field, "state_map.scale");
         c.state_map.scale.clear();
         c.validate().unwrap();
+    }
+
+    fn axes_json(n: usize) -> String {
+        let axis = r#"{"name": "a", "unit": "u", "min": 0.0, "max": 1.0, "cells": 9}"#;
+        vec![axis; n].join(", ")
+    }
+
+    /// A document's missing field constants come from its own dimension's
+    /// defaults, and the ones it gives are kept, in 2-D and 3-D alike.
+    #[test]
+    fn missing_field_constants_follow_the_field_dimension() {
+        for dims in [1, 2, 3] {
+            let bare: LearnerConfig =
+                serde_json::from_str(&format!(r#"{{"axes": [{}]}}"#, axes_json(dims))).unwrap();
+            assert_eq!(bare.field, FieldConfig::for_dims(dims), "{dims} axes");
+            let partial: LearnerConfig = serde_json::from_str(&format!(
+                r#"{{"axes": [{}], "field": {{"theta_d": 0.3}}}}"#,
+                axes_json(dims)
+            ))
+            .unwrap();
+            let expected = FieldConfig {
+                theta_d: 0.3,
+                ..FieldConfig::for_dims(dims)
+            };
+            assert_eq!(partial.field, expected, "{dims} axes");
+            partial.validate().unwrap();
+        }
+        assert_eq!(FieldConfig::for_dims(2), FieldConfig::default());
+        assert!(FieldConfig::for_dims(3).sigma_w < FieldConfig::default().sigma_w);
+        // The resolved configuration round-trips as it is.
+        let three: LearnerConfig =
+            serde_json::from_str(&format!(r#"{{"axes": [{}]}}"#, axes_json(3))).unwrap();
+        let again: LearnerConfig =
+            serde_json::from_str(&serde_json::to_string(&three).unwrap()).unwrap();
+        assert_eq!(again, three);
+    }
+
+    #[test]
+    fn unknown_or_mistyped_field_constants_are_refused_by_name() {
+        let err =
+            serde_json::from_str::<LearnerConfig>(r#"{"field": {"theta": 0.3}}"#).unwrap_err();
+        assert!(err.to_string().contains("theta"), "{err}");
+        let err =
+            serde_json::from_str::<LearnerConfig>(r#"{"field": {"beta": "high"}}"#).unwrap_err();
+        assert!(err.to_string().contains("field"), "{err}");
+        let err = serde_json::from_str::<LearnerConfig>(r#"{"feild": {}}"#).unwrap_err();
+        assert!(err.to_string().contains("feild"), "{err}");
     }
 }

@@ -379,9 +379,15 @@ struct PaddedGrid {
     /// Where the box starts in a buffer (R outermost strides of zeros lie
     /// before it).
     start: usize,
-    /// The part of the box any pass needs: the outermost axis's cells,
-    /// without its padding slab (every later pass reads along inner axes
-    /// only, and zeros outside are only ever read for padding outputs).
+    /// The part of the box any pass needs, as contiguous blocks: the
+    /// cells along all axes but the innermost, which is taken whole with
+    /// its padding (every pass reads the padding of its own axis only, and
+    /// any other padding it computes holds zeros or is never read for a
+    /// cell). Blocks are one long run in 1-D and 2-D, and one slab of the
+    /// outermost axis in 3-D, small enough to stay in L1 across the taps.
+    blocks: Vec<usize>,
+    block_len: usize,
+    /// Where the needed part ends (the buffers are zeroed up to here).
     len: usize,
     /// A buffer's length.
     total: usize,
@@ -400,6 +406,20 @@ impl PaddedGrid {
         }
         let start = r * strides[0];
         let len = space.axes()[0].cells * strides[0];
+        // The blocks run over the cells of axes 0..d-2; the last of those
+        // axes is spanned by each block, so only the axes before it index
+        // the blocks.
+        let (block_len, outer) = match d {
+            1 => (space.axes()[0].cells, 0),
+            _ => (space.axes()[d - 2].cells * strides[d - 2], d - 2),
+        };
+        let mut blocks = vec![start];
+        for (axis, &step) in strides.iter().enumerate().take(outer) {
+            blocks = blocks
+                .iter()
+                .flat_map(|b| (0..space.axes()[axis].cells).map(move |c| b + c * step))
+                .collect();
+        }
         let row_len = space.axes()[d - 1].cells;
         let mut coords = vec![0; d];
         let rows = (0..space.cells())
@@ -413,6 +433,8 @@ impl PaddedGrid {
         PaddedGrid {
             strides,
             start,
+            blocks,
+            block_len,
             len,
             total: start + len + start,
             rows,
@@ -427,12 +449,14 @@ impl PaddedGrid {
     fn pass(&self, src: &[f64], dst: &mut [f64], axis: usize, taps: &[f64]) {
         let r = taps.len() / 2;
         let stride = self.strides[axis];
-        let out = &mut dst[self.start..self.start + self.len];
-        out.fill(0.0);
-        for (t, &w) in taps.iter().enumerate() {
-            let from = self.start + t * stride - r * stride;
-            for (o, s) in out.iter_mut().zip(&src[from..from + self.len]) {
-                *o += w * s;
+        for &at in &self.blocks {
+            let out = &mut dst[at..at + self.block_len];
+            out.fill(0.0);
+            for (t, &w) in taps.iter().enumerate() {
+                let from = at + t * stride - r * stride;
+                for (o, s) in out.iter_mut().zip(&src[from..from + self.block_len]) {
+                    *o += w * s;
+                }
             }
         }
     }
@@ -790,7 +814,8 @@ mod tests {
     #[test]
     fn vector_builds_of_the_relaxation_are_bit_identical_to_the_portable_one() {
         let cfg = FieldConfig::default();
-        let builds: [(&str, unsafe fn(&mut NeuralField, &[f64]) -> FieldOutcome); 2] = [
+        type Relax = unsafe fn(&mut NeuralField, &[f64]) -> FieldOutcome;
+        let builds: [(&str, Relax); 2] = [
             ("avx2", NeuralField::relax_avx2),
             ("avx512f", NeuralField::relax_avx512),
         ];
