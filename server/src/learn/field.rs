@@ -451,10 +451,17 @@ impl PaddedGrid {
         let stride = self.strides[axis];
         for &at in &self.blocks {
             let out = &mut dst[at..at + self.block_len];
-            out.fill(0.0);
-            for (t, &w) in taps.iter().enumerate() {
+            let row = |t: usize| {
                 let from = at + t * stride - r * stride;
-                for (o, s) in out.iter_mut().zip(&src[from..from + self.block_len]) {
+                &src[from..from + self.block_len]
+            };
+            // The first tap sets the sum (0 + w s is w s for the activities,
+            // which are never -0), the others add to it, in order.
+            for (o, s) in out.iter_mut().zip(row(0)) {
+                *o = taps[0] * s;
+            }
+            for (t, &w) in taps.iter().enumerate().skip(1) {
+                for (o, s) in out.iter_mut().zip(row(t)) {
                     *o += w * s;
                 }
             }

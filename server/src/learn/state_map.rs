@@ -201,14 +201,30 @@ impl StateMap {
             self.prototypes[s * self.dim..(s + 1) * self.dim].copy_from_slice(x);
             self.filled += 1;
         }
-        let mut y = Vec::with_capacity(self.neurons);
-        self.rank_activation(x, &mut y);
         let eta = self.eta();
-        for (row, ys) in self.prototypes.chunks_mut(self.dim).zip(&y) {
-            let g = eta * ys;
-            if g < 1e-12 {
-                continue;
-            }
+        let sigma = self.sigma();
+        // Ranks whose step eta y_s falls below 1e-12 move nothing, so only
+        // the neurons before the first such rank need ranking at all: once
+        // sigma has decayed that is about a dozen of N.
+        let moves = |rank: usize| eta * (-(rank as f64) / sigma).exp() >= 1e-12;
+        let ranked = (0..self.neurons).take_while(|r| moves(*r)).count();
+        if ranked == 0 {
+            self.t += 1;
+            return;
+        }
+        let mut dist = Vec::with_capacity(self.neurons);
+        self.distances(x, &mut dist);
+        let mut order: Vec<usize> = (0..self.neurons).collect();
+        // The same order as rank_activation's full sort (ties by index),
+        // for the first `ranked` places.
+        let by_distance = |a: &usize, b: &usize| dist[*a].total_cmp(&dist[*b]).then(a.cmp(b));
+        if ranked < self.neurons {
+            order.select_nth_unstable_by(ranked - 1, by_distance);
+        }
+        order[..ranked].sort_by(by_distance);
+        for (rank, &s) in order[..ranked].iter().enumerate() {
+            let g = eta * (-(rank as f64) / sigma).exp();
+            let row = &mut self.prototypes[s * self.dim..(s + 1) * self.dim];
             for (w, xi) in row.iter_mut().zip(x) {
                 *w += g * (xi - *w);
             }
@@ -227,11 +243,11 @@ fn argmin(v: &[f64]) -> usize {
     best
 }
 
-/// The k-th smallest value (1-based k) of `v`, for the SM2 k-nearest option.
+/// The k-th smallest value (1-based k) of `v`, for the SM2 k-nearest
+/// option: a selection, not a sort, since only that one value is needed.
 fn kth_smallest(v: &[f64], k: usize) -> f64 {
-    let mut sorted = v.to_vec();
-    sorted.sort_by(f64::total_cmp);
-    sorted[k - 1]
+    let mut values = v.to_vec();
+    *values.select_nth_unstable_by(k - 1, f64::total_cmp).1
 }
 
 #[cfg(test)]
@@ -333,6 +349,45 @@ mod tests {
         assert_eq!(sorted[0], 1.0);
         for (rank, v) in sorted.iter().enumerate() {
             assert!((v - (-(rank as f64) / 10.0).exp()).abs() < 1e-12);
+        }
+    }
+
+    /// Eq. (6) as first written: every neuron ranked by rank_activation's
+    /// full sort, the steps below 1e-12 skipped. The partial ranking in
+    /// `adapt` must move the reference vectors exactly as this does, early
+    /// (sigma 10, all neurons move) and late (sigma 0.5, a dozen move).
+    #[test]
+    fn partial_ranking_adapts_exactly_as_the_full_ranking() {
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let config = StateMapConfig {
+            t_max: 400,
+            ..cfg(64)
+        };
+        let mut fast = StateMap::new(&config, 4, &mut rng);
+        let mut slow = fast.clone();
+        for _ in 0..900 {
+            let x: Vec<f64> = (0..4).map(|_| rng.random_range(0.0..1.0)).collect();
+            fast.adapt(&x);
+            slow.ensure_placed(&x);
+            if slow.filled < slow.neurons {
+                let s = slow.filled;
+                slow.prototypes[s * slow.dim..(s + 1) * slow.dim].copy_from_slice(&x);
+                slow.filled += 1;
+            }
+            let mut y = Vec::new();
+            slow.rank_activation(&x, &mut y);
+            let eta = slow.eta();
+            for (row, ys) in slow.prototypes.chunks_mut(slow.dim).zip(&y) {
+                let g = eta * ys;
+                if g >= 1e-12 {
+                    for (w, xi) in row.iter_mut().zip(&x) {
+                        *w += g * (xi - *w);
+                    }
+                }
+            }
+            slow.t += 1;
+            let bits = |m: &StateMap| m.prototypes.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&fast), bits(&slow), "t = {}", slow.t);
         }
     }
 }
