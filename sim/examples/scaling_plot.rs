@@ -14,6 +14,7 @@
 use std::path::{Path, PathBuf};
 
 use plotters::prelude::*;
+use plotters::style::text_anchor::{HPos, Pos, VPos};
 use plotters::style::FontStyle;
 
 /// Median in microseconds of one criterion benchmark.
@@ -137,12 +138,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 .iter()
                 .map(|p| Circle::new((p.0, p.2), 4, blue.filled())),
         )?;
-        chart.draw_series(panel.points.iter().map(|p| {
-            Text::new(
-                format!("{} {:.0} us", p.1, p.2),
-                (p.0, p.2 * 1.25),
-                ("sans-serif", 13),
-            )
+        let last = panel.points.len() - 1;
+        chart.draw_series(panel.points.iter().enumerate().map(|(i, p)| {
+            // The last label ends at its point, so that it stays inside.
+            let h = if i == last { HPos::Right } else { HPos::Left };
+            let style =
+                TextStyle::from(("sans-serif", 13).into_font()).pos(Pos::new(h, VPos::Bottom));
+            Text::new(format!("{}: {:.0} us", p.1, p.2), (p.0, p.2 * 1.15), style)
         }))?;
         chart
             .configure_series_labels()
