@@ -251,20 +251,44 @@ impl NeuralField {
     /// separable passes, the passes recompute `lateral` from y instead.
     #[inline(always)]
     fn update_lateral(&mut self) {
+        // Spreading `n` cells costs n rows of the kernel, the dense passes
+        // `dims` passes over the field: from `dense_from` changed cells on,
+        // the passes are cheaper, and the scan can stop counting.
+        let dense_from = (self.y.len() * self.space.dims()).div_ceil(self.row_weight.len());
         self.changed.clear();
-        for (i, (y, y_lat)) in self.y.iter().zip(&self.y_lat).enumerate() {
-            if (y - y_lat).abs() > LATERAL_TOLERANCE {
-                self.changed.push(i);
+        const CHUNK: usize = 8;
+        let mut dense = false;
+        'scan: for (c, (y8, l8)) in self
+            .y
+            .chunks(CHUNK)
+            .zip(self.y_lat.chunks(CHUNK))
+            .enumerate()
+        {
+            // Most chunks are quiet once the blob has formed: one
+            // vectorised test per chunk, the cells only where it fails.
+            if !y8
+                .iter()
+                .zip(l8)
+                .any(|(y, l)| (y - l).abs() > LATERAL_TOLERANCE)
+            {
+                continue;
+            }
+            for (k, (y, l)) in y8.iter().zip(l8).enumerate() {
+                if (y - l).abs() > LATERAL_TOLERANCE {
+                    self.changed.push(c * CHUNK + k);
+                    if self.changed.len() >= dense_from {
+                        dense = true;
+                        break 'scan;
+                    }
+                }
             }
         }
-        if self.changed.is_empty() {
-            return;
-        }
-        let sparse_cost = self.changed.len() * self.row_weight.len();
-        let dense_cost = self.y.len() * self.space.dims();
-        if sparse_cost >= dense_cost {
+        if dense {
             self.lateral_gaussian();
             self.y_lat.copy_from_slice(&self.y);
+            return;
+        }
+        if self.changed.is_empty() {
             return;
         }
         for n in 0..self.changed.len() {
