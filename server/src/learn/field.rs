@@ -391,11 +391,11 @@ impl NeuralField {
 /// gets R cells of padding after its cells, which also pads the next row
 /// (or slab) from before, and R outermost strides of zeros lie before and
 /// after the box. A pass along any axis is then, for every tap, one axpy
-/// over the whole box with the tap's shift, never a short loop per row with
-/// its borders clipped: the taps that fall outside the field read zeros.
-/// The sum per cell still runs over the taps in increasing order from 0, as
-/// the clipped passes did (a zero tap adds +0), so the result is the same
-/// to the bit.
+/// over each long block of the box with the tap's shift, never a short
+/// loop per row with its borders clipped: the taps that fall outside the
+/// field read zeros. The sum per cell still runs over the taps in
+/// increasing order, as the clipped passes did (a tap outside adds +0), so
+/// the result is the same to the bit.
 #[derive(Clone, Debug)]
 struct PaddedGrid {
     /// Strides of the padded box, the last axis contiguous.
@@ -411,7 +411,8 @@ struct PaddedGrid {
     /// outermost axis in 3-D, small enough to stay in L1 across the taps.
     blocks: Vec<usize>,
     block_len: usize,
-    /// Where the needed part ends (the buffers are zeroed up to here).
+    /// How far from `start` the blocks reach (the input buffer is zeroed
+    /// over this span before each use).
     len: usize,
     /// A buffer's length.
     total: usize,
