@@ -63,7 +63,10 @@ pub struct AxisConfig {
 /// The whole learner. The defaults are the docking task's: 8 sensors and a
 /// 21 x 21 steering x speed field. A document that leaves the field
 /// constants out, in part or whole, gets those of its field's dimension
-/// ([`FieldConfig::for_dims`]), not the 2-D ones.
+/// ([`FieldConfig::for_dims`]), not the 2-D ones (`"field": null` counts
+/// as left out). The section is read as a JSON object first, so a key
+/// repeated inside it keeps its last value, where other sections refuse
+/// it.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct LearnerConfig {
     pub method: Method,

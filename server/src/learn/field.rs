@@ -96,7 +96,15 @@ pub const LATERAL_TOLERANCE: f64 = 1e-9;
 
 impl NeuralField {
     pub fn new(cfg: &FieldConfig, space: &ActionSpace) -> Self {
-        let r = cfg.kernel_radius as i64;
+        // Along an axis of m cells no two cells are more than m - 1 apart,
+        // so taps beyond that reach nothing: the kernel is cut to what the
+        // field can use (the same sums; a configured radius far beyond the
+        // field costs no memory).
+        let reach: Vec<usize> = space
+            .shape()
+            .map(|m| cfg.kernel_radius.min(m - 1))
+            .collect();
+        let r = reach.iter().copied().max().unwrap_or(0) as i64;
         let taps: Vec<f64> = (-r..=r)
             .map(|d| {
                 let d = d as f64;
@@ -104,8 +112,8 @@ impl NeuralField {
             })
             .collect();
         let m = space.cells();
-        let (row_offsets, row_shift, row_weight) = kernel_rows(space, &taps);
-        let padded = PaddedGrid::new(space, cfg.kernel_radius);
+        let (row_offsets, row_shift, row_weight) = kernel_rows(space, &taps, &reach);
+        let padded = PaddedGrid::new(space, &reach);
         NeuralField {
             cfg: cfg.clone(),
             space: space.clone(),
@@ -170,7 +178,9 @@ impl NeuralField {
         self.relax_portable(u)
     }
 
-    /// The same again for AVX-512: eight doubles per instruction.
+    /// The same again for AVX-512: eight doubles per instruction. (The
+    /// `avx512f` target feature is stable from Rust 1.89, the workspace's
+    /// rust-version.)
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f")]
     unsafe fn relax_avx512(&mut self, u: &[f64]) -> FieldOutcome {
@@ -388,9 +398,10 @@ impl NeuralField {
 }
 
 /// The field embedded in a zero-padded box for the dense passes: each axis
-/// gets R cells of padding after its cells, which also pads the next row
-/// (or slab) from before, and R outermost strides of zeros lie before and
-/// after the box. A pass along any axis is then, for every tap, one axpy
+/// gets as many cells of padding after its cells as the kernel reaches
+/// along it (R, or m - 1 on a shorter axis), which also pads the next row
+/// (or slab) from before, and zeros for the farthest read of any pass lie
+/// before and after the box. A pass along any axis is then, for every tap, one axpy
 /// over each long block of the box with the tap's shift, never a short
 /// loop per row with its borders clipped: the taps that fall outside the
 /// field read zeros. The sum per cell still runs over the taps in
@@ -400,8 +411,10 @@ impl NeuralField {
 struct PaddedGrid {
     /// Strides of the padded box, the last axis contiguous.
     strides: Vec<usize>,
-    /// Where the box starts in a buffer (R outermost strides of zeros lie
-    /// before it).
+    /// The kernel's reach along each axis (its padding).
+    reach: Vec<usize>,
+    /// Where the box starts in a buffer: before it lie zeros for the
+    /// farthest read of any pass (reach times stride, over the axes).
     start: usize,
     /// The part of the box any pass needs, as contiguous blocks: the
     /// cells along all axes but the innermost, which is taken whole with
@@ -423,13 +436,23 @@ struct PaddedGrid {
 }
 
 impl PaddedGrid {
-    fn new(space: &ActionSpace, r: usize) -> Self {
+    /// `reach[i]`: how far the kernel reaches along axis i, and so the
+    /// padding that axis gets.
+    fn new(space: &ActionSpace, reach: &[usize]) -> Self {
         let d = space.dims();
         let mut strides = vec![1usize; d];
         for i in (0..d - 1).rev() {
-            strides[i] = strides[i + 1] * (space.axes()[i + 1].cells + r);
+            strides[i] = strides[i + 1] * (space.axes()[i + 1].cells + reach[i + 1]);
         }
-        let start = r * strides[0];
+        // Zeros before (and after) the box for the farthest read of any
+        // pass: the outermost axis's, unless that axis is too short to
+        // reach as far as an inner one.
+        let start = reach
+            .iter()
+            .zip(&strides)
+            .map(|(q, s)| q * s)
+            .max()
+            .unwrap_or(0);
         let len = space.axes()[0].cells * strides[0];
         // The blocks run over the cells of axes 0..d-2; the last of those
         // axes is spanned by each block, so only the axes before it index
@@ -457,6 +480,7 @@ impl PaddedGrid {
             .collect();
         PaddedGrid {
             strides,
+            reach: reach.to_vec(),
             start,
             blocks,
             block_len,
@@ -472,12 +496,15 @@ impl PaddedGrid {
     /// padding along `axis`.
     #[inline(always)]
     fn pass(&self, src: &[f64], dst: &mut [f64], axis: usize, taps: &[f64]) {
-        let r = taps.len() / 2;
+        // Only the taps within the axis's reach: the others would read
+        // nothing but padding for every cell, and add +0.
+        let (r, q) = (taps.len() / 2, self.reach[axis]);
+        let taps = &taps[r - q..=r + q];
         let stride = self.strides[axis];
         for &at in &self.blocks {
             let out = &mut dst[at..at + self.block_len];
             let row = |t: usize| {
-                let from = at + t * stride - r * stride;
+                let from = at + t * stride - q * stride;
                 &src[from..from + self.block_len]
             };
             // The first tap sets the sum (0 + w s is w s for the activities,
@@ -527,11 +554,16 @@ fn sum(v: &[f64]) -> f64 {
 /// combination of offsets -R..=R along the other axes, with the flat index
 /// shift it amounts to and the product of its taps (one row, weight 1, in
 /// 1-D).
-fn kernel_rows(space: &ActionSpace, taps: &[f64]) -> (Vec<isize>, Vec<isize>, Vec<f64>) {
+fn kernel_rows(
+    space: &ActionSpace,
+    taps: &[f64],
+    reach: &[usize],
+) -> (Vec<isize>, Vec<isize>, Vec<f64>) {
     let outer = space.dims() - 1;
     let r = (taps.len() / 2) as isize;
+    let reach: Vec<isize> = reach.iter().map(|&q| q as isize).collect();
     let (mut offsets, mut shifts, mut weights) = (Vec::new(), Vec::new(), Vec::new());
-    let mut current = vec![-r; outer];
+    let mut current: Vec<isize> = reach[..outer].iter().map(|q| -q).collect();
     loop {
         offsets.extend_from_slice(&current);
         shifts.push(
@@ -550,10 +582,10 @@ fn kernel_rows(space: &ActionSpace, taps: &[f64]) -> (Vec<isize>, Vec<isize>, Ve
             }
             axis -= 1;
             current[axis] += 1;
-            if current[axis] <= r {
+            if current[axis] <= reach[axis] {
                 break;
             }
-            current[axis] = -r;
+            current[axis] = -reach[axis];
         }
     }
 }
@@ -601,7 +633,17 @@ mod tests {
     /// w_0 exp(-||d||^2 / 2 sigma^2), |d_i| <= R, with zero padding.
     #[test]
     fn separable_lateral_equals_the_direct_sum() {
-        for shape in [vec![13], vec![9, 7], vec![5, 6, 7]] {
+        // Radius 50 reaches past every axis, and the one-cell axes have no
+        // neighbours at all along them.
+        let cases = [
+            (2, vec![13]),
+            (2, vec![9, 7]),
+            (2, vec![5, 6, 7]),
+            (50, vec![13]),
+            (50, vec![1, 9]),
+            (50, vec![3, 1, 4]),
+        ];
+        for (radius, shape) in cases {
             let axes: Vec<AxisConfig> = shape
                 .iter()
                 .map(|m| AxisConfig {
@@ -614,13 +656,27 @@ mod tests {
                 .collect();
             let space = ActionSpace::new(&axes);
             let cfg = FieldConfig {
-                kernel_radius: 2,
+                kernel_radius: radius,
                 ..FieldConfig::default()
             };
             let mut f = NeuralField::new(&cfg, &space);
             let mut rng = ChaCha8Rng::seed_from_u64(1);
             f.y.iter_mut().for_each(|v| *v = rng.random_range(0.0..1.0));
             f.lateral_gaussian();
+            // The sparse spreads must agree too (every cell spread once).
+            let dense = f.lateral.clone();
+            f.lateral.fill(0.0);
+            f.y_lat.fill(0.0);
+            for i in 0..space.cells() {
+                let delta = f.y[i];
+                f.spread(i, delta);
+            }
+            for (i, (a, b)) in f.lateral.iter().zip(&dense).enumerate() {
+                assert!(
+                    (a - b).abs() < 1e-9,
+                    "{shape:?} r {radius} cell {i}: {a} vs {b}"
+                );
+            }
             for i in 0..space.cells() {
                 let ci = space.coords_vec(i);
                 let mut direct = 0.0;
@@ -643,9 +699,29 @@ mod tests {
                 // `lateral` is the unit Gaussian; relax() applies w_0 once.
                 assert!(
                     (cfg.w0 * f.lateral[i] - direct).abs() < 1e-9,
-                    "{shape:?} cell {i}"
+                    "{shape:?} r {radius} cell {i}"
                 );
             }
+        }
+    }
+
+    /// A configured radius far beyond the field costs no memory: the
+    /// kernel stops where the field does.
+    #[test]
+    fn a_huge_kernel_radius_is_cut_to_the_field() {
+        let cfg = FieldConfig {
+            kernel_radius: 1 << 40,
+            ..FieldConfig::default()
+        };
+        for shape in [vec![21, 21], vec![1, 500], vec![15, 15, 15]] {
+            let space = space_of(&shape);
+            let mut f = NeuralField::new(&cfg, &space);
+            let cells = space.cells();
+            assert!(f.pad_a.len() <= 16 * cells, "{shape:?}: {}", f.pad_a.len());
+            assert!(f.row_weight.len() <= 4 * cells, "{shape:?}");
+            let u: Vec<f64> = (0..cells).map(|i| (i % 7) as f64 / 7.0).collect();
+            let out = f.relax(&u);
+            assert!(out.coords.iter().all(|c| c.is_finite()), "{shape:?}");
         }
     }
 
