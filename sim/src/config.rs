@@ -371,12 +371,12 @@ impl SimConfig {
         )?;
         check(
             "camera.width_px",
-            c.width_px >= 2 && c.width_px % 2 == 0 && c.width_px <= 4096,
+            c.width_px >= 2 && c.width_px.is_multiple_of(2) && c.width_px <= 4096,
             "must be even and in [2, 4096] (2x2 reduction)",
         )?;
         check(
             "camera.height_px",
-            c.height_px >= 2 && c.height_px % 2 == 0 && c.height_px <= 4096,
+            c.height_px >= 2 && c.height_px.is_multiple_of(2) && c.height_px <= 4096,
             "must be even and in [2, 4096] (2x2 reduction)",
         )?;
         in_range("camera.pixel_noise", c.pixel_noise, 0.0, 1.0)?;
