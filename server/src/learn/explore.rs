@@ -33,17 +33,26 @@ pub fn add_gaussian_blob(
                 .collect(),
         );
     }
-    let mut coords = vec![0usize; d];
-    for o in out.iter_mut().take(space.cells()) {
+    // Row by row along the last axis: the product over the outer axes is
+    // formed once per row, in the same order as per cell (gain, then axis
+    // 0, 1, ...), so every value is the same to the bit, and the row
+    // itself is one vectorised multiply-add.
+    let (outer, last) = profiles.split_at(d - 1);
+    let last = &last[0];
+    let mut coords = vec![0usize; d - 1];
+    let rows = space.cells() / last.len();
+    for row in out.chunks_mut(last.len()).take(rows) {
         let mut v = gain;
-        for (p, c) in profiles.iter().zip(&coords) {
+        for (p, c) in outer.iter().zip(&coords) {
             v *= p[*c];
         }
-        *o += v;
-        // Odometer step over the row-major coordinates.
-        for i in (0..d).rev() {
+        for (o, p) in row.iter_mut().zip(last) {
+            *o += v * p;
+        }
+        // Odometer step over the outer coordinates.
+        for i in (0..d - 1).rev() {
             coords[i] += 1;
-            if coords[i] < profiles[i].len() {
+            if coords[i] < outer[i].len() {
                 break;
             }
             coords[i] = 0;
