@@ -75,10 +75,11 @@ pub struct NeuralField {
     input: Vec<f64>,
     lateral: Vec<f64>,
     tmp: Vec<f64>,
-    /// The dense passes' layout and its two buffers.
+    /// The dense passes' layout and its three buffers.
     padded: PaddedGrid,
-    pad_a: Vec<f64>,
+    pad_y: Vec<f64>,
     pad_b: Vec<f64>,
+    pad_c: Vec<f64>,
     changed: Vec<usize>,
     coords: Vec<usize>,
     search: WinnerSearch,
@@ -127,8 +128,9 @@ impl NeuralField {
             input: vec![0.0; m],
             lateral: vec![0.0; m],
             tmp: vec![0.0; m],
-            pad_a: vec![0.0; padded.total],
+            pad_y: vec![0.0; padded.total],
             pad_b: vec![0.0; padded.total],
+            pad_c: vec![0.0; padded.total],
             padded,
             changed: Vec::with_capacity(m),
             coords: vec![0; space.dims()],
@@ -377,20 +379,22 @@ impl NeuralField {
     #[inline(always)]
     fn lateral_gaussian(&mut self) {
         let g = &self.padded;
-        let (a, b) = (&mut self.pad_a, &mut self.pad_b);
-        a[g.start..g.start + g.len].fill(0.0);
+        // y goes into `pad_y`, which no pass writes, so its padding stays
+        // zero without clearing; the passes alternate between the other two.
+        let (y, b, c) = (&mut self.pad_y, &mut self.pad_b, &mut self.pad_c);
         for &(cell, at) in &g.rows {
-            a[at..at + g.row_len].copy_from_slice(&self.y[cell..cell + g.row_len]);
+            y[at..at + g.row_len].copy_from_slice(&self.y[cell..cell + g.row_len]);
         }
-        for axis in 0..self.space.dims() {
-            let (src, dst) = if axis % 2 == 0 {
-                (&*a, &mut *b)
+        g.pass(y, b, 0, &self.taps);
+        for axis in 1..self.space.dims() {
+            let (src, dst) = if axis % 2 == 1 {
+                (&*b, &mut *c)
             } else {
-                (&*b, &mut *a)
+                (&*c, &mut *b)
             };
             g.pass(src, dst, axis, &self.taps);
         }
-        let out = if self.space.dims() % 2 == 1 { &*b } else { &*a };
+        let out = if self.space.dims() % 2 == 1 { &*b } else { &*c };
         for &(cell, at) in &g.rows {
             self.lateral[cell..cell + g.row_len].copy_from_slice(&out[at..at + g.row_len]);
         }
@@ -413,9 +417,6 @@ struct PaddedGrid {
     strides: Vec<usize>,
     /// The kernel's reach along each axis (its padding).
     reach: Vec<usize>,
-    /// Where the box starts in a buffer: before it lie zeros for the
-    /// farthest read of any pass (reach times stride, over the axes).
-    start: usize,
     /// The part of the box any pass needs, as contiguous blocks: the
     /// cells along all axes but the innermost, which is taken whole with
     /// its padding (every pass reads the padding of its own axis only, and
@@ -424,9 +425,6 @@ struct PaddedGrid {
     /// outermost axis in 3-D, small enough to stay in L1 across the taps.
     blocks: Vec<usize>,
     block_len: usize,
-    /// How far from `start` the blocks reach (the input buffer is zeroed
-    /// over this span before each use).
-    len: usize,
     /// A buffer's length.
     total: usize,
     /// Each contiguous run of cells along the last axis: its first cell's
@@ -481,10 +479,8 @@ impl PaddedGrid {
         PaddedGrid {
             strides,
             reach: reach.to_vec(),
-            start,
             blocks,
             block_len,
-            len,
             total: start + len + start,
             rows,
             row_len,
@@ -717,7 +713,7 @@ mod tests {
             let space = space_of(&shape);
             let mut f = NeuralField::new(&cfg, &space);
             let cells = space.cells();
-            assert!(f.pad_a.len() <= 16 * cells, "{shape:?}: {}", f.pad_a.len());
+            assert!(f.pad_y.len() <= 16 * cells, "{shape:?}: {}", f.pad_y.len());
             assert!(f.row_weight.len() <= 4 * cells, "{shape:?}");
             let u: Vec<f64> = (0..cells).map(|i| (i % 7) as f64 / 7.0).collect();
             let out = f.relax(&u);
