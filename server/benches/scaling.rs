@@ -5,7 +5,8 @@
 //! results by `cargo run --release -p topoq-sim --example scaling_plot`.
 //!
 //! Expected slopes: the state map costs O(N D) per step (distances,
-//! SM2, adaptation) plus O(N log N) for the Neural Gas ranking; the field
+//! SM2, adaptation) plus an O(N) selection of the neurons the Neural Gas
+//! still moves and a sort of those; the field
 //! input O(k M) with SM2 over the k = 4 nearest neurons; the relaxation
 //! O(M d R) per dense iteration and O(c (2R+1)^d) per sparse one, where c
 //! cells changed, for about 25 iterations.
