@@ -166,17 +166,31 @@ impl StateMap {
     /// Eq. (2): the SM1 rank activation y_s = exp(-k_s / sigma(t)), where
     /// k_s is the neuron's rank by distance (0 for the nearest).
     pub fn rank_activation(&self, x: &[f64], out: &mut Vec<f64>) {
-        let mut dist = Vec::with_capacity(self.neurons);
-        self.distances(x, &mut dist);
-        let mut order: Vec<usize> = (0..self.neurons).collect();
-        // Ties broken by index, so the ranking is deterministic.
-        order.sort_by(|a, b| dist[*a].total_cmp(&dist[*b]).then(a.cmp(b)));
         let sigma = self.sigma();
         out.clear();
         out.resize(self.neurons, 0.0);
-        for (rank, s) in order.into_iter().enumerate() {
-            out[s] = (-(rank as f64) / sigma).exp();
+        for (rank, s) in self.nearest(x, self.neurons).into_iter().enumerate() {
+            out[s] = rank_value(rank, sigma);
         }
+    }
+
+    /// The `count` neurons nearest to x, nearest first, ties broken by
+    /// index so that the ranking is deterministic: a selection of the
+    /// `count` and a sort of those, never of all N when fewer are needed.
+    fn nearest(&self, x: &[f64], count: usize) -> Vec<usize> {
+        if count == 0 {
+            return Vec::new();
+        }
+        let mut dist = Vec::with_capacity(self.neurons);
+        self.distances(x, &mut dist);
+        let mut order: Vec<usize> = (0..self.neurons).collect();
+        let by_distance = |a: &usize, b: &usize| dist[*a].total_cmp(&dist[*b]).then(a.cmp(b));
+        if count < self.neurons {
+            order.select_nth_unstable_by(count - 1, by_distance);
+            order.truncate(count);
+        }
+        order.sort_by(by_distance);
+        order
     }
 
     /// sigma(t) of eq. (2).
@@ -206,24 +220,10 @@ impl StateMap {
         // Ranks whose step eta y_s falls below 1e-12 move nothing, so only
         // the neurons before the first such rank need ranking at all: once
         // sigma has decayed that is about a dozen of N.
-        let moves = |rank: usize| eta * (-(rank as f64) / sigma).exp() >= 1e-12;
+        let moves = |rank: usize| eta * rank_value(rank, sigma) >= 1e-12;
         let ranked = (0..self.neurons).take_while(|r| moves(*r)).count();
-        if ranked == 0 {
-            self.t += 1;
-            return;
-        }
-        let mut dist = Vec::with_capacity(self.neurons);
-        self.distances(x, &mut dist);
-        let mut order: Vec<usize> = (0..self.neurons).collect();
-        // The same order as rank_activation's full sort (ties by index),
-        // for the first `ranked` places.
-        let by_distance = |a: &usize, b: &usize| dist[*a].total_cmp(&dist[*b]).then(a.cmp(b));
-        if ranked < self.neurons {
-            order.select_nth_unstable_by(ranked - 1, by_distance);
-        }
-        order[..ranked].sort_by(by_distance);
-        for (rank, &s) in order[..ranked].iter().enumerate() {
-            let g = eta * (-(rank as f64) / sigma).exp();
+        for (rank, s) in self.nearest(x, ranked).into_iter().enumerate() {
+            let g = eta * rank_value(rank, sigma);
             let row = &mut self.prototypes[s * self.dim..(s + 1) * self.dim];
             for (w, xi) in row.iter_mut().zip(x) {
                 *w += g * (xi - *w);
@@ -231,6 +231,11 @@ impl StateMap {
         }
         self.t += 1;
     }
+}
+
+/// Eq. (2)'s y^sm1 of the neuron at `rank` (0 for the nearest).
+fn rank_value(rank: usize, sigma: f64) -> f64 {
+    (-(rank as f64) / sigma).exp()
 }
 
 fn argmin(v: &[f64]) -> usize {
