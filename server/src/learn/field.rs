@@ -405,10 +405,10 @@ impl NeuralField {
 /// gets as many cells of padding after its cells as the kernel reaches
 /// along it (R, or m - 1 on a shorter axis), which also pads the next row
 /// (or slab) from before, and zeros for the farthest read of any pass lie
-/// before and after the box. A pass along any axis is then, for every tap, one axpy
-/// over each long block of the box with the tap's shift, never a short
-/// loop per row with its borders clipped: the taps that fall outside the
-/// field read zeros. The sum per cell still runs over the taps in
+/// before and after the box. A pass along any axis is then, for every tap,
+/// one axpy over each long block of the box with the tap's shift, never a
+/// short loop per row with its borders clipped: the taps that fall outside
+/// the field read zeros. The sum per cell still runs over the taps in
 /// increasing order, as the clipped passes did (a tap outside adds +0), so
 /// the result is the same to the bit.
 #[derive(Clone, Debug)]
