@@ -127,6 +127,55 @@ fn terminal_targets_do_not_bootstrap_and_truncated_ones_do() {
     }
 }
 
+/// Q(lambda): a reward at the end of an episode reaches the episode's first
+/// decision through its trace, by exactly alpha * gamma lambda * y^dmm *
+/// (TD error); with lambda = 0 the first decision only sees the bootstrap,
+/// as in eq. (7).
+#[test]
+fn lambda_carries_a_later_reward_back_to_earlier_decisions() {
+    let (x0, x1) = ([0.0, 0.0], [1.0, 1.0]);
+    for lambda in [0.0, 0.5, 1.0] {
+        let mut c = toy_config(Method::Nfq, 0);
+        c.state_map.neurons = 2;
+        c.state_map.sm2_nearest = Some(1);
+        c.motor_map.q_noise = 0.0;
+        c.qlearn.alpha = 1.0;
+        c.qlearn.gamma = 1.0;
+        c.qlearn.lambda = lambda;
+        let mut l = AnyLearner::new(c).unwrap();
+        let mut agent = AgentState::default();
+        // Place the two neurons on the two states. Every target of this
+        // episode is the flat ground level 0.5, so no Q-value moves.
+        l.step(&mut agent, &x0, None, Mode::Learn).unwrap();
+        l.step(&mut agent, &x1, Some(0.0), Mode::Learn).unwrap();
+        l.end(&mut agent, &x1, 0.0, End::Truncated).unwrap();
+        let flat = l.q_maps().unwrap().clone();
+        assert!((0..2).all(|s| flat.q_map(s).iter().all(|q| *q == 0.5)));
+
+        l.step(&mut agent, &x0, None, Mode::Learn).unwrap();
+        let s0 = agent.last_winner().unwrap();
+        let gate0 = agent.pending_gate().unwrap().to_vec();
+        l.step(&mut agent, &x1, Some(0.0), Mode::Learn).unwrap();
+        let s1 = agent.last_winner().unwrap();
+        assert_ne!(s0, s1, "the two states share a neuron");
+        l.end(&mut agent, &x1, 1.0, End::Terminated).unwrap();
+
+        // The first transition's target was 0 + max Q(x1) = 0.5: eq. (7)
+        // leaves its cells at 0.5. The second one's TD error is 1 - 0.5.
+        let q = l.q_maps().unwrap().q_map(s0);
+        for &(r, g) in &gate0 {
+            let expected = 0.5 + lambda * g * 0.5;
+            assert!(
+                (q[r] - expected).abs() < 1e-12,
+                "lambda {lambda}, cell {r}: {} vs {expected}",
+                q[r]
+            );
+        }
+        let untouched = (0..q.len()).filter(|r| !gate0.iter().any(|g| g.0 == *r));
+        assert!(untouched.into_iter().all(|r| q[r] == 0.5));
+    }
+}
+
 /// Drives a learner with a seeded stream of inputs; rewards and ends come
 /// from the stream too, so two runs see identical inputs.
 fn drive(
@@ -371,6 +420,8 @@ fn bad_configurations_are_rejected_naming_the_field() {
         ("field.beta", Box::new(|c| c.field.beta = f64::NAN)),
         ("field.k_min", Box::new(|c| c.field.k_min = 500)),
         ("qlearn.gamma", Box::new(|c| c.qlearn.gamma = 1.5)),
+        ("qlearn.lambda", Box::new(|c| c.qlearn.lambda = -0.5)),
+        ("qlearn.lambda", Box::new(|c| c.qlearn.lambda = f64::NAN)),
         (
             "state_map.scale",
             Box::new(|c| c.state_map.scale = vec![1.0; 3]),

@@ -53,12 +53,15 @@ proptest! {
     #[test]
     fn no_finite_input_puts_a_nan_in_a_map(
         seed in any::<u64>(),
+        lambda in prop::sample::select(vec![0.0, 0.9, 1.0]),
         steps in prop::collection::vec(
             (prop::collection::vec(-1e9f64..1e9, 8), -1e9f64..1e9, 0u8..4),
             1..40,
         ),
     ) {
-        let mut l = AnyLearner::new(LearnerConfig { seed, ..LearnerConfig::default() }).unwrap();
+        let mut config = LearnerConfig { seed, ..LearnerConfig::default() };
+        config.qlearn.lambda = lambda;
+        let mut l = AnyLearner::new(config).unwrap();
         let mut agent = AgentState::default();
         let mut reward = None;
         for (x, r, kind) in &steps {

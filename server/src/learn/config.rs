@@ -385,6 +385,10 @@ pub struct QLearnConfig {
     /// Learn only when the SM1 winner changed between t and t+1 (the
     /// paper's outlook, after Asada's state-action deviation problem).
     pub only_on_state_change: bool,
+    /// Q(lambda)'s trace decay: 0 is the paper's one-step eq. (7); above 0
+    /// each TD error also reaches the episode's earlier decisions,
+    /// discounted by gamma * lambda per step (`qlearn::update_traced`).
+    pub lambda: f64,
 }
 
 impl Default for QLearnConfig {
@@ -394,6 +398,7 @@ impl Default for QLearnConfig {
             gamma: 0.8,
             gate_cutoff: 1e-6,
             only_on_state_change: false,
+            lambda: 0.0,
         }
     }
 }
@@ -640,6 +645,7 @@ impl LearnerConfig {
         rate("qlearn.alpha", q.alpha)?;
         unit_interval("qlearn.gamma", q.gamma)?;
         non_negative("qlearn.gate_cutoff", q.gate_cutoff)?;
+        unit_interval("qlearn.lambda", q.lambda)?;
 
         if self.discrete.actions_per_axis == 0 {
             return Err(ConfigError::new(

@@ -16,7 +16,7 @@ use super::config::{LearnerConfig, Method};
 use super::error::{ConfigError, StepError};
 use super::motor_map::MotorMap;
 use super::nfq::{ActionModel, FieldModel, FieldTrace, Gate, TableModel};
-use super::qlearn::{self, End};
+use super::qlearn::{self, Eligibility, End};
 use super::schedule::temperature;
 use super::state_map::{StateActivity, StateMap};
 use super::suggestion::{Suggestion, Suggestions};
@@ -73,6 +73,9 @@ struct Pending {
     sm2: Vec<f64>,
     winner: usize,
     gate: Gate,
+    /// max_p y^smm_p(t): what Q(lambda)'s TD error measures against.
+    #[serde(default)]
+    value: f64,
 }
 
 /// One agent's episode state in a shared brain.
@@ -81,6 +84,9 @@ pub struct AgentState {
     pending: Option<Pending>,
     suggestions: Suggestions,
     learning: bool,
+    /// Q(lambda)'s traces over this episode (empty when lambda = 0).
+    #[serde(default)]
+    eligibility: Eligibility,
     /// The SM1 winner of the latest decision: a usize per step is cheap
     /// enough to keep for everyone, and a dashboard highlights it.
     #[serde(skip)]
@@ -99,6 +105,7 @@ impl AgentState {
     pub fn abandon(&mut self) {
         self.pending = None;
         self.learning = false;
+        self.eligibility.clear();
     }
 
     /// Number of suggestions still active.
@@ -234,6 +241,7 @@ fn count_episode(counters: &mut Counters, agent: &mut AgentState) {
         counters.learning_episodes += 1;
     }
     agent.learning = false;
+    agent.eligibility.clear();
 }
 
 /// A learner on the state map: nf-Q with [`FieldModel`], the discrete
@@ -288,12 +296,31 @@ impl<M: ActionModel> Tabular<M> {
             .fold(f64::NEG_INFINITY, f64::max)
     }
 
-    /// Steps 14 and 15: eq. (6) for x(t) and eq. (7) over the gate.
-    fn learn(&mut self, p: Pending, reward: f64, next: Option<(f64, usize)>) {
+    /// Steps 14 and 15: eq. (6) for x(t) and eq. (7) over the gate, with
+    /// Q(lambda)'s traces first when lambda > 0.
+    fn learn(
+        &mut self,
+        p: Pending,
+        elig: &mut Eligibility,
+        reward: f64,
+        next: Option<(f64, usize)>,
+    ) {
         let q = &self.config.qlearn;
         let target = qlearn::target(reward, q.gamma, next.map(|(v, _)| v));
         let unchanged = next.is_some_and(|(_, w)| w == p.winner);
         if !(q.only_on_state_change && unchanged) {
+            if q.lambda > 0.0 {
+                qlearn::update_traced(
+                    self.model.maps_mut(),
+                    elig,
+                    &p.sm2,
+                    &p.gate,
+                    target - p.value,
+                    q.gamma * q.lambda,
+                    q.alpha,
+                    q.gate_cutoff,
+                );
+            }
             qlearn::update(
                 self.model.maps_mut(),
                 &p.sm2,
@@ -322,11 +349,13 @@ impl<M: ActionModel> Learner for Tabular<M> {
     ) -> Result<Decision, StepError> {
         check_step(sensors, reward, self.config.sensor_dim)?;
         self.perceive(sensors);
-        if let Some(p) = agent.pending.take() {
-            if let Some(r) = reward {
+        match (agent.pending.take(), reward) {
+            (Some(p), Some(r)) => {
                 let next = (self.max_value(), self.activity.winner);
-                self.learn(p, r, Some(next));
+                self.learn(p, &mut agent.eligibility, r, Some(next));
             }
+            // A new episode: nothing before it takes credit.
+            _ => agent.eligibility.clear(),
         }
         let t = match mode {
             Mode::Learn => self.temperature(),
@@ -349,6 +378,7 @@ impl<M: ActionModel> Learner for Tabular<M> {
                 sm2: self.activity.sm2.clone(),
                 winner: self.activity.winner,
                 gate,
+                value: self.max_value(),
             });
         }
         Ok(decision)
@@ -370,7 +400,7 @@ impl<M: ActionModel> Learner for Tabular<M> {
                     Some((self.max_value(), self.activity.winner))
                 }
             };
-            self.learn(p, reward, next);
+            self.learn(p, &mut agent.eligibility, reward, next);
         }
         count_episode(&mut self.counters, agent);
         Ok(())

@@ -47,6 +47,12 @@ impl MotorMap {
         &mut self.q[s * self.cells..(s + 1) * self.cells]
     }
 
+    /// Every Q-value, row-major `neurons x cells`: the traces of Q(lambda)
+    /// index them flat.
+    pub(crate) fn q_all_mut(&mut self) -> &mut [f64] {
+        &mut self.q
+    }
+
     /// Eq. (4): y^smm_r = sum_s q_s[r] * y^sm2_s. Neurons with zero weight
     /// (the k-nearest option, or a one-hot SM2) cost nothing.
     pub fn field_input(&self, sm2: &[f64], out: &mut Vec<f64>) {

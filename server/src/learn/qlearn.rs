@@ -2,6 +2,8 @@
 //! paper's algorithm): learning is spread over the winner blob's cells and
 //! over the state neurons that share responsibility for the input.
 
+use serde::{Deserialize, Serialize};
+
 use super::motor_map::MotorMap;
 
 /// How an episode ended, which decides whether the target bootstraps.
@@ -53,6 +55,120 @@ pub fn update(
     changed
 }
 
+/// The Q-values of one agent's episode that still take credit for later
+/// rewards: Q(lambda) traces over the same gates as eq. (7).
+///
+/// The paper's update is one-step, so a reward reaches a decision only
+/// through the bootstrapped max of the next Q-map, one step per visit;
+/// docking's +1 then has to climb back through every state of the approach
+/// one episode at a time. The paper names TD(lambda) as the way to learn
+/// such values ([9], [10]); a trace lets each TD error reach the decisions
+/// before it, discounted by gamma * lambda per step. With lambda = 0 the
+/// learner never builds one and the update is exactly eq. (7).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Eligibility {
+    /// (index into the Q array `s * cells + r`, trace e), sorted by index.
+    traces: Vec<(usize, f64)>,
+    #[serde(skip)]
+    current: Vec<(usize, f64)>,
+    #[serde(skip)]
+    merged: Vec<(usize, f64)>,
+}
+
+impl Eligibility {
+    /// Forgets every trace: the episode ended.
+    pub fn clear(&mut self) {
+        self.traces.clear();
+    }
+
+    /// The number of traced Q-values.
+    pub fn len(&self) -> usize {
+        self.traces.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.traces.is_empty()
+    }
+}
+
+/// Naive Q(lambda) on top of eq. (7): every Q-value traced by the
+/// episode's earlier transitions moves by alpha * gamma lambda * e * delta,
+/// where delta = target - max_p y^smm_p(t) is this transition's TD error
+/// (target as in eq. 7). Then the traces decay by `decay` = gamma * lambda
+/// and this transition's gate products y^dmm_r y^sm2_s replace smaller ones
+/// (replacing traces: a robot that stays put does not pile up credit);
+/// traces below `cutoff` are dropped. The caller applies eq. (7) itself to
+/// this transition's gate. Traces are not cut after exploratory actions
+/// (Watkins' variant): measured on docking, cutting them learned less.
+/// Returns the number of Q-values the traces changed.
+#[allow(clippy::too_many_arguments)]
+pub fn update_traced(
+    maps: &mut MotorMap,
+    elig: &mut Eligibility,
+    sm2: &[f64],
+    gate: &[(usize, f64)],
+    delta: f64,
+    decay: f64,
+    alpha: f64,
+    cutoff: f64,
+) -> usize {
+    let cells = maps.cells();
+    let q = maps.q_all_mut();
+    let step = alpha * decay * delta;
+    for &(i, e) in &elig.traces {
+        q[i] += step * e;
+    }
+    let changed = elig.traces.len();
+
+    let current = &mut elig.current;
+    current.clear();
+    for (s, &ys) in sm2.iter().enumerate() {
+        if ys == 0.0 {
+            continue;
+        }
+        for &(r, yr) in gate {
+            let g = yr * ys;
+            if g >= cutoff {
+                current.push((s * cells + r, g));
+            }
+        }
+    }
+    current.sort_unstable_by_key(|&(i, _)| i);
+
+    // Merge the decayed old traces with the current gate, both sorted.
+    let merged = &mut elig.merged;
+    merged.clear();
+    let (old, cur) = (&elig.traces, &*current);
+    let (mut a, mut b) = (0, 0);
+    while a < old.len() || b < cur.len() {
+        let next = match (old.get(a), cur.get(b)) {
+            (Some(&(i, e)), Some(&(j, g))) if i == j => {
+                a += 1;
+                b += 1;
+                (i, (e * decay).max(g))
+            }
+            (Some(&(i, e)), Some(&(j, _))) if i < j => {
+                a += 1;
+                (i, e * decay)
+            }
+            (Some(&(i, e)), None) => {
+                a += 1;
+                (i, e * decay)
+            }
+            (_, Some(&(j, g))) => {
+                b += 1;
+                (j, g)
+            }
+            (None, None) => unreachable!("the loop runs while one side has entries"),
+        };
+        if next.1 >= cutoff {
+            merged.push(next);
+        }
+    }
+    std::mem::swap(&mut elig.traces, merged);
+    changed
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -64,6 +180,93 @@ mod tests {
     fn terminal_target_has_no_bootstrap() {
         assert_eq!(target(1.0, 0.9, None), 1.0);
         assert!((target(0.1, 0.9, Some(0.5)) - 0.55).abs() < 1e-12);
+    }
+
+    fn flat_maps() -> MotorMap {
+        let cfg = MotorMapConfig {
+            q0: 0.5,
+            q_noise: 0.0,
+        };
+        MotorMap::new(&cfg, 2, 3, &mut ChaCha8Rng::seed_from_u64(0))
+    }
+
+    #[test]
+    fn traces_carry_a_td_error_back_one_discount_per_step() {
+        let mut mm = flat_maps();
+        let mut e = Eligibility::default();
+        let (decay, alpha) = (0.72, 0.5);
+        // The first transition has no earlier ones: nothing moves.
+        let n = update_traced(
+            &mut mm,
+            &mut e,
+            &[1.0, 0.0],
+            &[(0, 1.0), (1, 0.5)],
+            0.3,
+            decay,
+            alpha,
+            1e-6,
+        );
+        assert_eq!((n, e.len()), (0, 2));
+        assert_eq!(mm, flat_maps());
+        // The second one's TD error reaches the first one's gate.
+        let n = update_traced(
+            &mut mm,
+            &mut e,
+            &[0.0, 1.0],
+            &[(2, 1.0)],
+            0.4,
+            decay,
+            alpha,
+            1e-6,
+        );
+        assert_eq!((n, e.len()), (2, 3));
+        let q0 = mm.q_map(0);
+        assert!((q0[0] - (0.5 + alpha * decay * 1.0 * 0.4)).abs() < 1e-12);
+        assert!((q0[1] - (0.5 + alpha * decay * 0.5 * 0.4)).abs() < 1e-12);
+        assert_eq!(q0[2], 0.5);
+        assert_eq!(mm.q_map(1), flat_maps().q_map(1));
+        // A third: the first gate is two steps back now.
+        let before = mm.q_map(0)[0];
+        update_traced(
+            &mut mm,
+            &mut e,
+            &[0.0, 1.0],
+            &[(2, 1.0)],
+            1.0,
+            decay,
+            alpha,
+            1e-6,
+        );
+        let moved = mm.q_map(0)[0] - before;
+        assert!((moved - alpha * decay * decay).abs() < 1e-12, "{moved}");
+    }
+
+    #[test]
+    fn replacing_traces_do_not_pile_up_and_small_ones_go() {
+        let mut mm = flat_maps();
+        let mut e = Eligibility::default();
+        for _ in 0..10 {
+            update_traced(
+                &mut mm,
+                &mut e,
+                &[1.0, 0.0],
+                &[(0, 0.8)],
+                0.0,
+                0.9,
+                0.5,
+                0.1,
+            );
+        }
+        // Ten visits of one cell leave one trace of 0.8, not a sum.
+        update_traced(&mut mm, &mut e, &[0.0, 1.0], &[], 1.0, 0.9, 0.5, 0.1);
+        assert!((mm.q_map(0)[0] - (0.5 + 0.5 * 0.9 * 0.8)).abs() < 1e-12);
+        // 0.8 * 0.9^k falls below the cutoff 0.1 after k = 20 decays.
+        for _ in 0..18 {
+            update_traced(&mut mm, &mut e, &[0.0, 1.0], &[], 0.0, 0.9, 0.5, 0.1);
+        }
+        assert_eq!(e.len(), 1);
+        update_traced(&mut mm, &mut e, &[0.0, 1.0], &[], 0.0, 0.9, 0.5, 0.1);
+        assert!(e.is_empty());
     }
 
     #[test]
