@@ -389,16 +389,22 @@ pub struct QLearnConfig {
     /// each TD error also reaches the episode's earlier decisions,
     /// discounted by gamma * lambda per step (`qlearn::update_traced`).
     pub lambda: f64,
+    /// Q(lambda) traces below this are dropped. A trace e moves a Q-value
+    /// by at most alpha * e times the TD error, so at 1e-3 what is dropped
+    /// is far below the Q noise, and a robot's trace stays a few steps long
+    /// instead of the 40 it would take to fall to the gate cutoff.
+    pub trace_cutoff: f64,
 }
 
 impl Default for QLearnConfig {
     fn default() -> Self {
         QLearnConfig {
-            alpha: 0.3,
+            alpha: 0.5,
             gamma: 0.8,
             gate_cutoff: 1e-6,
             only_on_state_change: false,
-            lambda: 0.0,
+            lambda: 0.9,
+            trace_cutoff: 1e-3,
         }
     }
 }
@@ -646,6 +652,7 @@ impl LearnerConfig {
         unit_interval("qlearn.gamma", q.gamma)?;
         non_negative("qlearn.gate_cutoff", q.gate_cutoff)?;
         unit_interval("qlearn.lambda", q.lambda)?;
+        non_negative("qlearn.trace_cutoff", q.trace_cutoff)?;
 
         if self.discrete.actions_per_axis == 0 {
             return Err(ConfigError::new(

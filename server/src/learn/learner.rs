@@ -318,7 +318,7 @@ impl<M: ActionModel> Tabular<M> {
                     target - p.value,
                     q.gamma * q.lambda,
                     q.alpha,
-                    q.gate_cutoff,
+                    q.trace_cutoff.max(q.gate_cutoff),
                 );
             }
             qlearn::update(

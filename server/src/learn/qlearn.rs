@@ -65,14 +65,23 @@ pub fn update(
 /// such values ([9], [10]); a trace lets each TD error reach the decisions
 /// before it, discounted by gamma * lambda per step. With lambda = 0 the
 /// learner never builds one and the update is exactly eq. (7).
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct Eligibility {
     /// (index into the Q array `s * cells + r`, trace e), sorted by index.
     traces: Vec<(usize, f64)>,
+    /// Scratch: this transition's gate, and the buffer the next merge
+    /// writes into, kept so that a step allocates nothing.
     #[serde(skip)]
     current: Vec<(usize, f64)>,
     #[serde(skip)]
-    merged: Vec<(usize, f64)>,
+    spare: Vec<(usize, f64)>,
+}
+
+/// Equal when the traces are; the scratch buffers are not state.
+impl PartialEq for Eligibility {
+    fn eq(&self, other: &Self) -> bool {
+        self.traces == other.traces
+    }
 }
 
 impl Eligibility {
@@ -115,57 +124,54 @@ pub fn update_traced(
     let cells = maps.cells();
     let q = maps.q_all_mut();
     let step = alpha * decay * delta;
-    for &(i, e) in &elig.traces {
-        q[i] += step * e;
-    }
     let changed = elig.traces.len();
 
-    let current = &mut elig.current;
-    current.clear();
+    // This transition's gate products, in index order (neurons ascending,
+    // then the gate's cells sorted).
+    let fresh = &mut elig.current;
+    fresh.clear();
     for (s, &ys) in sm2.iter().enumerate() {
         if ys == 0.0 {
             continue;
         }
+        let start = fresh.len();
         for &(r, yr) in gate {
             let g = yr * ys;
             if g >= cutoff {
-                current.push((s * cells + r, g));
+                fresh.push((s * cells + r, g));
             }
         }
+        fresh[start..].sort_unstable_by_key(|t| t.0);
     }
-    current.sort_unstable_by_key(|&(i, _)| i);
 
-    // Merge the decayed old traces with the current gate, both sorted.
-    let merged = &mut elig.merged;
+    // One pass over the old traces, both lists sorted: the update, the
+    // decay, the merge with this gate (replacing: the larger trace stays),
+    // and dropping what fell below the cutoff.
+    let old = std::mem::replace(&mut elig.traces, std::mem::take(&mut elig.spare));
+    let merged = &mut elig.traces;
     merged.clear();
-    let (old, cur) = (&elig.traces, &*current);
-    let (mut a, mut b) = (0, 0);
-    while a < old.len() || b < cur.len() {
-        let next = match (old.get(a), cur.get(b)) {
-            (Some(&(i, e)), Some(&(j, g))) if i == j => {
-                a += 1;
-                b += 1;
-                (i, (e * decay).max(g))
+    merged.reserve(old.len() + fresh.len());
+    let mut new = fresh.iter().copied().peekable();
+    for (i, e) in old.iter().copied() {
+        q[i] += step * e;
+        let mut e = e * decay;
+        while let Some(&(j, g)) = new.peek() {
+            if j > i {
+                break;
             }
-            (Some(&(i, e)), Some(&(j, _))) if i < j => {
-                a += 1;
-                (i, e * decay)
+            new.next();
+            if j == i {
+                e = e.max(g);
+            } else {
+                merged.push((j, g));
             }
-            (Some(&(i, e)), None) => {
-                a += 1;
-                (i, e * decay)
-            }
-            (_, Some(&(j, g))) => {
-                b += 1;
-                (j, g)
-            }
-            (None, None) => unreachable!("the loop runs while one side has entries"),
-        };
-        if next.1 >= cutoff {
-            merged.push(next);
+        }
+        if e >= cutoff {
+            merged.push((i, e));
         }
     }
-    std::mem::swap(&mut elig.traces, merged);
+    merged.extend(new);
+    elig.spare = old;
     changed
 }
 
@@ -173,7 +179,7 @@ pub fn update_traced(
 mod tests {
     use super::*;
     use crate::learn::config::MotorMapConfig;
-    use rand::SeedableRng;
+    use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
     #[test]
@@ -267,6 +273,63 @@ mod tests {
         assert_eq!(e.len(), 1);
         update_traced(&mut mm, &mut e, &[0.0, 1.0], &[], 0.0, 0.9, 0.5, 0.1);
         assert!(e.is_empty());
+    }
+
+    /// The sparse, sorted traces against a dense reference that keeps one
+    /// trace per Q-value: bit-identical Q-values over random transitions.
+    #[test]
+    fn sparse_traces_equal_a_dense_reference() {
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let (neurons, cells, decay, alpha, cutoff) = (3, 9, 0.6, 0.5, 0.05);
+        let cfg = MotorMapConfig::default();
+        let mut mm = MotorMap::new(&cfg, neurons, cells, &mut rng);
+        let mut dense_q = mm.clone();
+        let mut dense_e = vec![0.0; neurons * cells];
+        let mut e = Eligibility::default();
+        for _ in 0..200 {
+            let sm2: Vec<f64> = (0..neurons)
+                .map(|_| {
+                    if rng.random_bool(0.6) {
+                        rng.random_range(0.0..1.0)
+                    } else {
+                        0.0
+                    }
+                })
+                .collect();
+            let mut gate: Vec<(usize, f64)> = Vec::new();
+            for r in 0..cells {
+                if rng.random_bool(0.3) {
+                    gate.push((r, rng.random_range(0.0..1.0)));
+                }
+            }
+            gate.reverse();
+            let delta = rng.random_range(-1.0..1.0);
+            update_traced(&mut mm, &mut e, &sm2, &gate, delta, decay, alpha, cutoff);
+
+            let step = alpha * decay * delta;
+            let q = dense_q.q_all_mut();
+            for (i, t) in dense_e.iter_mut().enumerate() {
+                if *t != 0.0 {
+                    q[i] += step * *t;
+                    *t *= decay;
+                }
+            }
+            for (s, &ys) in sm2.iter().enumerate() {
+                for &(r, yr) in &gate {
+                    let g = yr * ys;
+                    if ys != 0.0 && g >= cutoff {
+                        let t = &mut dense_e[s * cells + r];
+                        *t = t.max(g);
+                    }
+                }
+            }
+            dense_e
+                .iter_mut()
+                .filter(|t| **t < cutoff)
+                .for_each(|t| *t = 0.0);
+            assert_eq!(mm, dense_q);
+            assert_eq!(e.len(), dense_e.iter().filter(|t| **t != 0.0).count());
+        }
     }
 
     #[test]
