@@ -63,10 +63,12 @@ pub struct AxisConfig {
 /// The whole learner. The defaults are the docking task's: 8 sensors and a
 /// 21 x 21 steering x speed field. A document that leaves the field
 /// constants out, in part or whole, gets those of its field's dimension
-/// ([`FieldConfig::for_dims`]), not the 2-D ones (`"field": null` counts
-/// as left out). The section is read as a JSON object first, so a key
-/// repeated inside it keeps its last value, where other sections refuse
-/// it.
+/// ([`FieldConfig::for_dims`]), not the 2-D ones; one that gives only part
+/// of `state_map` keeps the other keys of this default, the docking
+/// sensors' distance weights among them, not the bare struct's (`null`
+/// counts as left out for both). Those two sections are read as JSON
+/// objects first, so a key repeated inside them keeps its last value,
+/// where other sections refuse it.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct LearnerConfig {
     pub method: Method,
@@ -82,9 +84,9 @@ pub struct LearnerConfig {
     pub discrete: DiscreteConfig,
 }
 
-/// [`LearnerConfig`] as a document holds it: the field section stays raw
-/// until the axes are known, so that its missing keys can come from the
-/// defaults of the field's dimension.
+/// [`LearnerConfig`] as a document holds it: the field and state map
+/// sections stay raw, so that their missing keys can come from the
+/// defaults of the field's dimension and of the docking task.
 #[derive(Deserialize)]
 #[serde(default, deny_unknown_fields)]
 struct LearnerDocument {
@@ -92,7 +94,7 @@ struct LearnerDocument {
     seed: u64,
     sensor_dim: usize,
     axes: Vec<AxisConfig>,
-    state_map: StateMapConfig,
+    state_map: Option<serde_json::Map<String, serde_json::Value>>,
     motor_map: MotorMapConfig,
     explore: ExploreConfig,
     field: Option<serde_json::Map<String, serde_json::Value>>,
@@ -108,7 +110,7 @@ impl Default for LearnerDocument {
             seed: c.seed,
             sensor_dim: c.sensor_dim,
             axes: c.axes,
-            state_map: c.state_map,
+            state_map: None,
             motor_map: c.motor_map,
             explore: c.explore,
             field: None,
@@ -122,26 +124,20 @@ impl<'de> Deserialize<'de> for LearnerConfig {
     fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
         use serde::de::Error;
         let doc = LearnerDocument::deserialize(d)?;
-        let base = FieldConfig::for_dims(doc.axes.len());
-        let field = match doc.field {
-            None => base,
-            Some(given) => {
-                let serde_json::Value::Object(mut merged) =
-                    serde_json::to_value(&base).map_err(D::Error::custom)?
-                else {
-                    unreachable!("FieldConfig serialises to an object");
-                };
-                merged.extend(given);
-                serde_json::from_value(serde_json::Value::Object(merged))
-                    .map_err(|e| D::Error::custom(format!("field: {e}")))?
-            }
-        };
+        let field = overlay(FieldConfig::for_dims(doc.axes.len()), doc.field, "field")
+            .map_err(D::Error::custom)?;
+        let state_map = overlay(
+            LearnerConfig::default().state_map,
+            doc.state_map,
+            "state_map",
+        )
+        .map_err(D::Error::custom)?;
         Ok(LearnerConfig {
             method: doc.method,
             seed: doc.seed,
             sensor_dim: doc.sensor_dim,
             axes: doc.axes,
-            state_map: doc.state_map,
+            state_map,
             motor_map: doc.motor_map,
             explore: doc.explore,
             field,
@@ -149,6 +145,25 @@ impl<'de> Deserialize<'de> for LearnerConfig {
             discrete: doc.discrete,
         })
     }
+}
+
+/// The keys a document gives for one section laid over `base`, so that a
+/// partial section keeps `base`'s values for the keys it leaves out.
+/// Unknown keys are still refused by the section's own type.
+fn overlay<T: Serialize + serde::de::DeserializeOwned>(
+    base: T,
+    given: Option<serde_json::Map<String, serde_json::Value>>,
+    section: &str,
+) -> Result<T, String> {
+    let Some(given) = given else {
+        return Ok(base);
+    };
+    let mut merged = match serde_json::to_value(&base) {
+        Ok(serde_json::Value::Object(m)) => m,
+        _ => unreachable!("config sections serialise to objects"),
+    };
+    merged.extend(given);
+    serde_json::from_value(serde_json::Value::Object(merged)).map_err(|e| format!("{section}: {e}"))
 }
 
 impl Default for LearnerConfig {
@@ -698,6 +713,28 @@ mod tests {
         assert_eq!(err.field, "state_map.scale");
         c.state_map.scale.clear();
         c.validate().unwrap();
+    }
+
+    /// A partial state map section keeps the docking weights (the README's
+    /// own example gives only `neurons`); an explicit `scale` replaces them.
+    #[test]
+    fn a_partial_state_map_keeps_the_docking_weights() {
+        let docking = LearnerConfig::default().state_map;
+        let c: LearnerConfig = serde_json::from_str(r#"{"state_map": {"neurons": 64}}"#).unwrap();
+        assert_eq!(c.state_map.neurons, 64);
+        assert_eq!(c.state_map.scale, docking.scale);
+        assert_eq!(c.state_map.sm2_nearest, docking.sm2_nearest);
+        let c: LearnerConfig = serde_json::from_str(r#"{"state_map": {"scale": []}}"#).unwrap();
+        assert!(c.state_map.scale.is_empty());
+        let c: LearnerConfig = serde_json::from_str(r#"{"state_map": null}"#).unwrap();
+        assert_eq!(c.state_map, docking);
+        let err = serde_json::from_str::<LearnerConfig>(r#"{"state_map": {"nuerons": 64}}"#)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("state_map") && err.contains("nuerons"),
+            "{err}"
+        );
     }
 
     fn axes_json(n: usize) -> String {
