@@ -61,9 +61,11 @@ pub fn update(
 /// The paper's update is one-step, so a reward reaches a decision only
 /// through the bootstrapped max of the next Q-map, one step per visit;
 /// docking's +1 then has to climb back through every state of the approach
-/// one episode at a time. The paper names TD(lambda) as the way to learn
-/// such values ([9], [10]); a trace lets each TD error reach the decisions
-/// before it, discounted by gamma * lambda per step. With lambda = 0 the
+/// one episode at a time. The paper's introduction names Sutton's
+/// TD(lambda) [9] beside Watkins' Q-learning [11] and asks of a function
+/// approximator that it support TD(lambda) updates [10]; a trace lets each
+/// TD error reach the decisions before it, discounted by gamma * lambda
+/// per step. With lambda = 0 the
 /// learner never builds one and the update is exactly eq. (7).
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct Eligibility {
