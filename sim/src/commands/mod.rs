@@ -31,6 +31,18 @@ pub struct DaemonArgs {
     pub brain: String,
 }
 
+/// Which update rule a run used, for its printed summary: the figures
+/// read differently against the paper's with its one-step rule or with
+/// our Q(lambda) default.
+pub fn update_rule(q: &topoq_server::learn::config::QLearnConfig) -> String {
+    let rule = if q.lambda > 0.0 {
+        format!("Q(lambda), lambda {}", q.lambda)
+    } else {
+        "the paper's one-step eq. (7)".to_string()
+    };
+    format!("learning: {rule}, alpha {}, gamma {}", q.alpha, q.gamma)
+}
+
 /// Loads an experiment configuration file (JSON: `{"learner": {...},
 /// "sim": {...}}`, both partial), or the defaults. Both halves are
 /// validated here, so a bad file fails before any work starts.

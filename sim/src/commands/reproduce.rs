@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use clap::Args;
-use topoq_server::learn::config::Method;
+use topoq_server::learn::config::{Method, QLearnConfig};
 
 use crate::experiment::{train_run, ExperimentConfig, RunResult};
 use crate::report::{fig8, fig9, mean_curves, summarise, Summary};
@@ -63,7 +63,7 @@ pub fn run(args: ReproduceArgs) -> anyhow::Result<()> {
         out.join("summary.json"),
         serde_json::to_string_pretty(&summary)?,
     )?;
-    print_report(&summary, &results, seconds);
+    print_report(&summary, &results, seconds, &cfg.learner.qlearn);
     for f in [
         "fig8.csv",
         "fig8.png",
@@ -120,12 +120,13 @@ fn run_all(
 
 /// The results as a markdown table, then the paper's qualitative claims
 /// with what this run shows.
-fn print_report(s: &Summary, results: &[(String, Vec<RunResult>)], seconds: f64) {
+fn print_report(s: &Summary, results: &[(String, Vec<RunResult>)], seconds: f64, q: &QLearnConfig) {
     println!();
     println!(
         "{} runs x {} trials per method, {seconds:.1} s",
         s.runs, s.trials
     );
+    println!("{}", super::update_rule(q));
     println!();
     println!("| method | success random | A | B | C | mean steps (random) | trials to 80 % | mean return, first 30 |");
     println!("|---|---|---|---|---|---|---|---|");

@@ -16,7 +16,7 @@ use std::path::PathBuf;
 
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use topoq_server::learn::config::Method;
+use topoq_server::learn::config::{Method, QLearnConfig};
 use topoq_server::learn::learner::Mode;
 
 use crate::experiment::{
@@ -98,7 +98,7 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
             result
         }
     };
-    print_summary(args.method, &result, &out);
+    print_summary(args.method, &cfg.learner.qlearn, &result, &out);
     Ok(())
 }
 
@@ -198,7 +198,7 @@ fn trajectories_png<P: Policy + ?Sized>(
     Ok(())
 }
 
-fn print_summary(method: Method, r: &RunResult, out: &std::path::Path) {
+fn print_summary(method: Method, q: &QLearnConfig, r: &RunResult, out: &std::path::Path) {
     let n = r.trials.len();
     let last = &r.trials[n.saturating_sub(50)..];
     let rate = last.iter().filter(|e| e.docked).count() as f64 / last.len().max(1) as f64;
@@ -210,6 +210,9 @@ fn print_summary(method: Method, r: &RunResult, out: &std::path::Path) {
     };
     println!();
     println!("method {}, seed {}, {} trials", method.as_str(), r.seed, n);
+    if method != Method::Random {
+        println!("{}", super::update_rule(q));
+    }
     println!("| what                   | success | steps |");
     println!("|------------------------|---------|-------|");
     println!(
