@@ -129,42 +129,53 @@ fn terminal_targets_do_not_bootstrap_and_truncated_ones_do() {
 
 /// Q(lambda): a reward at the end of an episode reaches the episode's first
 /// decision through its trace, by exactly alpha * gamma lambda * y^dmm *
-/// (TD error); with lambda = 0 the first decision only sees the bootstrap,
-/// as in eq. (7).
+/// (TD error), where the TD error is measured against max Q at the later
+/// state; with lambda = 0 the first decision only sees the bootstrap, as in
+/// eq. (7).
 #[test]
 fn lambda_carries_a_later_reward_back_to_earlier_decisions() {
     let (x0, x1) = ([0.0, 0.0], [1.0, 1.0]);
+    let (q0, alpha, gamma) = (0.3, 0.5, 0.8);
+    // The reward that makes every target of the warm-up the ground level.
+    let level = q0 - gamma * q0;
     for lambda in [0.0, 0.5, 1.0] {
         let mut c = toy_config(Method::Nfq, 0);
         c.state_map.neurons = 2;
         c.state_map.sm2_nearest = Some(1);
+        c.motor_map.q0 = q0;
         c.motor_map.q_noise = 0.0;
-        c.qlearn.alpha = 1.0;
-        c.qlearn.gamma = 1.0;
+        c.qlearn.alpha = alpha;
+        c.qlearn.gamma = gamma;
         c.qlearn.lambda = lambda;
         let mut l = AnyLearner::new(c).unwrap();
         let mut agent = AgentState::default();
         // Place the two neurons on the two states. Every target of this
-        // episode is the flat ground level 0.5, so no Q-value moves.
+        // episode is the flat ground level, so no Q-value moves (beyond
+        // rounding).
         l.step(&mut agent, &x0, None, Mode::Learn).unwrap();
-        l.step(&mut agent, &x1, Some(0.0), Mode::Learn).unwrap();
-        l.end(&mut agent, &x1, 0.0, End::Truncated).unwrap();
+        l.step(&mut agent, &x1, Some(level), Mode::Learn).unwrap();
+        l.end(&mut agent, &x1, level, End::Truncated).unwrap();
         let flat = l.q_maps().unwrap().clone();
-        assert!((0..2).all(|s| flat.q_map(s).iter().all(|q| *q == 0.5)));
+        assert!((0..2).all(|s| flat.q_map(s).iter().all(|q| (q - q0).abs() < 1e-12)));
 
         l.step(&mut agent, &x0, None, Mode::Learn).unwrap();
         let s0 = agent.last_winner().unwrap();
         let gate0 = agent.pending_gate().unwrap().to_vec();
-        l.step(&mut agent, &x1, Some(0.0), Mode::Learn).unwrap();
+        l.step(&mut agent, &x1, Some(level), Mode::Learn).unwrap();
         let s1 = agent.last_winner().unwrap();
         assert_ne!(s0, s1, "the two states share a neuron");
+        assert_eq!(agent.traced_values() > 0, lambda > 0.0);
         l.end(&mut agent, &x1, 1.0, End::Terminated).unwrap();
+        assert_eq!(
+            agent.traced_values(),
+            0,
+            "the episode's end clears the trace"
+        );
 
-        // The first transition's target was 0 + max Q(x1) = 0.5: eq. (7)
-        // leaves its cells at 0.5. The second one's TD error is 1 - 0.5.
+        // The second transition's TD error is 1 - max Q(x1) = 1 - q0.
         let q = l.q_maps().unwrap().q_map(s0);
         for &(r, g) in &gate0 {
-            let expected = 0.5 + lambda * g * 0.5;
+            let expected = q0 + alpha * gamma * lambda * g * (1.0 - q0);
             assert!(
                 (q[r] - expected).abs() < 1e-12,
                 "lambda {lambda}, cell {r}: {} vs {expected}",
@@ -172,8 +183,65 @@ fn lambda_carries_a_later_reward_back_to_earlier_decisions() {
             );
         }
         let untouched = (0..q.len()).filter(|r| !gate0.iter().any(|g| g.0 == *r));
-        assert!(untouched.into_iter().all(|r| q[r] == 0.5));
+        assert!(untouched.into_iter().all(|r| q[r] == flat.q_map(s0)[r]));
     }
+}
+
+/// A trace never outlives its episode: ends, abandoning, a new episode
+/// (reward None) and greedy steps all start the next one untraced.
+#[test]
+fn traces_end_with_their_episode() {
+    let mut l = AnyLearner::new(toy_config(Method::Nfq, 5)).unwrap();
+    let mut agent = AgentState::default();
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let mut x = || [rng.random_range(0.0..1.0), rng.random_range(0.0..1.0)];
+    let mut traced = |l: &mut AnyLearner, agent: &mut AgentState| {
+        l.step(agent, &x(), None, Mode::Learn).unwrap();
+        for _ in 0..3 {
+            l.step(agent, &x(), Some(0.1), Mode::Learn).unwrap();
+        }
+        assert!(agent.traced_values() > 0);
+    };
+    for end in [End::Terminated, End::Truncated] {
+        traced(&mut l, &mut agent);
+        l.end(&mut agent, &[0.5, 0.5], 1.0, end).unwrap();
+        assert_eq!(agent.traced_values(), 0, "{end:?}");
+    }
+    traced(&mut l, &mut agent);
+    agent.abandon();
+    assert_eq!(agent.traced_values(), 0, "abandon");
+    traced(&mut l, &mut agent);
+    l.step(&mut agent, &[0.5, 0.5], None, Mode::Learn).unwrap();
+    assert_eq!(agent.traced_values(), 0, "a new episode");
+    traced(&mut l, &mut agent);
+    l.step(&mut agent, &[0.5, 0.5], Some(0.1), Mode::Greedy)
+        .unwrap();
+    l.step(&mut agent, &[0.5, 0.5], None, Mode::Greedy).unwrap();
+    assert_eq!(agent.traced_values(), 0, "greedy steps");
+}
+
+/// A version-1 document (saved before Q(lambda)) resumes with the one-step
+/// rule it learned with, not with today's default.
+#[test]
+fn documents_from_before_the_traces_resume_with_the_one_step_rule() {
+    let l = AnyLearner::new(LearnerConfig::default()).unwrap();
+    let mut v: serde_json::Value = serde_json::from_slice(&to_document(&l)).unwrap();
+    v["version"] = 1.into();
+    let q = v["learner"]["nfq"]["config"]["qlearn"]
+        .as_object_mut()
+        .unwrap();
+    q.remove("lambda");
+    q.remove("trace_cutoff");
+    let old = from_document(&serde_json::to_vec(&v).unwrap()).unwrap();
+    assert_eq!(old.config().qlearn.lambda, 0.0);
+    assert_eq!(
+        to_document(&old),
+        to_document(&{
+            let mut c = LearnerConfig::default();
+            c.qlearn.lambda = 0.0;
+            AnyLearner::new(c).unwrap()
+        })
+    );
 }
 
 /// Drives a learner with a seeded stream of inputs; rewards and ends come
@@ -422,6 +490,19 @@ fn bad_configurations_are_rejected_naming_the_field() {
         ("qlearn.gamma", Box::new(|c| c.qlearn.gamma = 1.5)),
         ("qlearn.lambda", Box::new(|c| c.qlearn.lambda = -0.5)),
         ("qlearn.lambda", Box::new(|c| c.qlearn.lambda = f64::NAN)),
+        ("qlearn.lambda", Box::new(|c| c.qlearn.lambda = 1.5)),
+        (
+            "qlearn.trace_cutoff",
+            Box::new(|c| c.qlearn.trace_cutoff = 0.0),
+        ),
+        (
+            "qlearn.trace_cutoff",
+            Box::new(|c| c.qlearn.trace_cutoff = 1.0),
+        ),
+        (
+            "qlearn.trace_cutoff",
+            Box::new(|c| c.qlearn.trace_cutoff = f64::INFINITY),
+        ),
         (
             "state_map.scale",
             Box::new(|c| c.state_map.scale = vec![1.0; 3]),

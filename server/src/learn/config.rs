@@ -64,9 +64,10 @@ pub struct AxisConfig {
 /// 21 x 21 steering x speed field. A document that leaves the field
 /// constants out, in part or whole, gets those of its field's dimension
 /// ([`FieldConfig::for_dims`]), not the 2-D ones; one that gives only part
-/// of `state_map` keeps the other keys of this default, the docking
-/// sensors' distance weights among them, not the bare struct's (`null`
-/// counts as left out for both). Those two sections are read as JSON
+/// of `state_map`, or none, keeps the other keys of this default, the
+/// docking sensors' distance weights among them when it has their 8
+/// sensors (other sensor counts start from equal weights; `null` counts as
+/// left out for both sections). Those two sections are read as JSON
 /// objects first, so a key repeated inside them keeps its last value,
 /// where other sections refuse it.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -126,12 +127,15 @@ impl<'de> Deserialize<'de> for LearnerConfig {
         let doc = LearnerDocument::deserialize(d)?;
         let field = overlay(FieldConfig::for_dims(doc.axes.len()), doc.field, "field")
             .map_err(D::Error::custom)?;
-        let state_map = overlay(
-            LearnerConfig::default().state_map,
-            doc.state_map,
-            "state_map",
-        )
-        .map_err(D::Error::custom)?;
+        // The docking sensors' distance weights fit only their 8 inputs;
+        // a document for other sensors starts from equal weights.
+        let docking = LearnerConfig::default();
+        let base = if doc.sensor_dim == docking.sensor_dim {
+            docking.state_map
+        } else {
+            StateMapConfig::default()
+        };
+        let state_map = overlay(base, doc.state_map, "state_map").map_err(D::Error::custom)?;
         Ok(LearnerConfig {
             method: doc.method,
             seed: doc.seed,
@@ -406,8 +410,10 @@ pub struct QLearnConfig {
     pub lambda: f64,
     /// Q(lambda) traces below this are dropped. A trace e moves a Q-value
     /// by at most alpha * e times the TD error, so at 1e-3 what is dropped
-    /// is far below the Q noise, and a robot's trace stays a few steps long
-    /// instead of the 40 it would take to fall to the gate cutoff.
+    /// is far below the Q noise, and at gamma lambda = 0.72 a decision
+    /// stays traced for about 20 steps instead of the 40 it would take to
+    /// fall to the gate cutoff. At gamma = lambda = 1 traces never decay:
+    /// they end only with the episode (at most every Q-value traced).
     pub trace_cutoff: f64,
 }
 
@@ -667,7 +673,13 @@ impl LearnerConfig {
         unit_interval("qlearn.gamma", q.gamma)?;
         non_negative("qlearn.gate_cutoff", q.gate_cutoff)?;
         unit_interval("qlearn.lambda", q.lambda)?;
-        non_negative("qlearn.trace_cutoff", q.trace_cutoff)?;
+        finite("qlearn.trace_cutoff", q.trace_cutoff)?;
+        if !(q.trace_cutoff > 0.0 && q.trace_cutoff < 1.0) {
+            return Err(ConfigError::new(
+                "qlearn.trace_cutoff",
+                format!("must be in (0, 1), got {}", q.trace_cutoff),
+            ));
+        }
 
         if self.discrete.actions_per_axis == 0 {
             return Err(ConfigError::new(
@@ -728,6 +740,15 @@ mod tests {
         assert!(c.state_map.scale.is_empty());
         let c: LearnerConfig = serde_json::from_str(r#"{"state_map": null}"#).unwrap();
         assert_eq!(c.state_map, docking);
+        // Other sensors start from equal weights, with or without a section.
+        for doc in [
+            r#"{"sensor_dim": 2, "state_map": {"neurons": 4}}"#,
+            r#"{"sensor_dim": 2}"#,
+        ] {
+            let c: LearnerConfig = serde_json::from_str(doc).unwrap();
+            assert!(c.state_map.scale.is_empty(), "{doc}");
+            c.validate().unwrap();
+        }
         let err = serde_json::from_str::<LearnerConfig>(r#"{"state_map": {"nuerons": 64}}"#)
             .unwrap_err()
             .to_string();

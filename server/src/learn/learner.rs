@@ -119,6 +119,12 @@ impl AgentState {
         self.pending.as_ref().map(|p| p.gate.as_slice())
     }
 
+    /// How many Q-values this agent's Q(lambda) trace holds: 0 at every
+    /// episode's start and end, and always at lambda = 0.
+    pub fn traced_values(&self) -> usize {
+        self.eligibility.len()
+    }
+
     /// Whether a transition waits for its reward.
     pub fn has_pending(&self) -> bool {
         self.pending.is_some()

@@ -102,15 +102,16 @@ impl Eligibility {
     }
 }
 
-/// Naive Q(lambda) on top of eq. (7): every Q-value traced by the
+/// Peng's Q(lambda) on top of eq. (7): every Q-value traced by the
 /// episode's earlier transitions moves by alpha * gamma lambda * e * delta,
 /// where delta = target - max_p y^smm_p(t) is this transition's TD error
 /// (target as in eq. 7). Then the traces decay by `decay` = gamma * lambda
 /// and this transition's gate products y^dmm_r y^sm2_s replace smaller ones
 /// (replacing traces: a robot that stays put does not pile up credit);
 /// traces below `cutoff` are dropped. The caller applies eq. (7) itself to
-/// this transition's gate. Traces are not cut after exploratory actions
-/// (Watkins' variant): measured on docking, cutting them learned less.
+/// this transition's gate (Peng's one-step error for the current
+/// decision). Traces are not cut after exploratory actions, unlike
+/// Watkins' Q(lambda): measured on docking, cutting them learned less.
 /// Returns the number of Q-values the traces changed.
 #[allow(clippy::too_many_arguments)]
 pub fn update_traced(

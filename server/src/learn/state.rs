@@ -8,8 +8,10 @@ use serde::{Deserialize, Serialize};
 use super::error::StateError;
 use super::learner::{AnyLearner, Learner};
 
-/// The document version this build writes and reads.
-pub const STATE_VERSION: u32 = 1;
+/// The document version this build writes. It also reads version 1, the
+/// documents saved before Q(lambda): those learned with the one-step rule,
+/// and resume with it (`lambda` 0) rather than with today's default.
+pub const STATE_VERSION: u32 = 2;
 
 #[derive(Serialize)]
 struct DocumentRef<'a> {
@@ -36,13 +38,37 @@ pub fn to_document(learner: &AnyLearner) -> Vec<u8> {
     .expect("a learner always serialises: it holds no maps with non-string keys")
 }
 
+/// A version-1 document has no `qlearn.lambda`: it was saved by a learner
+/// with the paper's one-step rule, which is what it must resume with.
+fn one_step_rule_for_v1(doc: &mut serde_json::Value) {
+    let Some(learners) = doc.get_mut("learner").and_then(|l| l.as_object_mut()) else {
+        return;
+    };
+    for body in learners.values_mut() {
+        if let Some(q) = body
+            .pointer_mut("/config/qlearn")
+            .and_then(|q| q.as_object_mut())
+        {
+            q.entry("lambda").or_insert(0.0.into());
+        }
+    }
+}
+
 /// Loads a learner from its document, refusing other versions, broken
 /// documents, invalid configurations and maps that do not fit them.
 pub fn from_document(bytes: &[u8]) -> Result<AnyLearner, StateError> {
     let head: VersionOnly =
         serde_json::from_slice(bytes).map_err(|e| StateError::Invalid(e.to_string()))?;
-    match head.version {
-        Some(STATE_VERSION) => {}
+    let doc: Document = match head.version {
+        Some(STATE_VERSION) => {
+            serde_json::from_slice(bytes).map_err(|e| StateError::Invalid(e.to_string()))?
+        }
+        Some(1) => {
+            let mut v: serde_json::Value =
+                serde_json::from_slice(bytes).map_err(|e| StateError::Invalid(e.to_string()))?;
+            one_step_rule_for_v1(&mut v);
+            serde_json::from_value(v).map_err(|e| StateError::Invalid(e.to_string()))?
+        }
         Some(found) => {
             return Err(StateError::Version {
                 found,
@@ -50,9 +76,7 @@ pub fn from_document(bytes: &[u8]) -> Result<AnyLearner, StateError> {
             })
         }
         None => return Err(StateError::Invalid("no \"version\" field".into())),
-    }
-    let doc: Document =
-        serde_json::from_slice(bytes).map_err(|e| StateError::Invalid(e.to_string()))?;
+    };
     let learner = doc.learner;
     let cfg = learner.config();
     cfg.validate()?;
