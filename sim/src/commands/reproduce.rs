@@ -11,7 +11,7 @@ use clap::Args;
 use topoq_server::learn::config::{Method, QLearnConfig};
 
 use crate::experiment::{train_run, ExperimentConfig, RunResult};
-use crate::report::{fig8, fig9, mean_curves, summarise, Summary};
+use crate::report::{fig8, fig9, mean_curves, summarise, trials_to_reach, Summary};
 
 #[derive(Args, Debug)]
 pub struct ReproduceArgs {
@@ -150,6 +150,12 @@ fn print_report(s: &Summary, results: &[(String, Vec<RunResult>)], seconds: f64,
             c.steps[..n].iter().sum::<f64>() / n.max(1) as f64
         })
     };
+    let to_half = |m: &str| {
+        results
+            .iter()
+            .find(|(name, _)| name == m)
+            .map(|(_, runs)| trials_to_reach(&mean_curves(runs).success, 0.5))
+    };
     println!();
     println!("| the paper's claim | here | holds |");
     println!("|---|---|---|");
@@ -167,17 +173,29 @@ fn print_report(s: &Summary, results: &[(String, Vec<RunResult>)], seconds: f64,
                 yes(ns > ds)
             );
         }
-        let sooner = match (n.trials_to_80pct, d.trials_to_80pct) {
+        let earlier = |a: Option<usize>, b: Option<usize>| match (a, b) {
             (Some(a), Some(b)) => a < b,
             (Some(_), None) => true,
             _ => false,
         };
+        let show = |t: Option<usize>| t.map_or("never".to_string(), |t| t.to_string());
+        let sooner = earlier(n.trials_to_80pct, d.trials_to_80pct);
         println!(
             "| nf-Q learns docking sooner (trials to 80 % success) | {} vs {} | {} |",
-            n.trials_to_80pct.map_or("never".into(), |t| t.to_string()),
-            d.trials_to_80pct.map_or("never".into(), |t| t.to_string()),
+            show(n.trials_to_80pct),
+            show(d.trials_to_80pct),
             yes(sooner)
         );
+        // When neither reaches 80 %, a lower level still shows which one
+        // learns sooner (not a key of summary.json, whose keys SPEC fixes).
+        if let (Some(a), Some(b)) = (to_half("nfq"), to_half("discrete")) {
+            println!(
+                "| ... and to 50 % (first trial the 50-trial average of success reaches 0.5) | {} vs {} | {} |",
+                show(a),
+                show(b),
+                yes(earlier(a, b))
+            );
+        }
         for (start, a, b) in [
             ("A", n.success_a, d.success_a),
             ("B", n.success_b, d.success_b),
