@@ -11,7 +11,7 @@ use clap::Args;
 use topoq_server::learn::config::{Method, QLearnConfig};
 
 use crate::experiment::{train_run, ExperimentConfig, RunResult};
-use crate::report::{fig8, fig9, mean_curves, summarise, trials_to_reach, Summary};
+use crate::report::{fig8, fig9, mean_curves, summarise, trials_to_reach, Curves, Summary};
 
 #[derive(Args, Debug)]
 pub struct ReproduceArgs {
@@ -143,19 +143,18 @@ fn print_report(s: &Summary, results: &[(String, Vec<RunResult>)], seconds: f64,
         );
     }
     let get = |m: &str| s.methods.get(m);
+    // Each method's per-trial means, computed once for the claims below.
+    let curves: BTreeMap<&str, Curves> = results
+        .iter()
+        .map(|(name, runs)| (name.as_str(), mean_curves(runs)))
+        .collect();
     let early_steps = |m: &str| {
-        results.iter().find(|(name, _)| name == m).map(|(_, runs)| {
-            let c = mean_curves(runs);
+        curves.get(m).map(|c| {
             let n = c.steps.len().min(100);
             c.steps[..n].iter().sum::<f64>() / n.max(1) as f64
         })
     };
-    let to_half = |m: &str| {
-        results
-            .iter()
-            .find(|(name, _)| name == m)
-            .map(|(_, runs)| trials_to_reach(&mean_curves(runs).success, 0.5))
-    };
+    let to_half = |m: &str| curves.get(m).map(|c| trials_to_reach(&c.success, 0.5));
     println!();
     println!("| the paper's claim | here | holds |");
     println!("|---|---|---|");
