@@ -114,9 +114,10 @@ impl Brain {
         }
     }
 
-    /// A panic in another thread while holding the lock cannot leave the
-    /// learner half-updated (it checks inputs before changing anything), so
-    /// a poisoned lock is still usable.
+    /// A poisoned lock is still used. Inputs are checked before anything
+    /// changes, so only a bug can panic under the lock, and it may leave
+    /// that one step part-done; serving on (the panic is logged, the step
+    /// answered `internal`) beats refusing every agent from then on.
     fn lock(&self) -> MutexGuard<'_, State> {
         self.state.lock().unwrap_or_else(|p| p.into_inner())
     }
@@ -133,6 +134,7 @@ impl Brain {
             dropped,
             watched,
         } = &mut *st;
+        let learned_before = learner.counters().learner_steps;
         let out = match agents.get_mut(agent) {
             Some(sess) => {
                 let watching = match watched.get(agent) {
@@ -160,7 +162,10 @@ impl Brain {
             }
         };
         seen.insert(agent.clone(), now);
-        if out.fresh && req.mode == topoq_proto::Mode::Learn {
+        // A greedy step that follows learning steps still learns their last
+        // transition, so it too leaves something to save.
+        let learned = learner.counters().learner_steps != learned_before;
+        if out.fresh && (req.mode == topoq_proto::Mode::Learn || learned) {
             self.dirty.store(true, Ordering::Release);
         }
         if let Some(done) = out.ended {
@@ -284,9 +289,12 @@ impl Brain {
         crate::learn::state::to_document(&st.learner)
     }
 
-    /// Marks the brain as needing a save again (after a failed write).
+    /// Marks the brain as needing a save again after a failed write, as
+    /// soon as an ended episode would make it due: what the write should
+    /// have kept is still only in memory.
     pub fn mark_dirty(&self) {
         self.dirty.store(true, Ordering::Release);
+        self.episode_ended.store(true, Ordering::Release);
     }
 
     pub fn is_dirty(&self) -> bool {

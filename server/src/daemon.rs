@@ -138,6 +138,14 @@ pub fn load_brains(o: &Options) -> anyhow::Result<Registry> {
             .map_err(|e| anyhow!("{e}"))?;
     }
     let mut specs = o.brains.clone();
+    for (i, spec) in specs.iter().enumerate() {
+        if specs[..i].iter().any(|s| s.name == spec.name) {
+            bail!(
+                "--brain {} is given twice: a brain has one configuration",
+                spec.name
+            );
+        }
+    }
     if specs.is_empty() && !reg.contains("default") {
         specs.push(BrainSpec {
             name: BrainId::default_brain(),
@@ -145,16 +153,19 @@ pub fn load_brains(o: &Options) -> anyhow::Result<Registry> {
         });
     }
     for spec in specs {
+        // The file is read and checked even when saved state wins: a
+        // mistyped path or a broken file must not pass unnoticed until the
+        // day the state is reset.
+        let cfg = match &spec.config {
+            Some(p) => read_config(p).with_context(|| format!("--brain {}", spec.name))?,
+            None => LearnerConfig::default(),
+        };
         if reg.contains(spec.name.as_str()) {
             if spec.config.is_some() {
                 tracing::warn!(brain = %spec.name, "saved state wins over the configuration file given");
             }
             continue;
         }
-        let cfg = match &spec.config {
-            Some(p) => read_config(p)?,
-            None => LearnerConfig::default(),
-        };
         let l = AnyLearner::new(cfg).map_err(|e| anyhow!("brain {}: {e}", spec.name))?;
         reg.insert(Brain::new(spec.name, l, &o.limits))
             .map_err(|e| anyhow!("{e}"))?;
@@ -223,6 +234,16 @@ pub struct Daemon {
 
 /// Starts everything; returns once all declarations are made.
 pub async fn start(o: Options) -> anyhow::Result<Daemon> {
+    // An empty token (`TOPOQ_HTTP_TOKEN=` left set) would pass the guard
+    // below and then refuse every request that could present it.
+    if o.http_token.as_deref().is_some_and(|t| t.trim().is_empty()) {
+        bail!(
+            "the HTTP token is empty (--http-token or TOPOQ_HTTP_TOKEN): give a real one, or none"
+        );
+    }
+    if o.limits.max_agents_per_brain == 0 || o.limits.max_payload_bytes == 0 {
+        bail!("--max-agents and --max-payload must be at least 1: a daemon that refuses every step serves nothing");
+    }
     if let Some(addr) = o.http {
         if !addr.ip().is_loopback() && o.http_token.is_none() {
             bail!("HTTP on {addr} is not loopback: give --http-token (SPEC section 8)");
@@ -352,9 +373,16 @@ impl Daemon {
     /// Stops serving, writes a final checkpoint of every brain, closes the
     /// zenoh session.
     pub async fn shutdown(self) -> anyhow::Result<()> {
-        if let Some((tx, task)) = self.http {
+        if let Some((tx, mut task)) = self.http {
             let _ = tx.send(());
-            let _ = task.await;
+            // Graceful shutdown waits for open connections, and a client
+            // that sends half a request and stalls would hold the final
+            // checkpoint back for ever: it gets a grace period, then is cut.
+            if tokio::time::timeout(HTTP_GRACE, &mut task).await.is_err() {
+                tracing::warn!("HTTP connections still open after {HTTP_GRACE:?}; closing them");
+                task.abort();
+                let _ = task.await;
+            }
         }
         for t in &self.tasks {
             t.abort();
@@ -382,6 +410,9 @@ impl Daemon {
     }
 }
 
+/// How long shutdown waits for open HTTP connections to finish.
+pub const HTTP_GRACE: Duration = Duration::from_secs(5);
+
 /// Resolves on SIGINT or SIGTERM.
 pub async fn shutdown_signal() {
     let ctrl_c = tokio::signal::ctrl_c();
@@ -403,5 +434,85 @@ pub async fn shutdown_signal() {
     #[cfg(not(unix))]
     {
         let _ = ctrl_c.await;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec(name: &str, config: Option<PathBuf>) -> BrainSpec {
+        BrainSpec {
+            name: BrainId::new(name).unwrap(),
+            config,
+        }
+    }
+
+    #[test]
+    fn a_brain_given_twice_is_refused() {
+        let o = Options {
+            brains: vec![spec("a", None), spec("b", None), spec("a", None)],
+            ..Options::default()
+        };
+        let e = load_brains(&o).err().expect("refused");
+        assert!(e.to_string().contains("--brain a is given twice"), "{e}");
+    }
+
+    /// Saved state wins over `--brain NAME=FILE`, but the file is still
+    /// checked: a typo in its path or a broken value is reported now.
+    #[test]
+    fn a_broken_brain_file_is_refused_even_when_saved_state_wins() {
+        let dir = tempfile::tempdir().unwrap();
+        let id = BrainId::new("x").unwrap();
+        let saved = AnyLearner::new(LearnerConfig::default()).unwrap();
+        persist::save(dir.path(), &id, &crate::learn::state::to_document(&saved)).unwrap();
+        let bad = dir.path().join("bad.json");
+        std::fs::write(&bad, r#"{"qlearn": {"alpha": -1}}"#).unwrap();
+        let good = dir.path().join("good.json");
+        std::fs::write(&good, r#"{"qlearn": {"alpha": 0.2}}"#).unwrap();
+        let with = |config: PathBuf| Options {
+            state_dir: Some(dir.path().to_owned()),
+            brains: vec![spec("x", Some(config))],
+            ..Options::default()
+        };
+        for (file, why) in [
+            (dir.path().join("missing.json"), "missing.json"),
+            (bad, "qlearn.alpha"),
+        ] {
+            let e = load_brains(&with(file)).err().expect("refused");
+            assert!(format!("{e:#}").contains(why), "{e:#}");
+        }
+        let reg = load_brains(&with(good)).unwrap();
+        let doc = reg.get("x").unwrap().document();
+        let served = crate::learn::state::from_document(&doc).unwrap();
+        use crate::learn::learner::Learner;
+        assert_eq!(served.config().qlearn.alpha, saved.config().qlearn.alpha);
+    }
+
+    #[tokio::test]
+    async fn an_empty_token_and_zero_limits_are_refused_before_anything_starts() {
+        let empty = Options {
+            http_token: Some(" ".into()),
+            ..Options::default()
+        };
+        let e = start(empty).await.err().expect("refused");
+        assert!(e.to_string().contains("token is empty"), "{e}");
+        for limits in [
+            Limits {
+                max_agents_per_brain: 0,
+                ..Limits::default()
+            },
+            Limits {
+                max_payload_bytes: 0,
+                ..Limits::default()
+            },
+        ] {
+            let o = Options {
+                limits,
+                ..Options::default()
+            };
+            let e = start(o).await.err().expect("refused");
+            assert!(e.to_string().contains("at least 1"), "{e}");
+        }
     }
 }

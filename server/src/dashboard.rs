@@ -10,6 +10,7 @@ use std::collections::BTreeSet;
 use std::sync::Mutex;
 use std::time::Instant;
 
+use axum::extract::rejection::QueryRejection;
 use axum::extract::{Path, Query, State};
 use axum::http::{header, StatusCode};
 use axum::response::{IntoResponse, Response};
@@ -31,6 +32,9 @@ pub const CURVE_WINDOW: usize = 20;
 /// Bounds the window so a query cannot ask for silly work.
 const MAX_CURVE_WINDOW: usize = crate::brain::CURVE_KEPT;
 
+/// The most learner processes the dashboard lists.
+pub const MAX_LEARNERS: usize = 1024;
+
 /// The learner processes (daemons) whose liveliness tokens this daemon
 /// sees, itself included: the dashboard's "learners present".
 #[derive(Debug, Default)]
@@ -39,8 +43,16 @@ pub struct Presence {
 }
 
 impl Presence {
+    /// Records a learner's token. Any peer can declare one, so only valid
+    /// ids are kept, and at most [`MAX_LEARNERS`] of them.
     pub fn join(&self, id: &str) {
-        self.lock().insert(id.to_owned());
+        if topoq_proto::Id::new(id.to_owned()).is_err() {
+            return;
+        }
+        let mut set = self.lock();
+        if set.len() < MAX_LEARNERS {
+            set.insert(id.to_owned());
+        }
     }
 
     pub fn leave(&self, id: &str) {
@@ -100,8 +112,10 @@ struct CurveQuery {
 async fn curve(
     State(st): State<AppState>,
     Path(name): Path<String>,
-    Query(q): Query<CurveQuery>,
+    q: Result<Query<CurveQuery>, QueryRejection>,
 ) -> HttpResult<Response> {
+    // axum's own rejection is plain text; the API answers JSON.
+    let Query(q) = q.map_err(|e| HttpError(StatusCode::BAD_REQUEST, e.body_text()))?;
     let b = brain(&st, &name)?;
     let window = q.window.unwrap_or(CURVE_WINDOW);
     if window == 0 || window > MAX_CURVE_WINDOW {

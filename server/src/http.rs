@@ -63,6 +63,15 @@ pub fn router(state: AppState) -> Router {
         .route("/brains/{brain}/reset", post(reset))
         .route("/metrics", get(metrics))
         .merge(dashboard::routes())
+        // Errors are JSON everywhere, also for paths and methods that have
+        // no route (axum's own answers have an empty body).
+        .fallback(|| async { HttpError(StatusCode::NOT_FOUND, "no such endpoint".into()) })
+        .method_not_allowed_fallback(|| async {
+            HttpError(
+                StatusCode::METHOD_NOT_ALLOWED,
+                "this endpoint does not take that method".into(),
+            )
+        })
         .with_state(state)
 }
 
@@ -113,7 +122,8 @@ async fn neuron(
         .neuron(s)
         .ok_or_else(|| not_found(format!("brain {name} has no neuron {s}")))?;
     if png {
-        let bytes = heatmap(&q, &cells).map_err(|e| HttpError(StatusCode::NOT_FOUND, e))?;
+        // The neuron exists; only its picture cannot be drawn.
+        let bytes = heatmap(&q, &cells).map_err(|e| HttpError(StatusCode::BAD_REQUEST, e))?;
         return Ok(([(header::CONTENT_TYPE, "image/png")], bytes).into_response());
     }
     let n = topoq_proto::NeuronSnapshot::new(s, prototype, &q, &cells)
@@ -172,10 +182,13 @@ fn authorize(st: &AppState, headers: &HeaderMap) -> HttpResult<()> {
             "mutating endpoints are off: start the daemon with --http-token".into(),
         ));
     };
+    // The scheme is case-insensitive (RFC 9110, section 11.1).
     let given = headers
         .get(header::AUTHORIZATION)
         .and_then(|v| v.to_str().ok())
-        .and_then(|v| v.strip_prefix("Bearer "));
+        .and_then(|v| v.split_once(' '))
+        .filter(|(scheme, _)| scheme.eq_ignore_ascii_case("bearer"))
+        .map(|(_, t)| t.trim());
     if given != Some(token.as_str()) {
         return Err(HttpError(
             StatusCode::UNAUTHORIZED,
@@ -302,6 +315,76 @@ mod tests {
             .contains("topoq_agents{brain=\"default\"} 0"));
     }
 
+    /// Every error, also from axum's own routing and extractors, is a
+    /// JSON `{"error": ...}` a client can show.
+    #[tokio::test]
+    async fn errors_are_json_with_the_right_status() {
+        for (method, uri, status) in [
+            ("GET", "/nope", StatusCode::NOT_FOUND),
+            ("GET", "/brains/", StatusCode::NOT_FOUND),
+            (
+                "GET",
+                "/brains/default/checkpoint",
+                StatusCode::METHOD_NOT_ALLOWED,
+            ),
+            (
+                "GET",
+                "/brains/default/curve?window=abc",
+                StatusCode::BAD_REQUEST,
+            ),
+            (
+                "GET",
+                "/brains/default/curve?window=-3",
+                StatusCode::BAD_REQUEST,
+            ),
+            (
+                "GET",
+                "/brains/default/curve?window=0",
+                StatusCode::BAD_REQUEST,
+            ),
+        ] {
+            let (st, body) = call(app(None), method, uri, None).await;
+            assert_eq!(st, status, "{method} {uri}");
+            let v: serde_json::Value = serde_json::from_slice(&body)
+                .unwrap_or_else(|e| panic!("{method} {uri}: not JSON ({e}): {body:?}"));
+            assert!(v["error"].as_str().is_some_and(|m| !m.is_empty()), "{v}");
+        }
+    }
+
+    /// A neuron of a 3-D brain exists; only its heatmap cannot be drawn.
+    #[tokio::test]
+    async fn a_heatmap_of_a_3d_field_is_a_bad_request_not_a_missing_neuron() {
+        let limits = topoq_proto::Limits::default();
+        let mut reg = Registry::new(limits);
+        let mut cfg = LearnerConfig::default();
+        cfg.axes.push(crate::learn::config::AxisConfig {
+            name: "z".into(),
+            unit: "".into(),
+            min: 0.0,
+            max: 1.0,
+            cells: 3,
+        });
+        cfg.field = crate::learn::config::FieldConfig::for_dims(3);
+        cfg.state_map.neurons = 4;
+        let id = topoq_proto::BrainId::new("ax3").unwrap();
+        reg.insert(Brain::new(id, AnyLearner::new(cfg).unwrap(), &limits))
+            .unwrap();
+        let app = router(AppState {
+            registry: Arc::new(reg),
+            metrics: Arc::default(),
+            token: None,
+            persister: None,
+            presence: Arc::default(),
+        });
+        let (st, body) = call(app.clone(), "GET", "/brains/ax3/maps/0.png", None).await;
+        assert_eq!(st, StatusCode::BAD_REQUEST);
+        assert!(String::from_utf8_lossy(&body).contains("3 axes"));
+        assert_eq!(
+            call(app, "GET", "/brains/ax3/maps/0", None).await.0,
+            StatusCode::OK
+        );
+    }
+
     #[tokio::test]
     async fn mutating_endpoints_need_the_token() {
         let reset = "/brains/default/reset";
@@ -321,6 +404,22 @@ mod tests {
             call(app(Some("t")), "POST", reset, Some("t")).await.0,
             StatusCode::OK
         );
+        // The scheme's case does not matter (RFC 9110); the token's does.
+        for (header, status) in [
+            ("bearer t", StatusCode::OK),
+            ("BEARER t", StatusCode::OK),
+            ("Bearer T", StatusCode::UNAUTHORIZED),
+            ("Basic t", StatusCode::UNAUTHORIZED),
+        ] {
+            let req = Request::builder()
+                .method("POST")
+                .uri(reset)
+                .header("authorization", header)
+                .body(Body::empty())
+                .unwrap();
+            let res = app(Some("t")).oneshot(req).await.unwrap();
+            assert_eq!(res.status(), status, "{header}");
+        }
         // No state directory: nothing to checkpoint to.
         let cp = "/brains/default/checkpoint";
         assert_eq!(

@@ -55,6 +55,20 @@ async fn reply_ok(query: &Query, body: Vec<u8>) {
     }
 }
 
+/// Runs one request's synchronous work so that a bug in it (a panic)
+/// answers `internal` instead of ending the task that serves the brain:
+/// one bad step must not take every later step of every agent with it.
+/// The brain's lock recovers from the poisoning (see `brain.rs`).
+fn guarded<T>(what: &str, f: impl FnOnce() -> Result<T, ProtoError>) -> Result<T, ProtoError> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)).unwrap_or_else(|_| {
+        tracing::error!("{what} panicked; answered as an internal error");
+        Err(ProtoError::new(
+            ErrorCode::Internal,
+            format!("{what} failed inside the learner (a bug; see the daemon's log)"),
+        ))
+    })
+}
+
 fn payload(query: &Query) -> Vec<u8> {
     query
         .payload()
@@ -69,7 +83,7 @@ async fn handle_step(session: &Session, ctx: &Ctx, brain: &Brain, query: Query) 
         let (_, agent) = keyexpr::parse_step(query.key_expr().as_str())?;
         let bytes = payload(&query);
         let req = codec::decode_step_request(&bytes, limit)?;
-        let out = brain.step(&agent, &req)?;
+        let out = guarded("the step", || brain.step(&agent, &req))?;
         Ok::<_, ProtoError>((agent, out))
     })();
     match res {
@@ -133,7 +147,8 @@ pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Vec<JoinHandle
         let (c, b) = (ctx.clone(), brain.clone());
         tasks.push(tokio::spawn(async move {
             while let Ok(query) = q.recv_async().await {
-                match b.snapshot().and_then(|s| codec::encode(&s)) {
+                match guarded("the maps snapshot", || b.snapshot()).and_then(|s| codec::encode(&s))
+                {
                     Ok(body) => reply_ok(&query, body).await,
                     Err(e) => reply_error(&query, &c.metrics, e).await,
                 }
@@ -166,7 +181,7 @@ pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Vec<JoinHandle
                 let res = (|| {
                     let (_, target) = keyexpr::parse_suggest(sample.key_expr().as_str())?;
                     let s = codec::decode_suggestion(&sample.payload().to_bytes(), limit)?;
-                    b.suggest(&target, &s)
+                    guarded("the suggestion", || b.suggest(&target, &s))
                 })();
                 c.metrics.suggestion(res.is_ok());
                 match res {
@@ -220,4 +235,18 @@ pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Vec<JoinHandle
         }));
     }
     Ok(tasks)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_request_that_panics_is_answered_internal_and_the_next_one_served() {
+        let r: Result<(), ProtoError> = guarded("the step", || panic!("a bug"));
+        let e = r.unwrap_err();
+        assert_eq!(e.code, ErrorCode::Internal);
+        assert!(e.message.contains("the step"), "{}", e.message);
+        assert_eq!(guarded("the step", || Ok(7)).unwrap(), 7);
+    }
 }

@@ -442,6 +442,20 @@ fn bad_input_is_refused_and_changes_nothing() {
         ttl_steps: 1000,
     };
     assert!(l.suggest(&mut agent, bad).is_err());
+    // Finite, but infinite or zero once in cells: the blob would be NaN.
+    for (center, width, gain) in [
+        (vec![1.7e308, 0.0], vec![1e308], 1.0),
+        (vec![0.0, 1.0], vec![1e-320], 1.0),
+        (vec![0.0, 1.0], vec![0.1], 1e300),
+    ] {
+        let bad = Suggestion {
+            center,
+            width,
+            gain,
+            ttl_steps: 5,
+        };
+        assert!(l.suggest(&mut agent, bad.clone()).is_err(), "{bad:?}");
+    }
     assert_eq!(agent.active_suggestions(), 0);
 }
 
@@ -507,6 +521,44 @@ fn bad_configurations_are_rejected_naming_the_field() {
             "state_map.scale",
             Box::new(|c| c.state_map.scale = vec![1.0; 3]),
         ),
+        // Finite, but large or small enough to overflow into infinities
+        // and NaN later (distances, spans, schedules, kernel taps).
+        (
+            "state_map.scale[0]",
+            Box::new(|c| c.state_map.scale[0] = 1e300),
+        ),
+        (
+            "axes[0].min",
+            Box::new(|c| {
+                c.axes[0].min = -1e308;
+                c.axes[0].max = 1e308;
+            }),
+        ),
+        (
+            "axes[0].min",
+            Box::new(|c| c.axes[0].max = c.axes[0].min + 1e-9),
+        ),
+        (
+            "state_map.eta_initial",
+            Box::new(|c| c.state_map.eta_initial = 1e-310),
+        ),
+        (
+            "state_map.sigma_final",
+            Box::new(|c| c.state_map.sigma_final = 1e-310),
+        ),
+        ("field.sigma_w", Box::new(|c| c.field.sigma_w = 1e-200)),
+        ("field.beta", Box::new(|c| c.field.beta = 1e300)),
+        ("field.k_max", Box::new(|c| c.field.k_max = u32::MAX)),
+        (
+            "motor_map.q_noise",
+            Box::new(|c| c.motor_map.q_noise = 1e308),
+        ),
+        ("motor_map.q0", Box::new(|c| c.motor_map.q0 = -1e300)),
+        (
+            "explore.max_suggestions",
+            Box::new(|c| c.explore.max_suggestions = 1 << 40),
+        ),
+        ("sensor_dim", Box::new(|c| c.sensor_dim = 1 << 40)),
     ];
     for (field, mutate) in cases {
         let mut c = LearnerConfig::default();
@@ -532,6 +584,69 @@ fn corrupt_or_foreign_documents_are_refused() {
     let mut v: serde_json::Value = serde_json::from_slice(&doc).unwrap();
     v["learner"]["nfq"]["state_map"]["neurons"] = 3.into();
     assert!(from_document(&serde_json::to_vec(&v).unwrap()).is_err());
+    // Edits that keep every size consistent but would run the learner with
+    // parts its configuration does not build (and panic or go NaN).
+    type Edit = Box<dyn Fn(&mut serde_json::Value)>;
+    let builds = "not the one its configuration builds";
+    let nfq_edits: Vec<(&str, &str, Edit)> = vec![
+        (
+            "empty action space",
+            builds,
+            Box::new(|v| {
+                let m = &mut v["learner"]["nfq"]["model"];
+                m["space"]["cells"] = 0.into();
+                m["maps"]["cells"] = 0.into();
+                m["maps"]["q"] = serde_json::json!([]);
+            }),
+        ),
+        (
+            "schedule",
+            builds,
+            Box::new(|v| {
+                let s = &mut v["learner"]["nfq"]["state_map"]["schedule"];
+                s["sigma_final"] = (-1.0).into();
+                s["t_max"] = 1.into();
+            }),
+        ),
+        (
+            "axes",
+            builds,
+            Box::new(|v| v["learner"]["nfq"]["config"]["axes"][0]["max"] = 2.0.into()),
+        ),
+        (
+            "prototype",
+            "not finite",
+            Box::new(|v| v["learner"]["nfq"]["state_map"]["prototypes"][0] = 1e300.into()),
+        ),
+    ];
+    let base: serde_json::Value = serde_json::from_slice(&doc).unwrap();
+    assert!(
+        base["learner"]["nfq"]["model"]["space"].is_object(),
+        "{base:.200}"
+    );
+    for (what, why, edit) in nfq_edits {
+        let mut v = base.clone();
+        edit(&mut v);
+        let err = from_document(&serde_json::to_vec(&v).unwrap())
+            .map(|_| ())
+            .expect_err(what);
+        assert!(err.to_string().contains(why), "{what}: {err}");
+    }
+    let d = AnyLearner::new(LearnerConfig {
+        method: Method::Discrete,
+        ..LearnerConfig::default()
+    })
+    .unwrap();
+    let mut v: serde_json::Value = serde_json::from_slice(&to_document(&d)).unwrap();
+    v["learner"]["discrete"]["model"]["exploration"] =
+        serde_json::json!({"kind": "boltzmann", "scale": -1.0});
+    let err = from_document(&serde_json::to_vec(&v).unwrap())
+        .map(|_| ())
+        .unwrap_err();
+    assert!(err.to_string().contains(builds), "{err}");
+    // The unedited documents still load.
+    assert!(from_document(&doc).is_ok());
+    assert!(from_document(&to_document(&d)).is_ok());
 }
 
 /// The dashboard's field trace only watches: a traced agent gets the same

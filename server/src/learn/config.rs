@@ -496,18 +496,67 @@ fn unit_interval(field: &str, v: f64) -> Result<(), ConfigError> {
     }
 }
 
-/// Rates that scale a step towards a target: in (0, 1].
+/// Rates that scale a step towards a target: in [MIN_RATE, 1]. A rate
+/// below the floor is no rate at all, and the decay schedules divide by
+/// it: a subnormal eta_initial makes eta_final / eta_initial infinite.
 fn rate(field: &str, v: f64) -> Result<(), ConfigError> {
-    positive(field, v)?;
-    if v <= 1.0 {
+    within(field, v, MIN_RATE, 1.0)
+}
+
+/// `lo <= v <= hi`, with both bounds in the message.
+fn within(field: &str, v: f64, lo: f64, hi: f64) -> Result<(), ConfigError> {
+    finite(field, v)?;
+    if (lo..=hi).contains(&v) {
         Ok(())
     } else {
         Err(ConfigError::new(
             field,
-            format!("must be in (0, 1], got {v}"),
+            format!("must be in [{}, {}], got {v}", number(lo), number(hi)),
         ))
     }
 }
+
+/// A bound as people write it: 0.5 and 1000, but 1e-12 and 1e9.
+fn number(x: f64) -> String {
+    if x == 0.0 || (1e-3..1e6).contains(&x.abs()) {
+        format!("{x}")
+    } else {
+        format!("{x:e}")
+    }
+}
+
+/// |v| <= [`MAX_MAGNITUDE`].
+fn magnitude(field: &str, v: f64) -> Result<(), ConfigError> {
+    within(field, v, -MAX_MAGNITUDE, MAX_MAGNITUDE)
+}
+
+/// The smallest rate (eta, alpha, a, a_1, a_2) accepted.
+pub const MIN_RATE: f64 = 1e-12;
+
+/// The largest magnitude of a configured position, value or width (axis
+/// ends, Q ground level and noise, initial prototypes). Sensors and
+/// rewards have the same bound ([`super::learner::MAX_INPUT_MAGNITUDE`]):
+/// their squares and spans stay far from overflowing.
+pub const MAX_MAGNITUDE: f64 = 1e9;
+
+/// The largest gain of the field (w_I, w_h, w_s, w_0, H_0, beta, theta_d)
+/// and the largest distance weight: products of these with activities and
+/// inputs stay finite.
+pub const MAX_GAIN: f64 = 1e6;
+
+/// The narrowest kernel or Gaussian width, in cells or sensor units: below
+/// it 2 sigma^2 underflows towards 0 and a tap becomes 0 / 0.
+pub const MIN_WIDTH: f64 = 1e-3;
+
+/// The narrowest action axis: its cells must stay apart in floating point
+/// for any action of magnitude up to [`MAX_MAGNITUDE`].
+pub const MIN_SPAN: f64 = 1e-6;
+
+/// The most relaxation iterations per decision.
+pub const MAX_K: u32 = 100_000;
+
+/// The most suggestions active per agent (SPEC's 64 is the default).
+pub const MAX_SUGGESTIONS: usize = 1024;
 
 /// The largest field we accept: beyond this the per-step cost and the map
 /// memory (neurons x cells) stop being a learner and start being an outage.
@@ -533,12 +582,15 @@ impl LearnerConfig {
             if axis.cells == 0 {
                 return Err(ConfigError::new(f("cells"), "must be at least 1"));
             }
-            finite(&f("min"), axis.min)?;
-            finite(&f("max"), axis.max)?;
-            if axis.min >= axis.max {
+            magnitude(&f("min"), axis.min)?;
+            magnitude(&f("max"), axis.max)?;
+            if axis.max - axis.min < MIN_SPAN {
                 return Err(ConfigError::new(
                     f("min"),
-                    format!("min ({}) must be below max ({})", axis.min, axis.max),
+                    format!(
+                        "min ({}) must be below max ({}) by at least {MIN_SPAN:e}",
+                        axis.min, axis.max
+                    ),
                 ));
             }
             cells = cells.saturating_mul(axis.cells);
@@ -554,8 +606,24 @@ impl LearnerConfig {
         if sm.neurons == 0 {
             return Err(ConfigError::new("state_map.neurons", "must be at least 1"));
         }
-        positive("state_map.sigma_initial", sm.sigma_initial)?;
-        positive("state_map.sigma_final", sm.sigma_final)?;
+        if sm.neurons.saturating_mul(self.sensor_dim) > 1 << 26 {
+            return Err(ConfigError::new(
+                "sensor_dim",
+                "neurons x sensor_dim exceeds 2^26 reference vector entries",
+            ));
+        }
+        within(
+            "state_map.sigma_initial",
+            sm.sigma_initial,
+            MIN_WIDTH,
+            MAX_MAGNITUDE,
+        )?;
+        within(
+            "state_map.sigma_final",
+            sm.sigma_final,
+            MIN_WIDTH,
+            MAX_MAGNITUDE,
+        )?;
         rate("state_map.eta_initial", sm.eta_initial)?;
         rate("state_map.eta_final", sm.eta_final)?;
         if sm.t_max == 0 {
@@ -574,7 +642,7 @@ impl LearnerConfig {
                 ));
             }
             for (i, s) in sm.scale.iter().enumerate() {
-                non_negative(&format!("state_map.scale[{i}]"), *s)?;
+                within(&format!("state_map.scale[{i}]"), *s, 0.0, MAX_GAIN)?;
             }
             if sm.scale.iter().all(|s| *s == 0.0) {
                 return Err(ConfigError::new(
@@ -597,8 +665,8 @@ impl LearnerConfig {
                 ));
             }
             for (i, (lo, hi)) in min.iter().zip(max).enumerate() {
-                finite(&format!("state_map.init.min[{i}]"), *lo)?;
-                finite(&format!("state_map.init.max[{i}]"), *hi)?;
+                magnitude(&format!("state_map.init.min[{i}]"), *lo)?;
+                magnitude(&format!("state_map.init.max[{i}]"), *hi)?;
                 if lo > hi {
                     return Err(ConfigError::new(
                         format!("state_map.init.min[{i}]"),
@@ -619,11 +687,21 @@ impl LearnerConfig {
             ));
         }
 
-        finite("motor_map.q0", self.motor_map.q0)?;
-        non_negative("motor_map.q_noise", self.motor_map.q_noise)?;
+        magnitude("motor_map.q0", self.motor_map.q0)?;
+        within(
+            "motor_map.q_noise",
+            self.motor_map.q_noise,
+            0.0,
+            MAX_MAGNITUDE,
+        )?;
 
         let ex = &self.explore;
-        positive("explore.sigma_stoch", ex.sigma_stoch)?;
+        within(
+            "explore.sigma_stoch",
+            ex.sigma_stoch,
+            MIN_WIDTH,
+            MAX_MAGNITUDE,
+        )?;
         unit_interval("explore.t_initial", ex.t_initial)?;
         unit_interval("explore.t_min", ex.t_min)?;
         if ex.t_min > ex.t_initial {
@@ -633,10 +711,13 @@ impl LearnerConfig {
             ));
         }
         positive("explore.halving_episodes", ex.halving_episodes)?;
-        if ex.max_suggestions == 0 {
+        if !(1..=MAX_SUGGESTIONS).contains(&ex.max_suggestions) {
             return Err(ConfigError::new(
                 "explore.max_suggestions",
-                "must be at least 1",
+                format!(
+                    "must be in 1..={MAX_SUGGESTIONS}, got {}",
+                    ex.max_suggestions
+                ),
             ));
         }
         if ex.max_suggestion_ttl == 0 {
@@ -648,18 +729,23 @@ impl LearnerConfig {
 
         let f = &self.field;
         rate("field.a", f.a)?;
-        non_negative("field.w_input", f.w_input)?;
-        non_negative("field.w_h", f.w_h)?;
-        non_negative("field.w_s", f.w_s)?;
-        non_negative("field.w0", f.w0)?;
-        positive("field.sigma_w", f.sigma_w)?;
-        non_negative("field.h0", f.h0)?;
+        within("field.w_input", f.w_input, 0.0, MAX_GAIN)?;
+        within("field.w_h", f.w_h, 0.0, MAX_GAIN)?;
+        within("field.w_s", f.w_s, 0.0, MAX_GAIN)?;
+        within("field.w0", f.w0, 0.0, MAX_GAIN)?;
+        within("field.sigma_w", f.sigma_w, MIN_WIDTH, MAX_MAGNITUDE)?;
+        within("field.h0", f.h0, 0.0, MAX_GAIN)?;
         positive("field.beta", f.beta)?;
+        within("field.beta", f.beta, 0.0, MAX_GAIN)?;
         rate("field.a1", f.a1)?;
         rate("field.a2", f.a2)?;
         positive("field.theta_d", f.theta_d)?;
-        if f.k_max == 0 {
-            return Err(ConfigError::new("field.k_max", "must be at least 1"));
+        within("field.theta_d", f.theta_d, 0.0, MAX_GAIN)?;
+        if !(1..=MAX_K).contains(&f.k_max) {
+            return Err(ConfigError::new(
+                "field.k_max",
+                format!("must be in 1..={MAX_K}, got {}", f.k_max),
+            ));
         }
         if f.k_min > f.k_max {
             return Err(ConfigError::new(
@@ -689,6 +775,7 @@ impl LearnerConfig {
         }
         if let DiscreteExploration::Boltzmann { scale } = self.discrete.exploration {
             positive("discrete.exploration.scale", scale)?;
+            within("discrete.exploration.scale", scale, 0.0, MAX_MAGNITUDE)?;
         }
         Ok(())
     }

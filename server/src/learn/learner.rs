@@ -242,9 +242,9 @@ fn check_step(x: &[f64], reward: Option<f64>, dim: usize) -> Result<(), StepErro
 
 /// The bookkeeping of an ended episode, the same for every learner.
 fn count_episode(counters: &mut Counters, agent: &mut AgentState) {
-    counters.episodes += 1;
+    counters.episodes = counters.episodes.saturating_add(1);
     if agent.learning {
-        counters.learning_episodes += 1;
+        counters.learning_episodes = counters.learning_episodes.saturating_add(1);
     }
     agent.learning = false;
     agent.eligibility.clear();
@@ -285,6 +285,11 @@ impl<M: ActionModel> Tabular<M> {
             activity: StateActivity::default(),
             values: Vec::new(),
         })
+    }
+
+    fn fits_config(&self) -> bool {
+        let c = &self.config;
+        self.state_map.fits(&c.state_map, c.sensor_dim) && self.model.fits(c)
     }
 
     /// Steps 11 to 13 for x(t+1): SM2 activity and the values over the
@@ -337,7 +342,7 @@ impl<M: ActionModel> Tabular<M> {
             );
         }
         self.state_map.adapt(&p.x);
-        self.counters.learner_steps += 1;
+        self.counters.learner_steps = self.counters.learner_steps.saturating_add(1);
     }
 }
 
@@ -543,6 +548,17 @@ impl AnyLearner {
             Method::Discrete => AnyLearner::Discrete(DiscreteLearner::new(config)?),
             Method::Random => AnyLearner::Random(RandomLearner::new(config)?),
         })
+    }
+
+    /// Whether the parts a document stores beside its configuration (the
+    /// state map's size, weights and schedule, the action space, the
+    /// discrete exploration) are the ones that configuration builds.
+    pub fn fits_config(&self) -> bool {
+        match self {
+            AnyLearner::Nfq(l) => l.fits_config(),
+            AnyLearner::Discrete(l) => l.fits_config(),
+            AnyLearner::Random(l) => l.space == ActionSpace::new(&l.config.axes),
+        }
     }
 
     fn inner(&self) -> &dyn Learner {

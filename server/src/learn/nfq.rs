@@ -68,6 +68,10 @@ pub trait ActionModel {
     fn space(&self) -> &ActionSpace;
     fn maps(&self) -> &MotorMap;
     fn maps_mut(&mut self) -> &mut MotorMap;
+    /// Whether this model is the one `cfg` builds (up to its learned
+    /// values): a loaded document must not run with another action space
+    /// than its configuration's.
+    fn fits(&self, cfg: &LearnerConfig) -> bool;
     /// Eq. (4): the interpolated values y^smm over the action cells.
     fn values(&self, sm2: &[f64], out: &mut Vec<f64>) {
         self.maps().field_input(sm2, out);
@@ -120,6 +124,10 @@ impl ActionModel for FieldModel {
 
     fn maps_mut(&mut self) -> &mut MotorMap {
         &mut self.maps
+    }
+
+    fn fits(&self, cfg: &LearnerConfig) -> bool {
+        self.space == ActionSpace::new(&cfg.axes)
     }
 
     /// Steps 6 to 8: u = T y^stoch + (1 - T) norm(y^smm) + suggestions (eq.
@@ -238,6 +246,10 @@ impl ActionModel for TableModel {
 
     fn maps_mut(&mut self) -> &mut MotorMap {
         &mut self.maps
+    }
+
+    fn fits(&self, cfg: &LearnerConfig) -> bool {
+        self.grid == action_grid(cfg) && self.exploration == cfg.discrete.exploration
     }
 
     /// Epsilon-greedy (or Boltzmann) over Q(x, a); suggestions, when

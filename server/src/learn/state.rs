@@ -80,6 +80,11 @@ pub fn from_document(bytes: &[u8]) -> Result<AnyLearner, StateError> {
     let learner = doc.learner;
     let cfg = learner.config();
     cfg.validate()?;
+    if !learner.fits_config() {
+        return Err(StateError::Invalid(
+            "the stored state map or action space is not the one its configuration builds".into(),
+        ));
+    }
     if let Some(sm) = learner.state_map() {
         if sm.dim() != cfg.sensor_dim || sm.neurons() != cfg.state_map.neurons {
             return Err(StateError::Invalid(

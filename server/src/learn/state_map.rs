@@ -93,14 +93,27 @@ impl StateMap {
     /// True when the map has its stated size and only finite values: the
     /// guard for a document loaded from outside.
     pub fn is_consistent(&self) -> bool {
+        // Prototypes move only towards inputs, which are bounded, so a
+        // larger one comes from an edited file, and its squared distances
+        // would overflow.
+        let bound = super::learner::MAX_INPUT_MAGNITUDE;
         self.prototypes.len() == self.neurons * self.dim
             && self.scale.len() == self.dim
             && self.filled <= self.neurons
-            && self
-                .prototypes
-                .iter()
-                .chain(&self.scale)
-                .all(|v| v.is_finite())
+            && self.prototypes.iter().all(|v| v.abs() <= bound)
+            && self.scale.iter().all(|v| v.is_finite())
+    }
+
+    /// Whether this map is the one `cfg` builds for `dim` sensors: the same
+    /// size, weights and schedule. A stored map that is not (an edited
+    /// file) would otherwise run with constants its configuration refuses.
+    pub fn fits(&self, cfg: &StateMapConfig, dim: usize) -> bool {
+        let scale_ok = if cfg.scale.is_empty() {
+            self.scale.iter().all(|s| *s == 1.0)
+        } else {
+            self.scale == cfg.scale
+        };
+        self.dim == dim && self.neurons == cfg.neurons && scale_ok && self.schedule == *cfg
     }
 
     pub fn prototype(&self, s: usize) -> &[f64] {
@@ -229,7 +242,7 @@ impl StateMap {
                 *w += g * (xi - *w);
             }
         }
-        self.t += 1;
+        self.t = self.t.saturating_add(1);
     }
 }
 

@@ -10,6 +10,10 @@ use super::action_space::ActionSpace;
 use super::error::StepError;
 use super::explore::add_gaussian_blob;
 
+/// The narrowest suggestion, as a fraction of a cell: the field cannot
+/// tell a narrower blob from a single cell.
+pub const MIN_WIDTH_CELLS: f64 = 1e-3;
+
 /// A suggestion as it arrives: centre and width in action units.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Suggestion {
@@ -54,6 +58,24 @@ impl Suggestion {
         }
         if self.width.iter().any(|w| *w <= 0.0) {
             return Err(StepError::BadSuggestion("width must be > 0".into()));
+        }
+        // In cell units a centre of 1e300 or a width of 1e-320 would be
+        // infinite or zero, and the blob NaN: bounded like sensors, and no
+        // narrower than the field can resolve.
+        let bound = super::learner::MAX_INPUT_MAGNITUDE;
+        let values = self.center.iter().chain(&self.width);
+        if values.chain([&self.gain]).any(|v| v.abs() > bound) {
+            return Err(StepError::BadSuggestion(format!(
+                "centre, width and gain must be within {bound:e} in magnitude"
+            )));
+        }
+        for (i, w) in self.width.iter().enumerate() {
+            let cell = space.cell_width(i);
+            if *w < cell * MIN_WIDTH_CELLS {
+                return Err(StepError::BadSuggestion(format!(
+                    "width {w} on axis {i} is below {MIN_WIDTH_CELLS} of a cell ({cell} action units)"
+                )));
+            }
         }
         if self.ttl_steps == 0 || self.ttl_steps > max_ttl {
             return Err(StepError::BadSuggestion(format!(
