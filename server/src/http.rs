@@ -131,8 +131,19 @@ async fn neuron(
     Ok(Json(n).into_response())
 }
 
-/// Pixels per cell side in the heatmap.
+/// Pixels per cell side in the heatmap, for fields up to
+/// [`MAX_HEATMAP_PX`] / 12 cells a side.
 pub const CELL_PX: u32 = 12;
+
+/// The longest side of a heatmap: a field of 1024 x 1024 cells at 12 px a
+/// cell would be a 450 MB image per request. Larger fields get fewer
+/// pixels per cell (at least one).
+pub const MAX_HEATMAP_PX: u32 = 2048;
+
+/// Pixels per cell side for a field of `nx` x `ny` cells.
+pub fn cell_px(nx: u32, ny: u32) -> u32 {
+    (MAX_HEATMAP_PX / nx.max(ny).max(1)).clamp(1, CELL_PX)
+}
 
 /// A 2-D Q-map as a PNG: first axis (steering) across, second (speed) up,
 /// low values blue, high values red.
@@ -144,12 +155,13 @@ pub fn heatmap(q: &[f64], cells: &[usize]) -> Result<Vec<u8>, String> {
         ));
     };
     let (nx, ny) = (*nx as u32, *ny as u32);
+    let px = cell_px(nx, ny);
     let lo = q.iter().cloned().fold(f64::INFINITY, f64::min);
     let hi = q.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
     let span = if hi > lo { hi - lo } else { 1.0 };
-    let img = image::RgbImage::from_fn(nx * CELL_PX, ny * CELL_PX, |x, y| {
-        let i0 = (x / CELL_PX) as usize;
-        let i1 = (ny - 1 - y / CELL_PX) as usize;
+    let img = image::RgbImage::from_fn(nx * px, ny * px, |x, y| {
+        let i0 = (x / px) as usize;
+        let i1 = (ny - 1 - y / px) as usize;
         let t = ((q[i0 * ny as usize + i1] - lo) / span).clamp(0.0, 1.0);
         image::Rgb([
             (255.0 * t) as u8,
@@ -297,6 +309,11 @@ mod tests {
         assert_eq!(st, StatusCode::OK);
         let img = image::load_from_memory(&png).unwrap();
         assert_eq!((img.width(), img.height()), (21 * CELL_PX, 21 * CELL_PX));
+        // A large field gets fewer pixels per cell, not a huge image.
+        let big = heatmap(&vec![0.5; 1000 * 20], &[1000, 20]).unwrap();
+        let img = image::load_from_memory(&big).unwrap();
+        assert_eq!((img.width(), img.height()), (2000, 40));
+        assert_eq!(cell_px(4096, 1), 1);
         for uri in [
             "/brains/x/maps",
             "/brains/default/maps/x",
