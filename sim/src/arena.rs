@@ -12,7 +12,13 @@ use nalgebra::Point2;
 
 use crate::config::SimConfig;
 use crate::env::{DockingEnv, EnvError, Observation, Start, Step};
+use crate::experiment::episode_seed;
 use crate::world::StationPose;
+
+/// Fixed layouts [`SharedArena::room`] tries: enough to catch a team that
+/// misses in one layout in twenty ((19/20)^100 < 0.6 %); a third robot in
+/// the default arena misses in about one in five.
+const ROOM_LAYOUTS: u64 = 100;
 
 /// Robots sharing one arena.
 #[derive(Debug, Clone)]
@@ -44,6 +50,37 @@ impl SharedArena {
             together: false,
             ..Self::new(config, robots)?
         })
+    }
+
+    /// How many robots, up to `most`, one arena has room for at `config`:
+    /// the most that can be placed one after another, each station and
+    /// start clear of the others', in every one of [`ROOM_LAYOUTS`] fixed
+    /// layouts. Room is what limits a team in one arena: every reset draws
+    /// a station and a start 15-40 cm (`starts.random_distance_*`) from its
+    /// mouth clear of the other robots, their stations and their ways in,
+    /// and gives up after `starts.max_attempts` draws. In the default
+    /// 60 x 30 cm arena two robots always find room; a third finds none in
+    /// about a fifth of the layouts, and in a few percent of its resets
+    /// while the others are out in the arena.
+    pub fn room(config: &SimConfig, most: usize) -> Result<usize, EnvError> {
+        let mut fits = most;
+        for layout in 0..ROOM_LAYOUTS {
+            if fits == 0 {
+                break;
+            }
+            let mut arena = SharedArena::new(config.clone(), fits)?;
+            for r in 0..fits {
+                match arena.reset(r, episode_seed(layout, 400 + r as u64, 0), Start::Random) {
+                    Ok(_) => {}
+                    Err(EnvError::NoValidStart(_)) => {
+                        fits = r;
+                        break;
+                    }
+                    Err(e) => return Err(e),
+                }
+            }
+        }
+        Ok(fits)
     }
 
     pub fn len(&self) -> usize {

@@ -10,10 +10,10 @@ use plotters::prelude::*;
 use plotters::style::FontStyle;
 
 use crate::config::SimConfig;
-use crate::plot::{draw_top_view, top_view_size, PlotError, TopViewEpisode};
+use crate::plot::{bitmap_area, draw_top_view, present, top_view_size, PlotError, TopViewEpisode};
 
 fn err<E: std::fmt::Debug>(e: E) -> PlotError {
-    PlotError(format!("{e:?}"))
+    PlotError(format!("plot error: {e:?}"))
 }
 
 /// Registers the embedded font once per process.
@@ -58,7 +58,7 @@ pub fn method_colour(method: &str) -> RGBColor {
 /// Side-by-side line panels in one PNG, each with axes, labels and a legend.
 pub fn save_line_panels(path: &Path, panels: &[Panel], size: (u32, u32)) -> Result<(), PlotError> {
     fonts()?;
-    let root = BitMapBackend::new(path, size).into_drawing_area();
+    let root = bitmap_area(path, size)?;
     root.fill(&WHITE).map_err(err)?;
     let areas = root.split_evenly((1, panels.len().max(1)));
     for (panel, area) in panels.iter().zip(areas) {
@@ -105,7 +105,7 @@ pub fn save_line_panels(path: &Path, panels: &[Panel], size: (u32, u32)) -> Resu
             .draw()
             .map_err(err)?;
     }
-    root.present().map_err(err)
+    present(&root, path)
 }
 
 /// Grouped bars: for each group (a start), one bar per method.
@@ -125,7 +125,7 @@ pub fn save_bar_panels(
     size: (u32, u32),
 ) -> Result<(), PlotError> {
     fonts()?;
-    let root = BitMapBackend::new(path, size).into_drawing_area();
+    let root = bitmap_area(path, size)?;
     root.fill(&WHITE).map_err(err)?;
     let areas = root.split_evenly((1, panels.len().max(1)));
     for (panel, area) in panels.iter().zip(areas) {
@@ -179,7 +179,7 @@ pub fn save_bar_panels(
             .draw()
             .map_err(err)?;
     }
-    root.present().map_err(err)
+    present(&root, path)
 }
 
 /// Top views of the arena in a `rows` x `cols` grid in one PNG, each under
@@ -194,8 +194,12 @@ pub fn save_top_view_grid(
     let px = 8;
     let (w, h) = top_view_size(sim, px);
     let title_h = 28;
-    let size = (cols as u32 * w, rows as u32 * (h + title_h));
-    let root = BitMapBackend::new(path, size).into_drawing_area();
+    // Saturating: a huge arena then fails the size check, not an overflow.
+    let size = (
+        (cols as u32).saturating_mul(w),
+        (rows as u32).saturating_mul(h.saturating_add(title_h)),
+    );
+    let root = bitmap_area(path, size)?;
     root.fill(&WHITE).map_err(err)?;
     for (area, (title, episodes)) in root.split_evenly((rows, cols)).into_iter().zip(panels) {
         let (top, view) = area.split_vertically(title_h);
@@ -203,5 +207,5 @@ pub fn save_top_view_grid(
             .map_err(err)?;
         draw_top_view(&view, sim, episodes, px)?;
     }
-    root.present().map_err(err)
+    present(&root, path)
 }

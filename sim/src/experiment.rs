@@ -13,7 +13,7 @@ use crate::arena::SharedArena;
 use crate::plot::TopViewEpisode;
 use crate::teacher::{Controller, Geometric};
 use crate::world::Pose;
-use crate::{DockingEnv, SimConfig, Start};
+use crate::{DockingEnv, EnvError, SimConfig, Start};
 
 /// One finished episode.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -507,9 +507,25 @@ pub fn shared_run_with<B: TeamBrain + ?Sized>(
         Layout::OneArena => SharedArena::new(sim.clone(), robots)?,
         Layout::Separate => SharedArena::separate(sim.clone(), robots)?,
     };
+    // In one arena a reset can find no room because of the others: say so.
+    let placed = |r: usize, x: Result<crate::env::Observation, EnvError>| {
+        x.map_err(|e| match e {
+            EnvError::NoValidStart(n) if layout == Layout::OneArena && robots > 1 => {
+                anyhow::anyhow!(
+                    "robot {r} found no room for its station and start in {n} attempts: \
+                     {robots} robots crowd this arena; use fewer robots, separate arenas \
+                     or a larger sim.arena"
+                )
+            }
+            e => e.into(),
+        })
+    };
     let mut team = Vec::with_capacity(robots);
     for r in 0..robots {
-        let x = arena.reset(r, episode_seed(seed, stream(r), 0), Start::Random)?;
+        let x = placed(
+            r,
+            arena.reset(r, episode_seed(seed, stream(r), 0), Start::Random),
+        )?;
         team.push(Robot {
             x,
             reward: None,
@@ -550,17 +566,42 @@ pub fn shared_run_with<B: TeamBrain + ?Sized>(
             robot.ret = 0.0;
             robot.temperature = brain.temperature();
             if t < trials as u64 {
-                robot.x = arena.reset(r, episode_seed(seed, stream(r), t), Start::Random)?;
+                robot.x = placed(
+                    r,
+                    arena.reset(r, episode_seed(seed, stream(r), t), Start::Random),
+                )?;
             }
         }
     }
     Ok(team.into_iter().map(|r| r.episodes).collect())
 }
 
+/// The simulator seed of robot `r`'s start in [`shared_greedy_round`].
+fn greedy_round_seed(seed: u64, r: usize) -> u64 {
+    episode_seed(seed, 300 + r as u64, 0)
+}
+
+/// How many of `robots` robots [`shared_greedy_round`] with `seed` can
+/// place in one arena: it places robot 0, 1, ... in turn, each clear of
+/// those before, so the first that finds no room ends the count (a team
+/// that trained in separate arenas may not all fit in one).
+pub fn shared_greedy_room(sim: &SimConfig, seed: u64, robots: usize) -> Result<usize, EnvError> {
+    let mut arena = SharedArena::new(sim.clone(), robots)?;
+    for r in 0..robots {
+        match arena.reset(r, greedy_round_seed(seed, r), Start::Random) {
+            Ok(_) => {}
+            Err(EnvError::NoValidStart(_)) => return Ok(r),
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(robots)
+}
+
 /// One greedy trial of `robots` robots at once in one arena, on a learned
 /// `learner`: each from a random start at its own station, stepping in
 /// turn until all have ended. Their stations, trajectories and outcomes,
-/// for a top view of the arena they shared.
+/// for a top view of the arena they shared. Fails if they do not all fit
+/// ([`shared_greedy_room`] says how many do).
 pub fn shared_greedy_round(
     learner: &mut AnyLearner,
     sim: &SimConfig,
@@ -570,7 +611,7 @@ pub fn shared_greedy_round(
     let mut arena = SharedArena::new(sim.clone(), robots)?;
     let mut agents = Vec::with_capacity(robots);
     for r in 0..robots {
-        let x = arena.reset(r, episode_seed(seed, 300 + r as u64, 0), Start::Random)?;
+        let x = arena.reset(r, greedy_round_seed(seed, r), Start::Random)?;
         agents.push((AgentState::default(), Some(x), None::<bool>));
     }
     while agents.iter().any(|a| a.2.is_none()) {

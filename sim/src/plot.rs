@@ -15,19 +15,69 @@ use crate::geometry::Surface;
 use crate::vision::Fits;
 use crate::world::{Pose, StationPose, World};
 
-/// A drawing failed (file or backend error).
+/// A drawing failed (file or backend error); the message says which file
+/// when it is about one.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("plot error: {0}")]
+#[error("{0}")]
 pub struct PlotError(pub String);
 
 fn err<E: std::fmt::Debug>(e: E) -> PlotError {
-    PlotError(format!("{e:?}"))
+    PlotError(format!("plot error: {e:?}"))
+}
+
+/// Largest upscaling factor of [`save_camera_png`]: 16 makes the default
+/// 64x48 camera 1024x1024 with its bars; far more only asks the bitmap
+/// backend for gigabytes.
+pub const MAX_CAMERA_SCALE: u32 = 16;
+
+/// Largest picture any PNG writer here draws, in pixels (a 10,000 x 6,400
+/// image): a configuration with a huge arena gets an error, not an
+/// allocation failure.
+const MAX_PIXELS: u64 = 64_000_000;
+
+/// A bitmap drawing area for `path` of `size` pixels, after checking that
+/// the size is sane and that the file can be written, so that a missing
+/// folder or a read-only file is reported with the path and the OS's
+/// words (plotters' own error reaches us only after all the drawing, and
+/// without the path).
+pub(crate) fn bitmap_area(
+    path: &Path,
+    size: (u32, u32),
+) -> Result<DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>, PlotError> {
+    let pixels = size.0 as u64 * size.1 as u64;
+    if pixels == 0 || pixels > MAX_PIXELS {
+        return Err(PlotError(format!(
+            "cannot draw {}: {} x {} pixels is outside 1 to {MAX_PIXELS} pixels",
+            path.display(),
+            size.0,
+            size.1
+        )));
+    }
+    // Opened without truncating: an old file stays as it was until the
+    // picture replaces it.
+    std::fs::OpenOptions::new()
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .open(path)
+        .map_err(|e| PlotError(format!("cannot write {}: {e}", path.display())))?;
+    Ok(BitMapBackend::new(path, size).into_drawing_area())
+}
+
+/// Writes the finished picture to `path`, naming it if that fails.
+pub(crate) fn present<DB: DrawingBackend>(
+    root: &DrawingArea<DB, plotters::coord::Shift>,
+    path: &Path,
+) -> Result<(), PlotError> {
+    root.present()
+        .map_err(|e| PlotError(format!("cannot write {}: {e}", path.display())))
 }
 
 /// Height of the fit bar strip under the camera image, in image rows.
 const BAR_ROWS: usize = 16;
 
-/// Saves the camera image upscaled `scale` times (nearest neighbour). If
+/// Saves the camera image upscaled `scale` times (nearest neighbour, 1 to
+/// [`MAX_CAMERA_SCALE`]). If
 /// `fits` is given, a strip of seven bars (b_l, b_c, b_r black; r_l, r_r
 /// red; g_l, g_r green), heights proportional to the fit values, is added
 /// below the image.
@@ -37,14 +87,19 @@ pub fn save_camera_png(
     scale: u32,
     path: &Path,
 ) -> Result<(), PlotError> {
-    let s = scale.max(1);
+    if !(1..=MAX_CAMERA_SCALE).contains(&scale) {
+        return Err(PlotError(format!(
+            "the camera image's scale must be 1 to {MAX_CAMERA_SCALE}, got {scale}"
+        )));
+    }
+    let s = scale;
     let (w, h) = (image.width as u32 * s, image.height as u32 * s);
     let extra = if fits.is_some() {
         BAR_ROWS as u32 * s
     } else {
         0
     };
-    let root = BitMapBackend::new(path, (w, h + extra)).into_drawing_area();
+    let root = bitmap_area(path, (w, h + extra))?;
     root.fill(&WHITE).map_err(err)?;
     for y in 0..image.height {
         for x in 0..image.width {
@@ -78,7 +133,7 @@ pub fn save_camera_png(
                 .map_err(err)?;
         }
     }
-    root.present().map_err(err)
+    present(&root, path)
 }
 
 /// One episode for the top view.
@@ -110,9 +165,9 @@ pub fn save_top_view_png(
     px_per_cm: u32,
     path: &Path,
 ) -> Result<(), PlotError> {
-    let root = BitMapBackend::new(path, top_view_size(config, px_per_cm)).into_drawing_area();
+    let root = bitmap_area(path, top_view_size(config, px_per_cm))?;
     draw_top_view(&root, config, episodes, px_per_cm)?;
-    root.present().map_err(err)
+    present(&root, path)
 }
 
 /// Pixel size of one top view at `px_per_cm`.

@@ -13,6 +13,13 @@ use crate::experiment::{Episode, RunResult};
 /// Window of the success moving average behind `trials_to_80pct`.
 pub const SUCCESS_WINDOW: usize = 50;
 
+/// Writes one output file; the error names the file and says in the OS's
+/// words what went wrong (a bare I/O error would not say which file).
+pub fn write_file(path: &Path, contents: impl AsRef<[u8]>) -> anyhow::Result<()> {
+    std::fs::write(path, contents)
+        .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))
+}
+
 /// Moving average over the last `window` values (shorter at the start).
 pub fn moving_average(values: &[f64], window: usize) -> Vec<f64> {
     let mut out = Vec::with_capacity(values.len());
@@ -102,7 +109,7 @@ pub fn arms_chart(
         success.push((name.to_string(), pts(&c.success, SUCCESS_WINDOW)));
         ret.push((name.to_string(), pts(&c.ret, 10)));
     }
-    std::fs::write(dir.join(format!("{stem}.csv")), csv)?;
+    write_file(&dir.join(format!("{stem}.csv")), csv)?;
     let y_ret = ret
         .iter()
         .flat_map(|s| s.1.iter().map(|p| p.1))
@@ -282,7 +289,7 @@ pub fn fig8(dir: &Path, results: &[(String, Vec<RunResult>)]) -> anyhow::Result<
         ret_series.push((method.clone(), pts(&c.ret)));
         step_series.push((method.clone(), pts(&c.steps)));
     }
-    std::fs::write(dir.join("fig8.csv"), csv)?;
+    write_file(&dir.join("fig8.csv"), csv)?;
     let y_ret = ret_series
         .iter()
         .flat_map(|s| s.1.iter().map(|p| p.1))
@@ -337,7 +344,7 @@ pub fn fig9(dir: &Path, results: &[(String, Vec<RunResult>)]) -> anyhow::Result<
         success_bars.push((method.as_str(), sv));
         steps_bars.push((method.as_str(), tv));
     }
-    std::fs::write(dir.join("fig9.csv"), csv)?;
+    write_file(&dir.join("fig9.csv"), csv)?;
     save_bar_panels(
         &dir.join("fig9.png"),
         &[
@@ -374,6 +381,19 @@ mod tests {
         s.extend(vec![0.0; 30]);
         assert_eq!(trials_to_80pct(&s), None);
         assert_eq!(trials_to_80pct(&[1.0; 10]), None);
+    }
+
+    #[test]
+    fn a_failed_write_names_the_file_and_the_os_error() {
+        let path = std::env::temp_dir()
+            .join(format!("topoq-sim-no-such-folder-{}", std::process::id()))
+            .join("fig8.csv");
+        let err = write_file(&path, "x").unwrap_err().to_string();
+        assert!(
+            err.starts_with(&format!("cannot write {}: ", path.display())),
+            "{err}"
+        );
+        assert!(err.contains("No such file or directory"), "{err}");
     }
 
     #[test]

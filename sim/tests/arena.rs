@@ -151,3 +151,16 @@ fn the_teacher_docks_both_robots_in_one_arena() {
         assert!(*d >= 48, "robot {i} docked {d} of 60 at its own station");
     }
 }
+
+#[test]
+fn room_is_what_limits_a_team_in_one_arena() {
+    // Two robots always find room in the default 60 x 30 cm arena, a third
+    // does not; an arena twice as wide and deep takes four.
+    let cfg = SimConfig::default();
+    assert_eq!(SharedArena::room(&cfg, 5).unwrap(), 2);
+    assert_eq!(SharedArena::room(&cfg, 2).unwrap(), 2);
+    let mut big = cfg.clone();
+    big.arena.width = 120.0;
+    big.arena.depth = 60.0;
+    assert_eq!(SharedArena::room(&big, 4).unwrap(), 4);
+}

@@ -21,7 +21,8 @@ pub struct DaemonArgs {
     #[arg(long, value_name = "ENDPOINT")]
     pub remote: Option<String>,
     /// The daemon's brain (with --remote). It must start from this run's
-    /// learner configuration with seed = --seed, untrained.
+    /// learner configuration with its seed (--seed, else the config file's
+    /// learner.seed), untrained.
     #[arg(
         long,
         value_name = "NAME",

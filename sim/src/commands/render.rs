@@ -1,11 +1,11 @@
 //! `topoq-sim render`: the camera view and the fits at a start, to check
 //! the vision by eye, and optionally a scripted episode's top view.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
-use clap::Args;
+use clap::{Args, ValueEnum};
 
-use crate::plot::{save_camera_png, save_top_view_png, TopViewEpisode};
+use crate::plot::{save_camera_png, save_top_view_png, TopViewEpisode, MAX_CAMERA_SCALE};
 use crate::teacher::{Controller, Geometric, Straight};
 use crate::{DockingEnv, Start};
 
@@ -19,22 +19,56 @@ pub struct RenderArgs {
     /// Camera PNG to write.
     #[arg(long, default_value = "camera.png")]
     pub out: PathBuf,
-    /// Upscaling factor of the camera image.
-    #[arg(long, default_value_t = 8)]
+    /// Upscaling factor of the camera image, 1 to 16 (16 makes the default
+    /// 64x48 camera 1024 pixels wide).
+    #[arg(
+        long,
+        default_value_t = 8,
+        value_parser = clap::value_parser!(u32).range(1..=MAX_CAMERA_SCALE as i64)
+    )]
     pub scale: u32,
     /// Also run a scripted episode and write its top view here.
     #[arg(long)]
     pub top_view: Option<PathBuf>,
-    /// Controller of that episode: straight or teacher.
-    #[arg(long, default_value = "teacher")]
-    pub controller: String,
+    /// Controller of that episode.
+    #[arg(long, value_enum, default_value_t = ControllerArg::Teacher)]
+    pub controller: ControllerArg,
     /// Experiment configuration (JSON, `{"sim": {...}}`); defaults otherwise.
     #[arg(long)]
     pub config: Option<PathBuf>,
 }
 
+/// The scripted controllers of `--controller`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+pub enum ControllerArg {
+    /// Full speed straight ahead.
+    Straight,
+    /// The pose-reading geometric teacher.
+    Teacher,
+}
+
+/// A picture goes into an existing folder: checked for every output before
+/// anything is written, so a bad `--top-view` does not leave a lone
+/// camera.png behind.
+fn check_folder(path: &Path) -> anyhow::Result<()> {
+    let folder = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    let cannot = |why: String| anyhow::anyhow!("cannot write {}: {why}", path.display());
+    match std::fs::metadata(folder) {
+        Ok(m) if m.is_dir() => Ok(()),
+        Ok(_) => Err(cannot(format!("{} is not a folder", folder.display()))),
+        Err(e) => Err(cannot(format!("{}: {e}", folder.display()))),
+    }
+}
+
 pub fn run(args: RenderArgs) -> anyhow::Result<()> {
     let config = super::load_experiment_config(args.config.as_deref())?.sim;
+    check_folder(&args.out)?;
+    if let Some(path) = &args.top_view {
+        check_folder(path)?;
+    }
     let mut env = DockingEnv::new(config.clone())?;
     let obs = env.reset(args.seed, args.start)?;
     let fits = env.fits();
@@ -52,10 +86,9 @@ pub fn run(args: RenderArgs) -> anyhow::Result<()> {
         })
     );
     if let Some(path) = args.top_view {
-        let mut controller: Box<dyn Controller> = match args.controller.as_str() {
-            "straight" => Box::new(Straight),
-            "teacher" => Box::new(Geometric::default()),
-            other => anyhow::bail!("unknown controller `{other}` (straight or teacher)"),
+        let mut controller: Box<dyn Controller> = match args.controller {
+            ControllerArg::Straight => Box::new(Straight),
+            ControllerArg::Teacher => Box::new(Geometric::default()),
         };
         let mut docked = false;
         while !env.is_done() {

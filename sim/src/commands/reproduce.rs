@@ -11,27 +11,33 @@ use clap::Args;
 use topoq_server::learn::config::{Method, QLearnConfig};
 
 use crate::experiment::{train_run, ExperimentConfig, RunResult};
-use crate::report::{fig8, fig9, mean_curves, summarise, trials_to_reach, Curves, Summary};
+use crate::report::{
+    fig8, fig9, mean_curves, summarise, trials_to_reach, write_file, Curves, Summary,
+};
 
 #[derive(Args, Debug)]
 pub struct ReproduceArgs {
+    /// Runs per method, at least 1.
     #[arg(long, default_value_t = 7)]
     pub runs: u32,
+    /// Learning trials per run, at least 1.
     #[arg(long, default_value_t = 500)]
     pub trials: u32,
-    /// Run i uses seed S + i.
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
+    /// Run i uses seed S + i [default: the config file's learner.seed,
+    /// else 0].
+    #[arg(long)]
+    pub seed: Option<u64>,
     #[arg(long, default_value = "results")]
     pub out: PathBuf,
     /// Experiment configuration (JSON: `{"learner": {...}, "sim": {...}}`);
-    /// its method is ignored, every method runs.
+    /// its learner.method is ignored (--methods picks the methods), its
+    /// learner.seed is S unless --seed is given.
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Methods to compare, comma-separated.
+    /// Methods to compare, comma-separated, each once.
     #[arg(long, value_delimiter = ',', default_value = "nfq,discrete,random")]
     pub methods: Vec<Method>,
-    /// Greedy evaluation episodes per start and run.
+    /// Greedy evaluation episodes per start and run, at least 1.
     #[arg(long, default_value_t = 50)]
     pub eval_episodes: u32,
     /// Worker threads (default: the number of cores).
@@ -40,13 +46,15 @@ pub struct ReproduceArgs {
 }
 
 pub fn run(args: ReproduceArgs) -> anyhow::Result<()> {
-    let cfg = super::load_experiment_config(args.config.as_deref())?;
-    let out = super::out_dir(&args.out)?;
     anyhow::ensure!(args.runs > 0, "--runs must be at least 1");
     anyhow::ensure!(args.trials > 0, "--trials must be at least 1");
     anyhow::ensure!(args.eval_episodes > 0, "--eval-episodes must be at least 1");
+    check_methods(&args.methods)?;
+    let cfg = super::load_experiment_config(args.config.as_deref())?;
+    let seed = args.seed.unwrap_or(cfg.learner.seed);
+    let out = super::out_dir(&args.out)?;
     let started = std::time::Instant::now();
-    let results = run_all(&cfg, &args)?;
+    let results = run_all(&cfg, &args, seed)?;
     let seconds = started.elapsed().as_secs_f64();
 
     fig8(&out, &results)?;
@@ -59,8 +67,8 @@ pub fn run(args: ReproduceArgs) -> anyhow::Result<()> {
             .map(|(m, runs)| (m.clone(), summarise(runs)))
             .collect::<BTreeMap<_, _>>(),
     };
-    std::fs::write(
-        out.join("summary.json"),
+    write_file(
+        &out.join("summary.json"),
         serde_json::to_string_pretty(&summary)?,
     )?;
     print_report(&summary, &results, seconds, &cfg.learner.qlearn);
@@ -76,10 +84,26 @@ pub fn run(args: ReproduceArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Every (method, run) pair is one job, run in parallel.
+/// Each method at most once: the results, the figures and summary.json
+/// are keyed by method, so a repeat would have no place of its own.
+fn check_methods(methods: &[Method]) -> anyhow::Result<()> {
+    anyhow::ensure!(!methods.is_empty(), "--methods needs at least one method");
+    for (i, m) in methods.iter().enumerate() {
+        anyhow::ensure!(
+            !methods[..i].contains(m),
+            "--methods lists {} twice; give each method once",
+            m.as_str()
+        );
+    }
+    Ok(())
+}
+
+/// Every (method, run) pair is one job, run in parallel; run i of each
+/// method uses seed `seed + i`.
 fn run_all(
     cfg: &ExperimentConfig,
     args: &ReproduceArgs,
+    seed: u64,
 ) -> anyhow::Result<Vec<(String, Vec<RunResult>)>> {
     let jobs: Vec<(Method, u64)> = args
         .methods
@@ -88,34 +112,34 @@ fn run_all(
         .collect();
     let bar = super::runs_bar(jobs.len() as u64 * args.trials as u64)?;
     let done = AtomicUsize::new(0);
-    let mut slots: Vec<Option<anyhow::Result<RunResult>>> =
-        super::run_parallel(&jobs, args.jobs, |(method, i)| {
-            let mut c = cfg.clone();
-            c.learner.method = *method;
-            let r = train_run(
-                &c,
-                args.seed + i,
-                args.trials,
-                args.eval_episodes,
-                |_, _| bar.inc(1),
-            )
-            .map(|(r, _)| r);
-            let d = done.fetch_add(1, Ordering::Relaxed) + 1;
-            bar.set_message(format!("{d}/{} runs done", jobs.len()));
-            Some(r)
-        });
+    let results = super::run_parallel(&jobs, args.jobs, |(method, i)| {
+        let mut c = cfg.clone();
+        c.learner.method = *method;
+        let r = train_run(
+            &c,
+            seed.wrapping_add(*i),
+            args.trials,
+            args.eval_episodes,
+            |_, _| bar.inc(1),
+        )
+        .map(|(r, _)| r);
+        let d = done.fetch_add(1, Ordering::Relaxed) + 1;
+        bar.set_message(format!("{d}/{} runs done", jobs.len()));
+        r
+    });
     bar.finish();
-    let mut results = Vec::new();
-    for m in &args.methods {
-        let mut runs = Vec::new();
-        for (j, (method, _)) in jobs.iter().enumerate() {
-            if method == m {
-                runs.push(slots[j].take().expect("every job ran")?);
-            }
-        }
-        results.push((m.as_str().to_string(), runs));
-    }
-    Ok(results)
+    // The jobs go method by method, `runs` each, and result j is job j's.
+    let mut results = results.into_iter();
+    args.methods
+        .iter()
+        .map(|m| {
+            let runs = results
+                .by_ref()
+                .take(args.runs as usize)
+                .collect::<anyhow::Result<Vec<_>>>()?;
+            Ok((m.as_str().to_string(), runs))
+        })
+        .collect()
 }
 
 /// The results as a markdown table, then the paper's qualitative claims
@@ -128,7 +152,10 @@ fn print_report(s: &Summary, results: &[(String, Vec<RunResult>)], seconds: f64,
     );
     println!("{}", super::update_rule(q));
     println!();
-    println!("| method | success random | A | B | C | mean steps (random) | trials to 80 % | mean return, first 30 |");
+    // The spans the figures cover: shorter runs have fewer trials.
+    let first = s.trials.min(30);
+    let early = s.trials.min(100);
+    println!("| method | success random | A | B | C | mean steps (random) | trials to 80 % | mean return, first {first} |");
     println!("|---|---|---|---|---|---|---|---|");
     for (m, v) in &s.methods {
         println!(
@@ -150,25 +177,29 @@ fn print_report(s: &Summary, results: &[(String, Vec<RunResult>)], seconds: f64,
         .collect();
     let early_steps = |m: &str| {
         curves.get(m).map(|c| {
-            let n = c.steps.len().min(100);
+            let n = c.steps.len().min(early);
             c.steps[..n].iter().sum::<f64>() / n.max(1) as f64
         })
     };
     let to_half = |m: &str| curves.get(m).map(|c| trials_to_reach(&c.success, 0.5));
+    let pair = get("nfq").zip(get("discrete"));
+    let random = get("random");
     println!();
-    println!("| the paper's claim | here | holds |");
-    println!("|---|---|---|");
-    if let (Some(n), Some(d)) = (get("nfq"), get("discrete")) {
+    if pair.is_some() || random.is_some() {
+        println!("| the paper's claim | here | holds |");
+        println!("|---|---|---|");
+    }
+    if let Some((n, d)) = pair {
         let yes = |b: bool| if b { "yes" } else { "no" };
         println!(
-            "| nf-Q shows a higher mean reinforcement after 30 trials (Fig. 8 left) | {:.3} vs {:.3} | {} |",
+            "| nf-Q shows a higher mean reinforcement after {first} trials (Fig. 8 left) | {:.3} vs {:.3} | {} |",
             n.mean_return_first_30,
             d.mean_return_first_30,
             yes(n.mean_return_first_30 > d.mean_return_first_30)
         );
         if let (Some(ns), Some(ds)) = (early_steps("nfq"), early_steps("discrete")) {
             println!(
-                "| nf-Q's mean trial length rises faster (Fig. 8 right; mean steps, trials 1-100) | {ns:.1} vs {ds:.1} | {} |",
+                "| nf-Q's mean trial length rises faster (Fig. 8 right; mean steps, trials 1-{early}) | {ns:.1} vs {ds:.1} | {} |",
                 yes(ns > ds)
             );
         }
@@ -206,16 +237,26 @@ fn print_report(s: &Summary, results: &[(String, Vec<RunResult>)], seconds: f64,
             );
         }
         println!(
-            "| docking is learned within 500 trials (greedy success from random starts >= 0.8) | {:.2} | {} |",
+            "| docking is learned within {} trials (greedy success from random starts >= 0.8) | {:.2} | {} |",
+            s.trials,
             n.success_random,
             yes(n.success_random >= 0.8)
         );
     }
-    if let Some(r) = get("random") {
+    if let Some(r) = random {
         println!(
             "| random actions rarely dock (< 0.15) | {:.2} | {} |",
             r.success_random,
             if r.success_random < 0.15 { "yes" } else { "no" }
+        );
+    }
+    if pair.is_none() {
+        if random.is_some() {
+            println!();
+        }
+        println!(
+            "The paper's claims compare nfq with discrete (and random actions with chance), \
+             so they need those methods: --methods nfq,discrete,random (the default)."
         );
     }
     println!();

@@ -10,24 +10,39 @@ use std::path::PathBuf;
 use clap::{Args, ValueEnum};
 use serde::Serialize;
 
-use crate::experiment::{shared_greedy_round, shared_run_learner, Episode, Layout};
-use crate::report::{arms_chart, mean_episode_curves, trials_to_reach, Curves};
+use crate::arena::SharedArena;
+use crate::experiment::{
+    shared_greedy_room, shared_greedy_round, shared_run_learner, Episode, Layout,
+};
+use crate::report::{arms_chart, mean_episode_curves, trials_to_reach, write_file, Curves};
+
+/// Most robots of one team: each is a simulator of its own, so a typo
+/// like 10000 would only exhaust the memory.
+pub const MAX_ROBOTS: usize = 64;
 
 #[derive(Args, Debug)]
 pub struct ShareArgs {
-    /// Robots sharing the brain (compared with one robot alone).
+    /// Robots sharing the brain, 2 to 64 (compared with one robot alone).
+    /// In one arena only as many as it has room for: 2 in the default
+    /// 60 x 30 cm arena; a larger sim.arena in --config takes more, and
+    /// the command says how many fit before it starts.
     #[arg(long, default_value_t = 2)]
     pub robots: usize,
+    /// Runs per arm, at least 1.
     #[arg(long, default_value_t = 7)]
     pub runs: u32,
-    /// Trials per robot.
+    /// Trials per robot, at least 1.
     #[arg(long, default_value_t = 300)]
     pub trials: u32,
-    /// Run i uses seed S + i.
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
+    /// Run i uses seed S + i [default: the config file's learner.seed,
+    /// else 0].
+    #[arg(long)]
+    pub seed: Option<u64>,
     #[arg(long, default_value = "results")]
     pub out: PathBuf,
+    /// Experiment configuration (JSON: `{"learner": {...}, "sim": {...}}`);
+    /// its learner.method is the brain's (nf-Q by default), its
+    /// learner.seed is S unless --seed is given.
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Worker threads (default: the number of cores).
@@ -107,19 +122,49 @@ fn team(robots: usize, c: &Curves) -> Team {
     }
 }
 
+/// Refuses a team that one arena has no room for, saying how many fit.
+fn check_room(sim: &crate::SimConfig, robots: usize) -> anyhow::Result<()> {
+    let room = SharedArena::room(sim, robots)?;
+    if room >= robots {
+        return Ok(());
+    }
+    let fewer = if room >= 2 {
+        format!("--robots {room}, ")
+    } else {
+        String::new()
+    };
+    anyhow::bail!(
+        "{robots} robots do not fit in one arena: the {} x {} cm arena of this configuration \
+         has room for {room} (each robot needs its station and a start {}-{} cm from its mouth, \
+         clear of the others); use {fewer}--arena separate, or a larger sim.arena",
+        sim.arena.width,
+        sim.arena.depth,
+        sim.starts.random_distance_min,
+        sim.starts.random_distance_max
+    )
+}
+
 pub fn run(args: ShareArgs) -> anyhow::Result<()> {
-    let cfg = super::load_experiment_config(args.config.as_deref())?;
-    let out = super::out_dir(&args.out)?;
     anyhow::ensure!(
         args.robots >= 2,
         "--robots must be at least 2 (one robot alone is the baseline)"
     );
     anyhow::ensure!(
+        args.robots <= MAX_ROBOTS,
+        "--robots must be at most {MAX_ROBOTS}"
+    );
+    anyhow::ensure!(
         args.runs > 0 && args.trials > 0,
         "--runs and --trials must be at least 1"
     );
+    let cfg = super::load_experiment_config(args.config.as_deref())?;
+    let seed = args.seed.unwrap_or(cfg.learner.seed);
+    if args.arena == ArenaArg::One {
+        check_room(&cfg.sim, args.robots)?;
+    }
+    let out = super::out_dir(&args.out)?;
     if let Some(endpoint) = &args.daemon.remote {
-        return share_remote(&args, &cfg, endpoint, &out);
+        return share_remote(&args, &cfg, seed, endpoint, &out);
     }
     let started = std::time::Instant::now();
     let jobs: Vec<(usize, u64)> = [1, args.robots]
@@ -133,7 +178,9 @@ pub fn run(args: ShareArgs) -> anyhow::Result<()> {
     let bar = super::runs_bar(total)?;
     let results = super::run_parallel(&jobs, args.jobs, |(n, i)| {
         let layout = args.arena.into();
-        shared_run_learner(&cfg, args.seed + i, *n, args.trials, layout, || bar.inc(1))
+        shared_run_learner(&cfg, seed.wrapping_add(*i), *n, args.trials, layout, || {
+            bar.inc(1)
+        })
     });
     bar.finish();
     let (mut alone, mut shared): (Vec<Vec<Episode>>, Vec<Vec<Episode>>) = (Vec::new(), Vec::new());
@@ -146,15 +193,6 @@ pub fn run(args: ShareArgs) -> anyhow::Result<()> {
             shared.extend(trials);
             team_brain.get_or_insert(learner);
         }
-    }
-    if let Some(mut brain) = team_brain {
-        arena_picture(
-            &mut brain,
-            &cfg.sim,
-            args.seed,
-            args.robots,
-            &out.join("share_arena.png"),
-        )?;
     }
     let seconds = started.elapsed().as_secs_f64();
     let curves = |v: &[Vec<Episode>]| {
@@ -177,12 +215,24 @@ pub fn run(args: ShareArgs) -> anyhow::Result<()> {
         shared: ts,
         speed_up,
     };
-    std::fs::write(
-        out.join("share.json"),
+    write_file(
+        &out.join("share.json"),
         serde_json::to_string_pretty(&summary)?,
     )?;
     let (la, ls) = (label(1), label(args.robots));
     arms_chart(&out, "share", "per robot trial", &[(&la, ca), (&ls, cs)])?;
+    // Last, after the results are safe: a team trained in separate arenas
+    // may not all fit in the one arena of the picture.
+    let shown = match team_brain {
+        Some(mut brain) => arena_picture(
+            &mut brain,
+            &cfg.sim,
+            seed,
+            args.robots,
+            &out.join("share_arena.png"),
+        )?,
+        None => 0,
+    };
 
     let never = |t: Option<usize>| t.map_or("never".into(), |t| t.to_string());
     println!();
@@ -230,34 +280,58 @@ pub fn run(args: ShareArgs) -> anyhow::Result<()> {
         .zip(&summary.shared.success_per_100)
         .enumerate()
     {
-        println!("| {}-{} | {a:.2} | {s:.2} |", i * 100 + 1, (i + 1) * 100);
+        let last = ((i + 1) * 100).min(summary.trials_per_robot);
+        println!("| {}-{last} | {a:.2} | {s:.2} |", i * 100 + 1);
     }
     println!();
-    for f in ["share.json", "share.csv", "share.png", "share_arena.png"] {
+    let mut wrote = vec!["share.json", "share.csv", "share.png"];
+    if shown > 0 {
+        wrote.push("share_arena.png");
+    }
+    for f in wrote {
         println!("wrote {}", out.join(f).display());
+    }
+    if shown == 0 {
+        println!("share_arena.png not drawn: not one robot found room in one arena at its starts");
+    } else if shown < args.robots {
+        println!(
+            "share_arena.png shows {shown} of the {} robots: one arena has no room for more",
+            args.robots
+        );
     }
     Ok(())
 }
 
 /// `share_arena.png`: three greedy rounds of the first run's robots, after
 /// learning, all at once in one arena (whatever `--arena` was), each robot
-/// with its own station: blue trajectories docked, orange did not.
+/// with its own station: blue trajectories docked, orange did not. A team
+/// trained in separate arenas may be more than one arena has room for:
+/// then the first robots that fit in all three rounds are drawn. Returns
+/// how many are; with none, nothing is drawn.
 fn arena_picture(
     brain: &mut topoq_server::learn::learner::AnyLearner,
     sim: &crate::SimConfig,
     seed: u64,
     robots: usize,
     path: &std::path::Path,
-) -> anyhow::Result<()> {
-    let mut panels = Vec::with_capacity(3);
-    for round in 0..3 {
-        let episodes = shared_greedy_round(brain, sim, seed + round as u64, robots)?;
+) -> anyhow::Result<usize> {
+    let rounds: Vec<u64> = (0..3).map(|round| seed.wrapping_add(round)).collect();
+    let mut shown = robots;
+    for s in &rounds {
+        shown = shared_greedy_room(sim, *s, shown)?;
+    }
+    if shown == 0 {
+        return Ok(0);
+    }
+    let mut panels = Vec::with_capacity(rounds.len());
+    for (round, s) in rounds.iter().enumerate() {
+        let episodes = shared_greedy_round(brain, sim, *s, shown)?;
         let docked = episodes.iter().filter(|e| e.docked).count();
-        let title = format!("round {}: {docked} of {robots} docked", round + 1);
+        let title = format!("round {}: {docked} of {shown} docked", round + 1);
         panels.push((title, episodes));
     }
     crate::charts::save_top_view_grid(path, sim, (1, 3), &panels)?;
-    Ok(())
+    Ok(shown)
 }
 
 /// `--remote`: one run of the team on the daemon's brain. Writes
@@ -267,12 +341,13 @@ fn arena_picture(
 fn share_remote(
     args: &ShareArgs,
     cfg: &crate::experiment::ExperimentConfig,
+    seed: u64,
     endpoint: &str,
     out: &std::path::Path,
 ) -> anyhow::Result<()> {
     use std::fmt::Write as _;
     let mut lcfg = cfg.learner.clone();
-    lcfg.seed = args.seed;
+    lcfg.seed = seed;
     let mut team = crate::remote::RemoteTeam::connect(
         endpoint,
         &args.daemon.brain,
@@ -284,7 +359,7 @@ fn share_remote(
     let trials = crate::experiment::shared_run_with(
         &mut team,
         &cfg.sim,
-        args.seed,
+        seed,
         args.robots,
         args.trials,
         args.arena.into(),
@@ -308,7 +383,7 @@ fn share_remote(
         }
     }
     let path = out.join("share_remote.csv");
-    std::fs::write(&path, csv)?;
+    write_file(&path, csv)?;
     println!();
     println!(
         "{} robots on brain {} at {endpoint}, {} trials each",
@@ -338,6 +413,7 @@ fn share_remote(
 fn share_remote(
     _: &ShareArgs,
     _: &crate::experiment::ExperimentConfig,
+    _: u64,
     _: &str,
     _: &std::path::Path,
 ) -> anyhow::Result<()> {

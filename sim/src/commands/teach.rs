@@ -12,16 +12,19 @@ use serde::Serialize;
 use topoq_server::learn::config::Method;
 
 use crate::experiment::{teach_run, train_run, RunResult, Teacher};
-use crate::report::{arms_chart, mean_curves, summarise, MethodSummary};
+use crate::report::{arms_chart, mean_curves, summarise, write_file, MethodSummary};
 use crate::teacher::Geometric;
 
 #[derive(Args, Debug)]
 pub struct TeachArgs {
+    /// Runs per arm, at least 1.
     #[arg(long, default_value_t = 7)]
     pub runs: u32,
+    /// Learning trials per run, at least 2 (some taught, some after).
     #[arg(long, default_value_t = 500)]
     pub trials: u32,
-    /// The teacher advises during the first K trials.
+    /// The teacher advises during the first K trials, 1 <= K < --trials,
+    /// so that the learner also has trials of its own after the teacher.
     #[arg(long, default_value_t = 100)]
     pub taught: u32,
     /// Height of the advice blob (the Q part spans [0, 1]).
@@ -30,15 +33,18 @@ pub struct TeachArgs {
     /// Width of the advice blob, in cells of each action axis.
     #[arg(long, default_value_t = 1.5)]
     pub width_cells: f64,
-    /// Run i uses seed S + i, with and without the teacher.
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
+    /// Run i uses seed S + i, with and without the teacher [default: the
+    /// config file's learner.seed, else 0].
+    #[arg(long)]
+    pub seed: Option<u64>,
     #[arg(long, default_value = "results")]
     pub out: PathBuf,
     /// Experiment configuration (JSON: `{"learner": {...}, "sim": {...}}`);
-    /// the method is nf-Q whatever it says.
+    /// the method is nf-Q whatever its learner.method says, its
+    /// learner.seed is S unless --seed is given.
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// Greedy evaluation episodes per start and run, at least 1.
     #[arg(long, default_value_t = 50)]
     pub eval_episodes: u32,
     /// Worker threads (default: the number of cores).
@@ -53,7 +59,8 @@ pub struct Arm {
     pub summary: MethodSummary,
     /// Mean success per trial (over runs) during the taught trials.
     pub success_while_taught: f64,
-    /// The same over the 100 trials after the teacher stopped.
+    /// The same over the 100 trials after the teacher stopped (fewer if
+    /// the run ends sooner: [`after_teacher`]).
     pub success_after_teacher: f64,
 }
 
@@ -72,15 +79,28 @@ pub struct TeachSummary {
 const WITH: &str = "nfq + teacher";
 const WITHOUT: &str = "nfq";
 
+/// The trials (1-based, inclusive) over which `success_after_teacher` is
+/// measured: the 100 after the taught ones, or as many as the run has.
+pub fn after_teacher(taught: usize, trials: usize) -> (usize, usize) {
+    (taught + 1, (taught + 100).min(trials))
+}
+
 pub fn run(args: TeachArgs) -> anyhow::Result<()> {
-    let mut cfg = super::load_experiment_config(args.config.as_deref())?;
-    cfg.learner.method = Method::Nfq;
-    let out = super::out_dir(&args.out)?;
     anyhow::ensure!(args.runs > 0, "--runs must be at least 1");
-    anyhow::ensure!(args.trials > 0, "--trials must be at least 1");
     anyhow::ensure!(
-        args.taught <= args.trials,
-        "--taught must not exceed --trials"
+        args.trials >= 2,
+        "--trials must be at least 2 (taught trials, then trials after the teacher)"
+    );
+    anyhow::ensure!(args.eval_episodes > 0, "--eval-episodes must be at least 1");
+    anyhow::ensure!(
+        args.taught >= 1,
+        "--taught must be at least 1 (the run without the teacher is the other arm)"
+    );
+    anyhow::ensure!(
+        args.taught < args.trials,
+        "--taught {} leaves no trials after the teacher: it must be below --trials {}",
+        args.taught,
+        args.trials
     );
     anyhow::ensure!(
         args.gain.is_finite() && args.gain > 0.0,
@@ -90,6 +110,10 @@ pub fn run(args: TeachArgs) -> anyhow::Result<()> {
         args.width_cells.is_finite() && args.width_cells > 0.0,
         "--width-cells must be a positive number"
     );
+    let mut cfg = super::load_experiment_config(args.config.as_deref())?;
+    cfg.learner.method = Method::Nfq;
+    let base_seed = args.seed.unwrap_or(cfg.learner.seed);
+    let out = super::out_dir(&args.out)?;
     let teacher = Teacher {
         controller: Geometric::default(),
         gain: args.gain,
@@ -108,7 +132,7 @@ pub fn run(args: TeachArgs) -> anyhow::Result<()> {
         .collect();
     let bar = super::runs_bar(jobs.len() as u64 * args.trials as u64)?;
     let results = super::run_parallel(&jobs, args.jobs, |(taught, i)| {
-        let seed = args.seed + i;
+        let seed = base_seed.wrapping_add(*i);
         let tick = |_, _: &_| bar.inc(1);
         if *taught {
             teach_run(
@@ -142,10 +166,11 @@ pub fn run(args: TeachArgs) -> anyhow::Result<()> {
             }
         };
         let k = args.taught as usize;
+        let (_, last) = after_teacher(k, args.trials as usize);
         Arm {
             summary: summarise(runs),
             success_while_taught: mean(0, k),
-            success_after_teacher: mean(k, k + 100),
+            success_after_teacher: mean(k, last),
         }
     };
     let summary = TeachSummary {
@@ -157,9 +182,9 @@ pub fn run(args: TeachArgs) -> anyhow::Result<()> {
         with_teacher: arm(&with),
         without_teacher: arm(&without),
     };
-    // NaN (no trials after the teacher) is not JSON: written as null.
-    std::fs::write(
-        out.join("teach.json"),
+    // Through a Value, whose keys are sorted, as teach.json always was.
+    write_file(
+        &out.join("teach.json"),
         serde_json::to_string_pretty(&serde_json::to_value(&summary)?)?,
     )?;
     arms_chart(
@@ -177,13 +202,17 @@ pub fn run(args: TeachArgs) -> anyhow::Result<()> {
 
 fn print_report(s: &TeachSummary, seconds: f64) {
     let never = |t: Option<usize>| t.map_or("never".into(), |t| t.to_string());
+    let (from, to) = after_teacher(s.taught_trials, s.trials);
     println!();
     println!(
         "{} runs x {} trials per arm, teacher in the first {} trials (gain {}, width {} cells), {seconds:.1} s",
         s.runs, s.trials, s.taught_trials, s.gain, s.width_cells
     );
     println!();
-    println!("| arm | trials to 80 % | success while taught | success, 100 trials after | greedy success random | A | B | C |");
+    println!(
+        "| arm | trials to 80 % | success while taught (1-{}) | success, trials {from}-{to} | greedy success random | A | B | C |",
+        s.taught_trials
+    );
     println!("|---|---|---|---|---|---|---|---|");
     for (name, a) in [(WITH, &s.with_teacher), (WITHOUT, &s.without_teacher)] {
         println!(
@@ -214,7 +243,7 @@ fn print_report(s: &TeachSummary, seconds: f64) {
         yes(sooner)
     );
     println!(
-        "| learning is ahead after the teacher stops (success, 100 trials after) | {:.2} vs {:.2} | {} |",
+        "| learning is ahead after the teacher stops (success, trials {from}-{to}) | {:.2} vs {:.2} | {} |",
         w.success_after_teacher,
         o.success_after_teacher,
         yes(w.success_after_teacher > o.success_after_teacher)

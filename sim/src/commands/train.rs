@@ -24,27 +24,31 @@ use crate::experiment::{
     Policy, RunResult,
 };
 use crate::plot::TopViewEpisode;
-use crate::report::{learning_curve_png, trials_csv};
+use crate::report::{learning_curve_png, trials_csv, write_file};
 use crate::{DockingEnv, SimConfig, Start};
 
 #[derive(Args, Debug)]
 pub struct TrainArgs {
-    /// Learning trials (episodes from random starts).
+    /// Learning trials (episodes from random starts), at least 1.
     #[arg(long, default_value_t = 500)]
     pub trials: u32,
-    /// The one seed of the learner and the simulator.
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
-    /// nfq, discrete or random.
-    #[arg(long, default_value = "nfq")]
-    pub method: Method,
-    /// Experiment configuration (JSON: `{"learner": {...}, "sim": {...}}`).
+    /// The one seed of the learner and the simulator [default: the config
+    /// file's learner.seed, else 0].
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// nfq, discrete or random [default: the config file's learner.method,
+    /// else nfq].
+    #[arg(long)]
+    pub method: Option<Method>,
+    /// Experiment configuration (JSON: `{"learner": {...}, "sim": {...}}`);
+    /// --method and --seed, when given, override its learner.method and
+    /// learner.seed.
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Output folder.
     #[arg(long, default_value = "results")]
     pub out: PathBuf,
-    /// Greedy evaluation episodes per start after training.
+    /// Greedy evaluation episodes per start after training, at least 1.
     #[arg(long, default_value_t = 50)]
     pub eval_episodes: u32,
     #[command(flatten)]
@@ -60,8 +64,17 @@ pub struct TrainArgs {
 }
 
 pub fn run(args: TrainArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(args.trials > 0, "--trials must be at least 1");
+    anyhow::ensure!(args.eval_episodes > 0, "--eval-episodes must be at least 1");
     let mut cfg = super::load_experiment_config(args.config.as_deref())?;
-    cfg.learner.method = args.method;
+    // The flags win; without them the file's method and seed hold.
+    if let Some(method) = args.method {
+        cfg.learner.method = method;
+    }
+    if let Some(seed) = args.seed {
+        cfg.learner.seed = seed;
+    }
+    let (method, seed) = (cfg.learner.method, cfg.learner.seed);
     let out = super::out_dir(&args.out)?;
 
     let bar = ProgressBar::new(args.trials as u64);
@@ -87,9 +100,9 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
     let result = match &args.daemon.remote {
         None => {
             let (result, mut learner) =
-                train_run(&cfg, args.seed, args.trials, args.eval_episodes, progress)?;
+                train_run(&cfg, seed, args.trials, args.eval_episodes, progress)?;
             bar.finish();
-            write_outputs(&args, &cfg, &result, &mut Embedded::new(&mut learner), &out)?;
+            write_outputs(&cfg, &result, &mut Embedded::new(&mut learner), &out)?;
             result
         }
         Some(endpoint) => {
@@ -98,7 +111,7 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
             result
         }
     };
-    print_summary(args.method, &cfg.learner.qlearn, &result, &out);
+    print_summary(method, &cfg.learner.qlearn, &result, &out);
     Ok(())
 }
 
@@ -110,19 +123,18 @@ fn train_remote(
     out: &std::path::Path,
     progress: impl FnMut(u32, &Episode),
 ) -> anyhow::Result<RunResult> {
-    let mut lcfg = cfg.learner.clone();
-    lcfg.seed = args.seed;
+    let seed = cfg.learner.seed;
     let mut remote =
-        crate::remote::Remote::connect(endpoint, &args.daemon.brain, &args.agent, &lcfg)?;
+        crate::remote::Remote::connect(endpoint, &args.daemon.brain, &args.agent, &cfg.learner)?;
     let result = crate::experiment::train_policy(
         &mut remote,
         &cfg.sim,
-        args.seed,
+        seed,
         args.trials,
         args.eval_episodes,
         progress,
     )?;
-    write_outputs(args, cfg, &result, &mut remote, out)?;
+    write_outputs(cfg, &result, &mut remote, out)?;
     remote.close()?;
     Ok(result)
 }
@@ -139,19 +151,18 @@ fn train_remote(
 }
 
 fn write_outputs<P: Policy + ?Sized>(
-    args: &TrainArgs,
     cfg: &ExperimentConfig,
     result: &RunResult,
     policy: &mut P,
     out: &std::path::Path,
 ) -> anyhow::Result<()> {
-    std::fs::write(out.join("trials.csv"), trials_csv(&result.trials))?;
+    write_file(&out.join("trials.csv"), trials_csv(&result.trials))?;
     learning_curve_png(
         &out.join("learning_curve.png"),
-        args.method.as_str(),
+        cfg.learner.method.as_str(),
         &result.trials,
     )?;
-    trajectories_png(&out.join("trajectories.png"), &cfg.sim, policy, args.seed)
+    trajectories_png(&out.join("trajectories.png"), &cfg.sim, policy, result.seed)
 }
 
 /// Greedy episodes from A, B, C and three random starts, one panel each,

@@ -1,0 +1,294 @@
+//! The commands' arguments, through the real `topoq-sim` binary: bad ones
+//! are refused with a message that says what to do, before anything is
+//! written; the flags and the configuration file combine as the help says;
+//! the printed labels follow the numbers asked for.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("topoq-sim-args-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+/// Runs `topoq-sim` with `args` (and `--out out` when given).
+fn topoq_sim(args: &[&str], out: Option<&PathBuf>) -> Output {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_topoq-sim"));
+    cmd.args(args).env("RUST_BACKTRACE", "0");
+    if let Some(out) = out {
+        cmd.arg("--out").arg(out);
+    }
+    cmd.output().expect("topoq-sim runs")
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+/// The command failed cleanly (an error, not a panic); its stderr.
+fn refused(o: &Output) -> String {
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(!o.status.success(), "accepted; stdout: {}", stdout(o));
+    assert!(!err.contains("panicked"), "{err}");
+    err
+}
+
+fn succeeded(o: &Output) -> String {
+    assert!(
+        o.status.success(),
+        "{}: {}",
+        o.status,
+        String::from_utf8_lossy(&o.stderr)
+    );
+    stdout(o)
+}
+
+#[test]
+fn reproduce_refuses_a_method_given_twice() {
+    let out = scratch("twice");
+    let o = topoq_sim(
+        &[
+            "reproduce",
+            "--runs",
+            "1",
+            "--trials",
+            "30",
+            "--methods",
+            "nfq,nfq",
+        ],
+        Some(&out),
+    );
+    let err = refused(&o);
+    assert!(err.contains("--methods lists nfq twice"), "{err}");
+    assert!(!out.exists(), "nothing is written");
+}
+
+#[test]
+fn render_refuses_a_scale_outside_1_to_16() {
+    let dir = scratch("scale");
+    std::fs::create_dir_all(&dir).unwrap();
+    let png = dir.join("c.png");
+    for scale in ["0", "17", "1000"] {
+        let o = topoq_sim(&["render", "--scale", scale], Some(&png));
+        let err = refused(&o);
+        assert!(err.contains("1..=16"), "--scale {scale}: {err}");
+        assert!(!png.exists(), "--scale {scale} wrote the picture");
+    }
+    succeeded(&topoq_sim(&["render", "--scale", "16"], Some(&png)));
+    assert!(png.exists());
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn the_camera_picture_refuses_a_scale_outside_1_to_16() {
+    let dir = scratch("libscale");
+    std::fs::create_dir_all(&dir).unwrap();
+    let png = dir.join("c.png");
+    let mut env = topoq_sim::DockingEnv::new(topoq_sim::SimConfig::default()).unwrap();
+    env.reset(0, topoq_sim::Start::A).unwrap();
+    for scale in [0, 17] {
+        let err = topoq_sim::plot::save_camera_png(env.render(), None, scale, &png).unwrap_err();
+        assert!(err.to_string().contains("1 to 16"), "{err}");
+    }
+    assert!(!png.exists());
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn render_names_the_file_it_cannot_write_and_the_os_error() {
+    let o = topoq_sim(&["render"], Some(&PathBuf::from("/nonexistent/dir/c.png")));
+    let err = refused(&o);
+    assert!(err.contains("cannot write /nonexistent/dir/c.png"), "{err}");
+    assert!(err.contains("No such file or directory"), "{err}");
+
+    // A folder where the picture should go: the OS's words, with the path.
+    let dir = scratch("isdir");
+    std::fs::create_dir_all(&dir).unwrap();
+    let err = refused(&topoq_sim(&["render"], Some(&dir)));
+    assert!(
+        err.contains(&format!("cannot write {}: ", dir.display())),
+        "{err}"
+    );
+    assert!(err.contains("Is a directory"), "{err}");
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn the_pictures_name_the_file_they_cannot_write() {
+    let path = PathBuf::from("/nonexistent/dir/top.png");
+    let cfg = topoq_sim::SimConfig::default();
+    let err = topoq_sim::plot::save_top_view_png(&cfg, &[], 8, &path).unwrap_err();
+    let err = err.to_string();
+    assert!(
+        err.starts_with("cannot write /nonexistent/dir/top.png: "),
+        "{err}"
+    );
+    assert!(err.contains("No such file or directory"), "{err}");
+}
+
+#[test]
+fn render_checks_every_argument_before_writing() {
+    let dir = scratch("render-first");
+    std::fs::create_dir_all(&dir).unwrap();
+    let png = dir.join("camera.png");
+    let top = dir.join("top.png");
+    let top = top.to_str().unwrap();
+    let err = refused(&topoq_sim(
+        &["render", "--controller", "bogus", "--top-view", top],
+        Some(&png),
+    ));
+    assert!(err.contains("bogus"), "{err}");
+    assert!(!png.exists(), "camera.png written before the refusal");
+
+    let err = refused(&topoq_sim(
+        &["render", "--top-view", "/nonexistent/top.png"],
+        Some(&png),
+    ));
+    assert!(err.contains("cannot write /nonexistent/top.png"), "{err}");
+    assert!(!png.exists(), "camera.png written before the refusal");
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn train_takes_method_and_seed_from_the_config_file_unless_the_flags_say() {
+    let dir = scratch("train-config");
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = dir.join("f.json");
+    std::fs::write(&cfg, r#"{"learner":{"method":"discrete","seed":5}}"#).unwrap();
+    let cfg = cfg.to_str().unwrap();
+    let out = dir.join("out");
+    let short = ["train", "--trials", "2", "--eval-episodes", "1"];
+    let with = |extra: &[&str]| {
+        let args: Vec<&str> = short.iter().chain(extra).copied().collect();
+        succeeded(&topoq_sim(&args, Some(&out)))
+    };
+    assert!(with(&["--config", cfg]).contains("method discrete, seed 5, 2 trials"));
+    let flags = with(&["--config", cfg, "--method", "random", "--seed", "2"]);
+    assert!(flags.contains("method random, seed 2, 2 trials"), "{flags}");
+    assert!(with(&[]).contains("method nfq, seed 0, 2 trials"));
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn train_and_teach_refuse_zero_trials_and_zero_evaluation_episodes() {
+    let out = scratch("zeros");
+    for (args, message) in [
+        (
+            &["train", "--trials", "0"][..],
+            "--trials must be at least 1",
+        ),
+        (
+            &["train", "--eval-episodes", "0"][..],
+            "--eval-episodes must be at least 1",
+        ),
+        (
+            &["teach", "--eval-episodes", "0"][..],
+            "--eval-episodes must be at least 1",
+        ),
+    ] {
+        let err = refused(&topoq_sim(args, Some(&out)));
+        assert!(err.contains(message), "{args:?}: {err}");
+        assert!(!out.exists(), "{args:?} created the output folder");
+    }
+}
+
+#[test]
+fn teach_refuses_taught_trials_that_leave_none_after_and_labels_the_rest() {
+    let out = scratch("teach-labels");
+    let err = refused(&topoq_sim(
+        &["teach", "--trials", "50", "--taught", "50"],
+        Some(&out),
+    ));
+    assert!(
+        err.contains("--taught 50 leaves no trials after the teacher"),
+        "{err}"
+    );
+    assert!(!out.exists());
+
+    let text = succeeded(&topoq_sim(
+        &[
+            "teach",
+            "--runs",
+            "1",
+            "--trials",
+            "40",
+            "--taught",
+            "30",
+            "--eval-episodes",
+            "1",
+        ],
+        Some(&out),
+    ));
+    assert!(text.contains("success while taught (1-30)"), "{text}");
+    assert!(text.contains("success, trials 31-40"), "{text}");
+    assert!(!text.contains("100 trials after"), "{text}");
+    assert!(!text.contains("NaN"), "{text}");
+    let _ = std::fs::remove_dir_all(out);
+}
+
+#[test]
+fn reproduce_claims_follow_the_methods_and_the_trials() {
+    let out = scratch("claims");
+    let short = ["reproduce", "--runs", "1", "--eval-episodes", "1"];
+    let with = |extra: &[&str]| {
+        let args: Vec<&str> = short.iter().chain(extra).copied().collect();
+        succeeded(&topoq_sim(&args, Some(&out)))
+    };
+    let alone = with(&["--trials", "3", "--methods", "nfq"]);
+    assert!(!alone.contains("| the paper's claim |"), "{alone}");
+    assert!(
+        alone.contains("The paper's claims compare nfq with discrete"),
+        "{alone}"
+    );
+
+    let pair = with(&["--trials", "30", "--methods", "nfq,discrete"]);
+    assert!(pair.contains("| the paper's claim |"), "{pair}");
+    assert!(
+        pair.contains("docking is learned within 30 trials"),
+        "{pair}"
+    );
+    assert!(pair.contains("mean steps, trials 1-30"), "{pair}");
+    assert!(!pair.contains("500"), "{pair}");
+    assert!(!pair.contains("1-100"), "{pair}");
+    let _ = std::fs::remove_dir_all(out);
+}
+
+#[test]
+fn share_refuses_more_robots_than_one_arena_has_room_for() {
+    let out = scratch("share-room");
+    let err = refused(&topoq_sim(&["share", "--robots", "3"], Some(&out)));
+    assert!(
+        err.contains("3 robots do not fit in one arena")
+            && err.contains("has room for 2")
+            && err.contains("--arena separate"),
+        "{err}"
+    );
+    assert!(!out.exists(), "nothing is written");
+    let err = refused(&topoq_sim(&["share", "--robots", "65"], Some(&out)));
+    assert!(err.contains("--robots must be at most 64"), "{err}");
+}
+
+#[test]
+fn share_in_separate_arenas_writes_its_results_and_pictures_the_robots_that_fit() {
+    let out = scratch("share-separate");
+    let text = succeeded(&topoq_sim(
+        &[
+            "share", "--robots", "5", "--arena", "separate", "--runs", "1", "--trials", "5",
+        ],
+        Some(&out),
+    ));
+    for f in ["share.json", "share.csv", "share.png"] {
+        assert!(out.join(f).exists(), "{f} missing");
+    }
+    // Two robots fit in the default arena, five do not: the picture says
+    // how many it shows.
+    assert!(
+        text.contains("share_arena.png shows 2 of the 5 robots"),
+        "{text}"
+    );
+    assert!(out.join("share_arena.png").exists());
+    // The per-100 block of a 5-trial run is trials 1-5.
+    assert!(text.contains("| 1-5 |"), "{text}");
+    let _ = std::fs::remove_dir_all(out);
+}
