@@ -29,7 +29,7 @@ pub struct BenchOptions {
     /// Steps in all, spread evenly over the agents, so that runs with
     /// different agent counts take a similar time.
     pub steps: u64,
-    /// Steps per episode; the last one ends it (`truncated`).
+    /// Steps per episode, at least 2; the last one ends it (`truncated`).
     pub episode_len: u64,
     /// Greedy steps neither explore nor learn: the brain is left as it was.
     pub mode: Mode,
@@ -155,6 +155,10 @@ async fn ask(
             }
             Err(e) => {
                 let bytes = e.payload().to_bytes();
+                // zenoh's "Timeout": the query got nothing in time (lost).
+                if crate::is_zenoh_timeout(&bytes) {
+                    continue;
+                }
                 refused = Some(match serde_json::from_slice::<ErrorReply>(&bytes) {
                     Ok(r) => topoq_proto::ProtoError::from(r).to_string(),
                     Err(_) => String::from_utf8_lossy(&bytes).into_owned(),
@@ -196,7 +200,7 @@ async fn agent_loop(
         rtt_us: Vec::with_capacity(steps as usize),
         ..Tally::default()
     };
-    let len = o.episode_len.max(2);
+    let len = o.episode_len;
     for _ in 0..steps {
         let sensors: Vec<f64> = (0..sensor_dim)
             .map(|_| rng.random_range(0.0..1.0))
@@ -259,6 +263,12 @@ pub async fn run(brain: &Brain, o: &BenchOptions) -> Result<BenchReport> {
         return Err(Error::Usage(
             "bench needs at least one agent and one step".into(),
         ));
+    }
+    if o.episode_len < 2 {
+        return Err(Error::Usage(format!(
+            "bench episodes need at least 2 steps (a first step and the ending one), got {}",
+            o.episode_len
+        )));
     }
     let info = brain.info().await?;
     let per = o.steps / o.agents as u64;

@@ -23,7 +23,7 @@
 pub mod bench;
 pub mod coordinate;
 
-use std::time::{Duration, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use topoq_proto::{
     codec, keyexpr, AgentId, BrainId, ErrorReply, ProtoError, StepRequest, SuggestTarget,
@@ -37,8 +37,14 @@ pub use topoq_proto::{
     ActionEvent, Done, ErrorCode, Info, Mode, Snapshot, StepReply, Suggestion, Version, Width,
 };
 
-/// Default time to wait for one answer.
+/// Default time to wait for one answer. While nothing on the network
+/// serves the key (no daemon yet, or the connection still coming up) the
+/// request is asked again until this time is up.
 pub const DEFAULT_TIMEOUT: Duration = Duration::from_secs(2);
+/// First pause before asking again a request that only got silence or
+/// `unknown_brain`; it doubles up to [`REASK_PAUSE_MAX`].
+const REASK_PAUSE: Duration = Duration::from_millis(25);
+const REASK_PAUSE_MAX: Duration = Duration::from_millis(400);
 /// Default number of attempts for a step (the first plus retries).
 pub const DEFAULT_ATTEMPTS: u32 = 3;
 
@@ -48,9 +54,16 @@ pub enum Error {
     /// The daemon refused the request; `code` is the wire code.
     #[error("server refused: {code}: {message}")]
     Server { code: ErrorCode, message: String },
-    /// No answer after every attempt.
-    #[error("no answer from {key} after {attempts} attempt(s)")]
-    Timeout { key: String, attempts: u32 },
+    /// No answer after every attempt, each of which waited `timeout`.
+    #[error(
+        "no answer from {key} within {}",
+        wait_text(*.timeout, *.attempts)
+    )]
+    Timeout {
+        key: String,
+        attempts: u32,
+        timeout: Duration,
+    },
     /// A zenoh failure (session, declaration, query).
     #[error("zenoh: {0}")]
     Zenoh(String),
@@ -78,6 +91,20 @@ impl From<ProtoError> for Error {
             code: e.code,
             message: e.message,
         }
+    }
+}
+
+/// A wait in words: `2 s`, `500 ms`, or `3 attempts of 2 s each`.
+pub fn wait_text(timeout: Duration, attempts: u32) -> String {
+    let one = if timeout.subsec_millis() == 0 && timeout.as_secs() > 0 {
+        format!("{} s", timeout.as_secs())
+    } else {
+        format!("{} ms", timeout.as_millis())
+    };
+    if attempts > 1 {
+        format!("{attempts} attempts of {one} each")
+    } else {
+        one
     }
 }
 
@@ -207,15 +234,53 @@ pub struct Brain {
     timeout: Duration,
 }
 
-/// One query; `Ok(None)` when nobody answered in time. An `Ok` reply wins
-/// over errors; among errors, `unknown_brain` (from daemons that do not
-/// serve the brain) loses to any other.
+/// One request; `Ok(None)` when nobody answered within `timeout`. An `Ok`
+/// reply wins over errors; among errors, `unknown_brain` (from daemons that
+/// do not serve the brain) loses to any other.
+///
+/// zenoh ends a query at once when nothing serves its key, and a daemon
+/// that does not serve the brain answers `unknown_brain` at once, maybe
+/// before the route to the daemon that does serve it is up (a peer learns
+/// of other daemons through the one it connected to). So a query that got
+/// only silence or `unknown_brain` is asked again, with the same bytes (a
+/// step retry is answered from the daemon's cache), until `timeout` is up;
+/// then `unknown_brain`, if some daemon said so, is the answer.
 async fn query(
     session: &Session,
     key: &str,
     payload: Option<Vec<u8>>,
     timeout: Duration,
 ) -> Result<Option<Vec<u8>>> {
+    let deadline = Instant::now() + timeout;
+    let mut pause = REASK_PAUSE;
+    let mut unknown: Option<Error> = None;
+    loop {
+        let left = deadline.saturating_duration_since(Instant::now());
+        match query_once(session, key, payload.clone(), left).await? {
+            Some(Ok(bytes)) => return Ok(Some(bytes)),
+            Some(Err(e)) if e.code() != Some(ErrorCode::UnknownBrain) => return Err(e),
+            Some(Err(e)) => unknown = Some(e),
+            None => {}
+        }
+        let left = deadline.saturating_duration_since(Instant::now());
+        if left.is_zero() {
+            return match unknown {
+                Some(e) => Err(e),
+                None => Ok(None),
+            };
+        }
+        tokio::time::sleep(left.min(pause)).await;
+        pause = (pause * 2).min(REASK_PAUSE_MAX);
+    }
+}
+
+/// One zenoh get: `None` when no reply came, else the chosen reply.
+async fn query_once(
+    session: &Session,
+    key: &str,
+    payload: Option<Vec<u8>>,
+    timeout: Duration,
+) -> Result<Option<Result<Vec<u8>>>> {
     let mut get = session
         .get(key)
         .target(QueryTarget::BestMatching)
@@ -227,9 +292,12 @@ async fn query(
     let mut error: Option<ProtoError> = None;
     while let Ok(reply) = replies.recv_async().await {
         match reply.result() {
-            Ok(sample) => return Ok(Some(sample.payload().to_bytes().into_owned())),
+            Ok(sample) => return Ok(Some(Ok(sample.payload().to_bytes().into_owned()))),
             Err(e) => {
                 let bytes = e.payload().to_bytes();
+                if is_zenoh_timeout(&bytes) {
+                    continue;
+                }
                 let pe = match serde_json::from_slice::<ErrorReply>(&bytes) {
                     Ok(r) => ProtoError::from(r),
                     Err(_) => ProtoError::new(
@@ -247,10 +315,14 @@ async fn query(
             }
         }
     }
-    match error {
-        Some(e) => Err(e.into()),
-        None => Ok(None),
-    }
+    Ok(error.map(|e| Err(e.into())))
+}
+
+/// zenoh's own error reply when a query's time is up with a queryable that
+/// has not finished: no answer, not a refusal (the daemon's errors are
+/// JSON `ErrorReply`s).
+pub(crate) fn is_zenoh_timeout(payload: &[u8]) -> bool {
+    payload == b"Timeout"
 }
 
 fn decode<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<T> {
@@ -265,7 +337,11 @@ impl Brain {
     async fn get<T: serde::de::DeserializeOwned>(&self, key: String) -> Result<T> {
         match query(&self.session, &key, None, self.timeout).await? {
             Some(b) => decode(&b),
-            None => Err(Error::Timeout { key, attempts: 1 }),
+            None => Err(Error::Timeout {
+                key,
+                attempts: 1,
+                timeout: self.timeout,
+            }),
         }
     }
 
@@ -280,9 +356,14 @@ impl Brain {
     }
 
     /// Publishes a suggestion for one agent (`Some`) or every agent
-    /// (`None`). Fire and forget: the daemon validates it and counts
-    /// refused ones in `/metrics`.
+    /// (`None`). Fire and forget: a zenoh put that nobody answers. What one
+    /// message tells on its own is checked here ([`check_suggestion`]:
+    /// finite values, widths > 0, `ttl_steps` >= 1) and refused with
+    /// [`Error::Usage`]; the daemon checks the rest (the dimension, the
+    /// magnitudes, its ttl limit, that the agent has a live session), logs
+    /// a refusal and counts it in `topoq_suggestions_rejected_total`.
     pub async fn suggest(&self, agent: Option<&str>, s: &Suggestion) -> Result<()> {
+        check_suggestion(s)?;
         let target = match agent {
             Some(a) => {
                 SuggestTarget::Agent(AgentId::new(a).map_err(|e| Error::Usage(e.to_string()))?)
@@ -323,6 +404,36 @@ impl Brain {
             attempts: DEFAULT_ATTEMPTS,
         })
     }
+}
+
+/// Refuses, before sending, a step whose sensors or reward are not finite
+/// (JSON has no NaN or infinity: they would go out as `null`).
+fn check_step(req: &StepRequest) -> Result<()> {
+    req.validate(req.sensors.len())
+        .map_err(|e| Error::Usage(format!("not sent: {}; values must be finite", e.message)))
+}
+
+/// What a suggestion tells on its own: a non-empty centre, finite centre,
+/// width and gain, widths > 0 (one per centre value when per axis) and
+/// `ttl_steps` >= 1. The action space's dimension and the daemon's ttl
+/// limit are the daemon's to check.
+pub fn check_suggestion(s: &Suggestion) -> Result<()> {
+    if s.center.is_empty() {
+        return Err(Error::Usage(
+            "not sent: the suggestion's center is empty; give one value per action axis".into(),
+        ));
+    }
+    if let Width::PerAxis(w) = &s.width {
+        if w.len() != s.center.len() {
+            return Err(Error::Usage(format!(
+                "not sent: width has {} values and center {}; give one width, or one per center value",
+                w.len(),
+                s.center.len()
+            )));
+        }
+    }
+    s.validate(s.center.len(), u32::MAX)
+        .map_err(|e| Error::Usage(format!("not sent: {}", e.message)))
 }
 
 /// One robot's view: its episodes and steps.
@@ -391,6 +502,7 @@ impl Agent {
 
     async fn send(&mut self, mut req: StepRequest) -> Result<StepReply> {
         req.mode = self.mode;
+        check_step(&req)?;
         let body = codec::encode(&req)?;
         for _ in 0..self.attempts {
             // Same bytes every time: a retry is the same (episode, seq).
@@ -410,11 +522,82 @@ impl Agent {
         Err(Error::Timeout {
             key: self.key.clone(),
             attempts: self.attempts,
+            timeout: self.brain.timeout,
         })
     }
 
     /// Undeclares the liveliness token (the daemon drops the session).
     pub async fn close(self) -> Result<()> {
         self._token.undeclare().await.map_err(zerr)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn suggestion() -> Suggestion {
+        Suggestion {
+            v: Version,
+            source: "t".into(),
+            center: vec![0.0, 1.0],
+            width: Width::PerAxis(vec![0.1, 0.2]),
+            gain: -1.0,
+            ttl_steps: 3,
+        }
+    }
+
+    #[test]
+    fn suggestions_are_checked_for_what_they_tell_on_their_own() {
+        assert!(check_suggestion(&suggestion()).is_ok());
+        let bad = |f: fn(&mut Suggestion)| {
+            let mut s = suggestion();
+            f(&mut s);
+            match check_suggestion(&s) {
+                Err(Error::Usage(m)) => m,
+                other => panic!("{s:?} accepted: {other:?}"),
+            }
+        };
+        assert!(bad(|s| s.center.clear()).contains("center is empty"));
+        assert_eq!(
+            bad(|s| s.center[1] = f64::NEG_INFINITY),
+            "not sent: center[1] is -inf"
+        );
+        assert_eq!(bad(|s| s.gain = f64::NAN), "not sent: gain is NaN");
+        assert_eq!(
+            bad(|s| s.width = Width::Uniform(0.0)),
+            "not sent: width is 0; widths must be positive"
+        );
+        assert_eq!(
+            bad(|s| s.width = Width::PerAxis(vec![0.1, f64::NAN])),
+            "not sent: width[1] is NaN"
+        );
+        assert!(bad(|s| s.width = Width::PerAxis(vec![0.1]))
+            .contains("width has 1 values and center 2"));
+        assert_eq!(
+            bad(|s| s.ttl_steps = 0),
+            "not sent: ttl_steps is 0; a suggestion must live at least one step"
+        );
+        // The daemon's ttl limit is the daemon's to check.
+        let mut s = suggestion();
+        s.ttl_steps = 1000;
+        assert!(check_suggestion(&s).is_ok());
+    }
+
+    #[test]
+    fn waits_in_words() {
+        assert_eq!(wait_text(Duration::from_secs(2), 1), "2 s");
+        assert_eq!(wait_text(Duration::from_millis(500), 1), "500 ms");
+        assert_eq!(wait_text(Duration::from_millis(2500), 1), "2500 ms");
+        assert_eq!(
+            wait_text(Duration::from_secs(2), 3),
+            "3 attempts of 2 s each"
+        );
+        let e = Error::Timeout {
+            key: "topoq/v1/b/info".into(),
+            attempts: 1,
+            timeout: Duration::from_secs(2),
+        };
+        assert_eq!(e.to_string(), "no answer from topoq/v1/b/info within 2 s");
     }
 }

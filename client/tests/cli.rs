@@ -1,28 +1,67 @@
 //! The `topoq` binary against an in-process daemon on a free loopback port.
 
-use std::process::Command;
+use std::process::{Command, Output, Stdio};
 use std::time::Duration;
 
-use topoq_server::daemon::{self, Daemon, Options};
+use topoq_client::ErrorCode;
+use topoq_proto::BrainId;
+use topoq_server::daemon::{self, BrainSpec, Daemon, Options};
+
+/// Only there so that a broken test fails instead of hanging.
+const HANG: Duration = Duration::from_secs(60);
+
+/// A loopback endpoint on a port that was free a moment ago.
+fn free_endpoint() -> String {
+    let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+    format!("tcp/127.0.0.1:{}", l.local_addr().unwrap().port())
+}
 
 /// A daemon with the default brain, listening on a free loopback port, and
 /// its endpoint.
 async fn start_daemon() -> (Daemon, String) {
-    let ep = {
-        let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
-        format!("tcp/127.0.0.1:{}", l.local_addr().unwrap().port())
-    };
-    let d = tokio::time::timeout(
-        Duration::from_secs(60),
-        daemon::start(Options {
-            listen: vec![ep.clone()],
-            ..Options::default()
-        }),
-    )
-    .await
-    .expect("the daemon starts within 60 s")
-    .unwrap();
+    let ep = free_endpoint();
+    let d = start(Options {
+        listen: vec![ep.clone()],
+        ..Options::default()
+    })
+    .await;
     (d, ep)
+}
+
+async fn start(o: Options) -> Daemon {
+    tokio::time::timeout(HANG, daemon::start(o))
+        .await
+        .expect("the daemon starts within 60 s")
+        .unwrap()
+}
+
+/// Runs `topoq -e <ep> <args>` to its end (off the async threads).
+async fn topoq(ep: &str, args: &[&str]) -> Output {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_topoq"));
+    c.arg("-e").arg(ep).args(args);
+    let run = tokio::task::spawn_blocking(move || c.output().unwrap());
+    tokio::time::timeout(HANG, run).await.unwrap().unwrap()
+}
+
+/// Runs `topoq` with its stdout a pipe whose reader is closed before the
+/// command has written anything (it first has to ask the daemon).
+async fn topoq_closed_stdout(ep: &str, args: &[&str]) -> Output {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_topoq"));
+    c.arg("-e").arg(ep).args(args);
+    let run = tokio::task::spawn_blocking(move || {
+        let mut child = c
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        drop(child.stdout.take());
+        child.wait_with_output().unwrap()
+    });
+    tokio::time::timeout(HANG, run).await.unwrap().unwrap()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
@@ -174,4 +213,345 @@ async fn bench_prints_one_named_figure_per_line() {
     assert!(figure("p50_us") <= figure("p99_us"));
     assert!(figure("p99_us") <= figure("max_us"));
     d.shutdown().await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn output_to_a_closed_pipe_ends_quietly() {
+    let (d, ep) = start_daemon().await;
+    for args in [
+        &["info"][..],
+        &["maps"],
+        &["step", "--agent", "pipe", "--sensors", "0,0,0,0,0,0,0,0"],
+        &["bench", "--steps", "4", "--episode-len", "2"],
+    ] {
+        let out = topoq_closed_stdout(&ep, args).await;
+        let err = stderr(&out);
+        assert!(!err.contains("panicked"), "{args:?} panicked: {err}");
+        assert!(out.status.success(), "{args:?}: {:?} {err}", out.status);
+        assert_eq!(err, "", "{args:?}");
+    }
+
+    // `watch` without --count ends only when it cannot write: step until it
+    // has an event to write and exits.
+    let watch = {
+        let ep = ep.clone();
+        tokio::spawn(async move { topoq_closed_stdout(&ep, &["watch"]).await })
+    };
+    let c = topoq_client::Client::connect(&ep).await.unwrap();
+    let mut agent = c.brain("default").unwrap().agent("w").await.unwrap();
+    agent.step(&[0.5; 8], None).await.unwrap();
+    let deadline = std::time::Instant::now() + HANG;
+    while !watch.is_finished() && std::time::Instant::now() < deadline {
+        agent.step(&[0.4; 8], Some(0.0)).await.unwrap();
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    let out = tokio::time::timeout(HANG, watch).await.unwrap().unwrap();
+    let err = stderr(&out);
+    assert!(!err.contains("panicked"), "watch panicked: {err}");
+    assert!(out.status.success(), "watch: {:?} {err}", out.status);
+    agent.close().await.unwrap();
+    c.close().await.unwrap();
+    d.shutdown().await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn without_a_daemon_the_error_names_endpoint_brain_and_wait() {
+    // Nothing listens there.
+    let ep = free_endpoint();
+    for args in [
+        &["info"][..],
+        &["-b", "dock", "maps"],
+        &["suggest", "--center", "0,1", "--gain", "1"],
+    ] {
+        let out = topoq(&ep, args).await;
+        let err = stderr(&out);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {err}");
+        let brain = if args[0] == "-b" { "dock" } else { "default" };
+        let want =
+            format!("error: no daemon answered for brain `{brain}` at {ep} within 2 s (nothing");
+        assert!(err.starts_with(&want), "{args:?}: {err}");
+        assert!(err.contains("check that topoq-server runs"), "{err}");
+        assert!(err.contains(&format!("serves brain `{brain}`")), "{err}");
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(!err.contains("Timeout {"), "Debug form: {err}");
+        assert_eq!(out.stdout, b"");
+    }
+    // A step is sent three times before it gives up.
+    let out = topoq(&ep, &["step", "--agent", "a", "--sensors", "0,0"]).await;
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains(&format!(
+            "at {ep} within 3 attempts of 2 s each (nothing replied to topoq/v1/default/step/a)"
+        )),
+        "{err}"
+    );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn refusals_are_printed_as_one_error_line() {
+    let (d, ep) = start_daemon().await;
+    let out = topoq(&ep, &["-b", "nosuch", "info"]).await;
+    assert_eq!(out.status.code(), Some(1));
+    assert_eq!(
+        stderr(&out),
+        "error: server refused: unknown_brain: no brain named \"nosuch\" is served here\n"
+    );
+    let out = topoq(&ep, &["step", "--agent", "a", "--sensors", "0,0,0"]).await;
+    assert_eq!(out.status.code(), Some(1));
+    assert_eq!(
+        stderr(&out),
+        "error: server refused: bad_dimension: sensors has 3 values; this brain takes 8\n"
+    );
+    // A bad id is the command line's fault (clap: status 2), in words.
+    let out = topoq(&ep, &["step", "--agent", "", "--sensors", "0"]).await;
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        stderr(&out).starts_with("error: invalid value '' for '--agent <AGENT>': id is empty"),
+        "{}",
+        stderr(&out)
+    );
+    d.shutdown().await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn bad_numbers_are_refused_before_anything_is_sent() {
+    let (d, ep) = start_daemon().await;
+    let cases: [(&[&str], &str); 10] = [
+        (
+            &["step", "--agent", "a2", "--sensors", "nan,0,0,0,0,0,0,0"],
+            "'nan' for '--sensors <SENSORS>': nan is not a finite number",
+        ),
+        (
+            &["step", "--agent", "a2", "--sensors", "0,0,0,0,0,0,0,1e999"],
+            "'1e999' for '--sensors <SENSORS>': 1e999 is not a finite number",
+        ),
+        (
+            &["step", "--agent", "a2"],
+            "the following required arguments were not provided:\n  --sensors <SENSORS>",
+        ),
+        (
+            &["suggest", "--center", "0,1", "--gain", "NaN"],
+            "'NaN' for '--gain <GAIN>': NaN is not a finite number",
+        ),
+        (
+            &["suggest", "--center", "0,inf", "--gain", "1"],
+            "'inf' for '--center <CENTER>': inf is not a finite number",
+        ),
+        (
+            &[
+                "suggest", "--center", "0,1", "--gain", "1", "--width", "-inf",
+            ],
+            "'-inf' for '--width <WIDTH>': -inf is not a finite number",
+        ),
+        (
+            &["suggest", "--center", "0,1", "--gain", "1", "--width", "0"],
+            "'0' for '--width <WIDTH>': 0 is not above 0",
+        ),
+        (
+            &["suggest", "--center", "0,1", "--gain", "1", "--ttl", "0"],
+            "'0' for '--ttl <TTL>': must be at least 1, got 0",
+        ),
+        (
+            &["bench", "--episode-len", "0"],
+            "'0' for '--episode-len <EPISODE_LEN>': must be at least 2, got 0",
+        ),
+        (
+            &["bench", "--agents", "0"],
+            "'0' for '--agents <AGENTS>': must be at least 1, got 0",
+        ),
+    ];
+    for (args, want) in cases {
+        let out = topoq(&ep, args).await;
+        let err = stderr(&out);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.starts_with("error: "), "{args:?}: {err}");
+        assert!(err.contains(want), "{args:?}: {err}");
+    }
+    // The daemon saw none of them.
+    assert_eq!(d.metrics.errors(ErrorCode::Malformed), 0);
+    assert_eq!(d.metrics.errors(ErrorCode::NonFinite), 0);
+    assert_eq!(d.metrics.errors(ErrorCode::BadDimension), 0);
+    assert_eq!(d.metrics.suggestions_rejected(), 0);
+    assert_eq!(d.registry.get("default").unwrap().agents(), 0);
+
+    // The library refuses them too, before sending.
+    let c = topoq_client::Client::connect(&ep).await.unwrap();
+    let brain = c.brain("default").unwrap();
+    let mut agent = brain.agent("lib").await.unwrap();
+    let mut sensors = [0.0; 8];
+    sensors[3] = f64::NAN;
+    let e = agent.step(&sensors, None).await.unwrap_err();
+    assert!(matches!(e, topoq_client::Error::Usage(_)), "{e:?}");
+    assert_eq!(
+        e.to_string(),
+        "not sent: sensors[3] is NaN; values must be finite"
+    );
+    agent.step(&[0.0; 8], None).await.unwrap();
+    let e = agent
+        .step(&[0.0; 8], Some(f64::INFINITY))
+        .await
+        .unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "not sent: reward is inf; values must be finite"
+    );
+    // The episode goes on at the next seq: the refused step changed nothing.
+    let r = agent.step(&[0.0; 8], Some(0.0)).await.unwrap();
+    assert_eq!(r.seq, 1);
+    let s = topoq_client::Suggestion {
+        v: topoq_client::Version,
+        source: "t".into(),
+        center: vec![0.0, 1.0],
+        width: topoq_client::Width::Uniform(0.1),
+        gain: f64::NAN,
+        ttl_steps: 1,
+    };
+    let e = brain.suggest(Some("lib"), &s).await.unwrap_err();
+    assert_eq!(e.to_string(), "not sent: gain is NaN");
+    assert_eq!(d.metrics.errors(ErrorCode::Malformed), 0);
+    assert_eq!(d.metrics.errors(ErrorCode::NonFinite), 0);
+    agent.close().await.unwrap();
+    c.close().await.unwrap();
+    d.shutdown().await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn suggest_checks_the_brain_and_says_the_daemon_decides() {
+    let (d, ep) = start_daemon().await;
+    let out = topoq(&ep, &["suggest", "--center", "0,1,2", "--gain", "1"]).await;
+    assert_eq!(out.status.code(), Some(1));
+    assert_eq!(
+        stderr(&out),
+        "error: --center has 3 value(s); brain `default` has 2 action axes (steering, speed): \
+         give one value per axis\n"
+    );
+    assert_eq!(d.metrics.suggestions_rejected(), 0);
+    let out = topoq(
+        &ep,
+        &["-b", "nosuch", "suggest", "--center", "0,1", "--gain", "1"],
+    )
+    .await;
+    assert_eq!(out.status.code(), Some(1));
+    assert!(
+        stderr(&out).starts_with("error: server refused: unknown_brain"),
+        "{}",
+        stderr(&out)
+    );
+    // Published: the daemon will refuse it (no session), and says so only
+    // in its log and metrics; the command says that much.
+    let out = topoq(
+        &ep,
+        &[
+            "suggest", "--agent", "gone", "--center", "0,1", "--gain", "1",
+        ],
+    )
+    .await;
+    let err = stderr(&out);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("the daemon sends no reply"), "{err}");
+    assert!(err.contains("topoq_suggestions_rejected_total"), "{err}");
+    // The help says why a one-shot step's agent cannot take suggestions.
+    let help = topoq(&ep, &["suggest", "--help"]).await;
+    let text = String::from_utf8(help.stdout).unwrap();
+    assert!(text.contains("topoq_suggestions_rejected_total"), "{text}");
+    assert!(text.contains("one-shot `topoq step --agent X`"), "{text}");
+    d.shutdown().await.unwrap();
+}
+
+fn brain(name: &str) -> BrainSpec {
+    BrainSpec {
+        name: BrainId::new(name).unwrap(),
+        config: None,
+    }
+}
+
+/// Daemon A serves `default`; daemon B, connected to A, serves `beta`, and
+/// its daemon-wide queryable answers `unknown_brain` for `default` beside
+/// A's answer. Clients that know only B reach `default` all the same.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn an_ok_reply_wins_over_another_daemons_unknown_brain() {
+    let (a, ea) = start_daemon().await;
+    let eb = free_endpoint();
+    let b = start(Options {
+        listen: vec![eb.clone()],
+        connect: vec![ea.clone()],
+        brains: vec![brain("beta")],
+        ..Options::default()
+    })
+    .await;
+
+    // A zenoh client (routed through B) gets both replies to one query.
+    let mut config = zenoh::Config::default();
+    config.insert_json5("mode", "\"client\"").unwrap();
+    config
+        .insert_json5("connect/endpoints", &format!("[\"{eb}\"]"))
+        .unwrap();
+    config
+        .insert_json5("scouting/multicast/enabled", "false")
+        .unwrap();
+    let c = topoq_client::Client::with_config(config).await.unwrap();
+    let replies = c.session().get("topoq/v1/default/info").await.unwrap();
+    let mut kinds = Vec::new();
+    while let Ok(r) = replies.recv_async().await {
+        kinds.push(r.result().is_ok());
+    }
+    kinds.sort();
+    assert_eq!(kinds, [false, true], "one unknown_brain, one OK");
+    let before = b.metrics.errors(ErrorCode::UnknownBrain);
+    assert!(before >= 1);
+    assert_eq!(
+        c.brain("default")
+            .unwrap()
+            .info()
+            .await
+            .unwrap()
+            .brain
+            .as_str(),
+        "default"
+    );
+    assert_eq!(
+        c.brain("beta")
+            .unwrap()
+            .info()
+            .await
+            .unwrap()
+            .brain
+            .as_str(),
+        "beta"
+    );
+    let e = c.brain("nosuch").unwrap().info().await.unwrap_err();
+    assert_eq!(e.code(), Some(ErrorCode::UnknownBrain), "{e}");
+    c.close().await.unwrap();
+
+    // The CLI, a peer that knows only B.
+    let out = topoq(&eb, &["info"]).await;
+    assert!(out.status.success(), "{}", stderr(&out));
+    let info: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(info["brain"], "default");
+
+    // The Python example, when python3 has the zenoh package.
+    let python = Command::new("python3")
+        .args(["-c", "import zenoh"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if python {
+        let script = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/python/episode.py");
+        let mut cmd = Command::new("python3");
+        cmd.arg(script).arg(&eb);
+        let run = tokio::task::spawn_blocking(move || cmd.output().unwrap());
+        let out = tokio::time::timeout(HANG, run).await.unwrap().unwrap();
+        let text = String::from_utf8_lossy(&out.stdout).into_owned();
+        assert!(out.status.success(), "{text}{}", stderr(&out));
+        assert!(text.starts_with("brain default: method nfq"), "{text}");
+        assert!(text.contains("seq 10: done"), "{text}");
+    } else {
+        assert!(
+            std::env::var_os("TOPOQ_REQUIRE_PYTHON_ZENOH").is_none(),
+            "python3 cannot import zenoh"
+        );
+        eprintln!("skipped the Python example: python3 cannot import zenoh");
+    }
+    b.shutdown().await.unwrap();
+    a.shutdown().await.unwrap();
 }

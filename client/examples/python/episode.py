@@ -2,7 +2,9 @@
 """One episode against topoq-server over zenoh, with the JSON of README.md.
 
 Usage: python3 episode.py [ENDPOINT]   (or TOPOQ_ENDPOINT; default tcp/127.0.0.1:7447)
-Exits non-zero on an error reply, a bad reply or a timeout.
+Exits non-zero when no daemon gives an OK reply (an error reply, or none in
+time) or on a bad reply. With several daemons, each may answer: an OK reply
+wins over the others' unknown_brain.
 """
 import json
 import os
@@ -18,16 +20,36 @@ STEPS = 10
 TIMEOUT_S = 5.0
 
 
+def error_code(text):
+    """The error code of a daemon's error reply, or None."""
+    try:
+        return json.loads(text)["error"]["code"]
+    except (ValueError, KeyError, TypeError):
+        return None
+
+
 def query(session, key, payload=None):
-    """One zenoh get; returns the reply's JSON, or exits on an error or no reply."""
+    """One zenoh get; returns the JSON of an OK reply, or exits on an error or no reply.
+
+    Every daemon on the network may answer: one that does not serve the brain
+    replies "unknown_brain" beside the OK reply of the one that does. So all
+    replies are read and an OK reply wins; without one, an error other than
+    unknown_brain is reported before unknown_brain.
+    """
     kwargs = {"timeout": TIMEOUT_S}
     if payload is not None:
         kwargs["payload"] = json.dumps(payload)
         kwargs["encoding"] = zenoh.Encoding.APPLICATION_JSON
+    errors = []
     for reply in session.get(key, **kwargs):
         if reply.ok is not None:
             return json.loads(reply.ok.payload.to_string())
-        sys.exit(f"error reply from {key}: {reply.err.payload.to_string()}")
+        text = reply.err.payload.to_string()
+        if text != "Timeout":  # zenoh's own: no answer in time, not a refusal
+            errors.append(text)
+    errors.sort(key=lambda e: error_code(e) == "unknown_brain")  # stable: others first
+    if errors:
+        sys.exit(f"error reply from {key}: {errors[0]}")
     sys.exit(f"no reply from {key} within {TIMEOUT_S} s (is the daemon up?)")
 
 
@@ -46,7 +68,7 @@ def main():
         dim = info["sensor_dim"]
 
         step_key = f"topoq/v1/{BRAIN}/step/{AGENT}"
-        episode = int(time.time())  # from the clock: never the daemon's current one
+        episode = time.time_ns()  # from the clock (ns): never the daemon's current one
         reward = None               # seq 0 starts the episode
         for seq in range(STEPS + 1):
             last = seq == STEPS

@@ -1,8 +1,16 @@
 //! `topoq`: a small command line for a running `topoq-server`. Thin: every
 //! command is one call of the client library.
+//!
+//! Errors go to stderr as `error: <message>` with exit status 1 (2 for a
+//! bad command line, from clap). Output to a closed pipe (`topoq maps |
+//! head -c 400`) ends the command quietly with status 0.
+
+use std::io::Write;
+use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
-use topoq_client::{bench, Client, Mode, Suggestion, Width};
+use topoq_client::{bench, Brain, Client, Error, Mode, Suggestion, Width};
+use topoq_proto::{AgentId, BrainId};
 
 #[derive(Parser)]
 #[command(name = "topoq", version, about = "Talk to a topoq-server over zenoh")]
@@ -11,7 +19,7 @@ struct Cli {
     #[arg(long, short = 'e', default_value = "tcp/127.0.0.1:7447", global = true)]
     connect: String,
     /// Brain name.
-    #[arg(long, short = 'b', default_value = "default", global = true)]
+    #[arg(long, short = 'b', default_value = "default", global = true, value_parser = brain_id)]
     brain: String,
     #[command(subcommand)]
     cmd: Cmd,
@@ -25,25 +33,64 @@ enum Cmd {
     /// Print the Q-map snapshot JSON.
     Maps,
     /// Start a new episode for an agent (seq 0) and print the reply.
+    ///
+    /// The agent's session on the daemon lasts only while this command
+    /// runs: it ends when the command exits (its liveliness token goes).
     Step {
-        #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+        /// The sensor values, comma separated, all finite.
+        #[arg(
+            long,
+            required = true,
+            value_delimiter = ',',
+            allow_hyphen_values = true,
+            value_parser = finite
+        )]
         sensors: Vec<f64>,
-        #[arg(long)]
+        /// The agent's id (its session ends when this command exits).
+        #[arg(long, value_parser = agent_id)]
         agent: String,
         #[arg(long)]
         greedy: bool,
     },
-    /// Publish a suggestion to one agent (or all with no --agent).
+    /// Publish a suggestion to one agent (or all with no --agent); fire
+    /// and forget, see --help.
+    ///
+    /// A suggestion is a zenoh put: the daemon sends no reply, so this
+    /// command succeeds once the suggestion is published. Checked here
+    /// before sending: finite values, width > 0, ttl >= 1, and one --center
+    /// value per action axis of the brain (from its info, which also shows
+    /// that a daemon serves the brain). The daemon checks the rest
+    /// (magnitudes, the width against its cells, ttl within its limit, 100
+    /// by default) and refuses a bad suggestion silently: it logs the
+    /// refusal and counts it in topoq_suggestions_rejected_total (HTTP
+    /// /metrics).
+    ///
+    /// With --agent X, X must have a live session on the daemon. A session
+    /// ends when the agent's process exits, so a suggestion sent after a
+    /// one-shot `topoq step --agent X` (whose session ended with it) is
+    /// always refused; suggest to an agent that is running.
     Suggest {
-        #[arg(long)]
+        /// The receiving agent, which must have a live session; every
+        /// agent of the brain when absent.
+        #[arg(long, value_parser = agent_id)]
         agent: Option<String>,
-        #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+        /// The suggested action, one value per action axis, in axis units.
+        #[arg(
+            long,
+            required = true,
+            value_delimiter = ',',
+            allow_hyphen_values = true,
+            value_parser = finite
+        )]
         center: Vec<f64>,
-        #[arg(long, default_value_t = 0.1)]
+        /// Blob width in action units, the same on every axis (> 0).
+        #[arg(long, default_value_t = 0.1, allow_hyphen_values = true, value_parser = positive)]
         width: f64,
-        #[arg(long, allow_hyphen_values = true)]
+        /// Positive excites the field there, negative inhibits.
+        #[arg(long, allow_hyphen_values = true, value_parser = finite)]
         gain: f64,
-        #[arg(long, default_value_t = 1)]
+        /// The receiving agent's decisions the suggestion lives for (>= 1).
+        #[arg(long, default_value_t = 1, value_parser = ttl_steps)]
         ttl: u32,
         #[arg(long, default_value = "topoq-cli")]
         source: String,
@@ -59,13 +106,14 @@ enum Cmd {
     /// duplicated and wrong replies, one named figure per line. The steps
     /// learn unless --greedy: point it at a scratch brain.
     Bench {
-        #[arg(long, default_value_t = 1)]
+        #[arg(long, default_value_t = 1, value_parser = agent_count)]
         agents: usize,
         /// Steps in all, spread evenly over the agents.
-        #[arg(long, default_value_t = 10_000)]
+        #[arg(long, default_value_t = 10_000, value_parser = one_or_more)]
         steps: u64,
-        /// Steps per episode (the last one ends it, truncated).
-        #[arg(long, default_value_t = 50)]
+        /// Steps per episode, at least 2 (a first step, and the last one,
+        /// which ends it, truncated).
+        #[arg(long, default_value_t = 50, value_parser = episode_len)]
         episode_len: u64,
         /// Greedy steps: no exploration, no learning, the brain unchanged.
         #[arg(long)]
@@ -73,7 +121,7 @@ enum Cmd {
         #[arg(long, default_value_t = 1)]
         seed: u64,
         /// Reply timeout before a query counts as lost, ms.
-        #[arg(long, default_value_t = 2000)]
+        #[arg(long, default_value_t = 2000, value_parser = one_or_more)]
         timeout_ms: u64,
         /// Print the report as JSON instead of lines.
         #[arg(long)]
@@ -81,19 +129,152 @@ enum Cmd {
     },
 }
 
-fn print<T: serde::Serialize>(v: &T) -> Result<(), Box<dyn std::error::Error>> {
-    println!("{}", serde_json::to_string(v)?);
-    Ok(())
+fn finite(s: &str) -> Result<f64, String> {
+    let x: f64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("{s:?} is not a number"))?;
+    if x.is_finite() {
+        Ok(x)
+    } else {
+        Err(format!("{s} is not a finite number"))
+    }
+}
+
+fn positive(s: &str) -> Result<f64, String> {
+    let x = finite(s)?;
+    if x > 0.0 {
+        Ok(x)
+    } else {
+        Err(format!("{s} is not above 0"))
+    }
+}
+
+fn at_least(s: &str, min: u64) -> Result<u64, String> {
+    let n: u64 = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("{s:?} is not a whole number"))?;
+    if n < min {
+        Err(format!("must be at least {min}, got {n}"))
+    } else {
+        Ok(n)
+    }
+}
+
+fn one_or_more(s: &str) -> Result<u64, String> {
+    at_least(s, 1)
+}
+
+fn agent_count(s: &str) -> Result<usize, String> {
+    usize::try_from(at_least(s, 1)?).map_err(|_| format!("{s} is too large"))
+}
+
+fn ttl_steps(s: &str) -> Result<u32, String> {
+    u32::try_from(at_least(s, 1)?).map_err(|_| format!("{s} is too large"))
+}
+
+fn episode_len(s: &str) -> Result<u64, String> {
+    at_least(s, 2).map_err(|e| format!("{e}: an episode is a first step and an ending step"))
+}
+
+fn agent_id(s: &str) -> Result<String, String> {
+    AgentId::new(s)
+        .map(|_| s.to_owned())
+        .map_err(|e| e.to_string())
+}
+
+fn brain_id(s: &str) -> Result<String, String> {
+    BrainId::new(s)
+        .map(|_| s.to_owned())
+        .map_err(|e| e.to_string())
+}
+
+/// Why a command did not finish normally.
+enum Failure {
+    /// stdout was closed by its reader (`| head`): end quietly.
+    StdoutClosed,
+    Client(Error),
+    Other(String),
+}
+
+impl From<Error> for Failure {
+    fn from(e: Error) -> Self {
+        Failure::Client(e)
+    }
+}
+
+/// Writes to stdout and flushes, telling a closed pipe from other errors.
+fn out(text: &str) -> Result<(), Failure> {
+    let mut o = std::io::stdout().lock();
+    o.write_all(text.as_bytes())
+        .and_then(|()| o.flush())
+        .map_err(|e| match e.kind() {
+            std::io::ErrorKind::BrokenPipe => Failure::StdoutClosed,
+            _ => Failure::Other(format!("cannot write to stdout: {e}")),
+        })
+}
+
+fn print<T: serde::Serialize>(v: &T) -> Result<(), Failure> {
+    let mut s = serde_json::to_string(v).map_err(|e| Failure::Other(e.to_string()))?;
+    s.push('\n');
+    out(&s)
+}
+
+/// The message for a failure, in words, naming what was asked of whom.
+fn message(f: &Failure, endpoint: &str, brain: &str) -> String {
+    match f {
+        Failure::StdoutClosed => "stdout closed".into(),
+        Failure::Other(m) => m.clone(),
+        Failure::Client(Error::Timeout {
+            key,
+            attempts,
+            timeout,
+        }) => format!(
+            "no daemon answered for brain `{brain}` at {endpoint} within {} (nothing replied to {key}); \
+             check that topoq-server runs, is reachable at {endpoint}, and serves brain `{brain}` \
+             (topoq-server --brain {brain})",
+            topoq_client::wait_text(*timeout, *attempts)
+        ),
+        Failure::Client(e) => e.to_string(),
+    }
 }
 
 #[tokio::main]
-async fn main() -> Result<(), Box<dyn std::error::Error>> {
+async fn main() -> ExitCode {
     let cli = Cli::parse();
+    let endpoint = cli.connect.clone();
+    let brain = cli.brain.clone();
+    match run(cli).await {
+        Ok(()) | Err(Failure::StdoutClosed) => ExitCode::SUCCESS,
+        Err(f) => {
+            // Nothing more to do if stderr is closed too.
+            let _ = writeln!(
+                std::io::stderr(),
+                "error: {}",
+                message(&f, &endpoint, &brain)
+            );
+            ExitCode::FAILURE
+        }
+    }
+}
+
+async fn run(cli: Cli) -> Result<(), Failure> {
     let client = Client::connect(&cli.connect).await?;
-    let brain = client.brain(&cli.brain)?;
-    let r = match cli.cmd {
+    let r = match client.brain(&cli.brain) {
+        Ok(brain) => command(&client, &brain, cli.cmd).await,
+        Err(e) => Err(e.into()),
+    };
+    let closed = client.close().await;
+    r?;
+    Ok(closed?)
+}
+
+async fn command(client: &Client, brain: &Brain, cmd: Cmd) -> Result<(), Failure> {
+    match cmd {
         Cmd::Info => {
-            let mut info = serde_json::to_value(brain.info().await?)?;
+            let mut info = serde_json::to_value(brain.info().await?)
+                .map_err(|e| Failure::Other(e.to_string()))?;
             let present = client.presence(brain.id().as_str()).await?;
             if let Some(o) = info.as_object_mut() {
                 o.insert("learners".into(), serde_json::json!(present.learners));
@@ -111,9 +292,13 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
             if greedy {
                 a.set_mode(Mode::Greedy);
             }
-            let r = print(&a.step(&sensors, None).await?);
-            a.close().await?;
-            r
+            let r = match a.step(&sensors, None).await {
+                Ok(reply) => print(&reply),
+                Err(e) => Err(e.into()),
+            };
+            let closed = a.close().await;
+            r?;
+            Ok(closed?)
         }
         Cmd::Suggest {
             agent,
@@ -131,7 +316,27 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
                 gain,
                 ttl_steps: ttl,
             };
+            topoq_client::check_suggestion(&s)?;
+            // The put gets no answer; the brain's info shows that a daemon
+            // serves the brain and gives its action axes.
+            let info = brain.info().await?;
+            if s.center.len() != info.axes.len() {
+                let names: Vec<&str> = info.axes.iter().map(|a| a.name.as_str()).collect();
+                return Err(Failure::Other(format!(
+                    "--center has {} value(s); brain `{}` has {} action axes ({}): give one value per axis",
+                    s.center.len(),
+                    brain.id(),
+                    info.axes.len(),
+                    names.join(", ")
+                )));
+            }
             brain.suggest(agent.as_deref(), &s).await?;
+            let _ = writeln!(
+                std::io::stderr(),
+                "suggestion published for {}; the daemon sends no reply: it logs a refusal and counts it \
+                 in topoq_suggestions_rejected_total (an agent without a live session is refused)",
+                agent.as_deref().unwrap_or("every agent")
+            );
             Ok(())
         }
         Cmd::Watch { count } => {
@@ -139,11 +344,13 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
                 .session()
                 .declare_subscriber(topoq_proto::keyexpr::action_wildcard(brain.id()))
                 .await
-                .map_err(|e| e.to_string())?;
+                .map_err(|e| Error::Zenoh(e.to_string()))?;
             let mut seen = 0u64;
             while count.is_none_or(|c| seen < c) {
                 let Ok(s) = sub.recv_async().await else { break };
-                println!("{}", String::from_utf8_lossy(&s.payload().to_bytes()));
+                let mut line = String::from_utf8_lossy(&s.payload().to_bytes()).into_owned();
+                line.push('\n');
+                out(&line)?;
                 seen += 1;
             }
             Ok(())
@@ -166,19 +373,21 @@ async fn main() -> Result<(), Box<dyn std::error::Error>> {
                 timeout: std::time::Duration::from_millis(timeout_ms),
                 ..bench::BenchOptions::default()
             };
-            let r = bench::run(&brain, &o).await?;
+            let r = bench::run(brain, &o).await?;
             if json {
                 print(&r)?;
             } else {
-                print!("{}", r.lines());
+                out(&r.lines())?;
             }
             if r.errors > 0 {
-                Err(format!("{} agent(s) stopped on an error", r.errors).into())
+                Err(Failure::Other(format!(
+                    "{} agent(s) stopped on an error; the first: {}",
+                    r.errors,
+                    r.first_error.as_deref().unwrap_or("?")
+                )))
             } else {
                 Ok(())
             }
         }
-    };
-    client.close().await?;
-    r
+    }
 }
