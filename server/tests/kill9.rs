@@ -2,35 +2,13 @@
 //! that ended more than a second before the kill must be back (SPEC.md
 //! section 7), with the maps of the last checkpoint.
 
-use std::path::Path;
-use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use topoq_client::{Client, Done};
 use topoq_server::learn::learner::Learner;
 
-const HANG: Duration = Duration::from_secs(60);
-
-async fn t<F: std::future::IntoFuture>(f: F) -> F::Output {
-    tokio::time::timeout(HANG, f.into_future())
-        .await
-        .expect("timed out")
-}
-
-fn free_port() -> u16 {
-    let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
-    l.local_addr().unwrap().port()
-}
-
-fn spawn(ep: &str, dir: &Path) -> Child {
-    Command::new(env!("CARGO_BIN_EXE_topoq-server"))
-        .args(["--listen", ep, "--no-http", "--state-dir"])
-        .arg(dir)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .expect("spawn topoq-server")
-}
+mod common;
+use common::{free_port, spawn, t};
 
 /// Waits until the daemon answers `info` (it is starting up).
 async fn ready(c: &Client) -> topoq_client::Info {
@@ -50,7 +28,7 @@ async fn ready(c: &Client) -> topoq_client::Info {
 async fn kill_9_keeps_every_episode_older_than_a_second() {
     let dir = tempfile::tempdir().unwrap();
     let ep = format!("tcp/127.0.0.1:{}", free_port());
-    let mut child = spawn(&ep, dir.path());
+    let mut child = spawn(&ep, dir.path(), &["--no-http"]);
     let c = t(Client::connect(&ep)).await.unwrap();
     ready(&c).await;
     let mut agent = t(c.brain("default").unwrap().agent("r")).await.unwrap();
@@ -81,7 +59,7 @@ async fn kill_9_keeps_every_episode_older_than_a_second() {
         .filter(|e| killed.duration_since(**e) > Duration::from_secs(1))
         .count() as u64;
 
-    let mut child = spawn(&ep, dir.path());
+    let mut child = spawn(&ep, dir.path(), &["--no-http"]);
     let info = ready(&c).await;
     assert!(
         info.episodes >= must_have,

@@ -4,36 +4,14 @@
 //! and still write the final checkpoint of what was learned.
 
 use std::io::Write;
-use std::path::Path;
-use std::process::{Child, Command, Stdio};
+use std::process::{Child, Command};
 use std::time::{Duration, Instant};
 
 use topoq_client::Client;
 use topoq_server::learn::learner::Learner;
 
-/// A bound for hangs only: far beyond the daemon's 5 s grace period.
-const HANG: Duration = Duration::from_secs(60);
-
-async fn t<F: std::future::IntoFuture>(f: F) -> F::Output {
-    tokio::time::timeout(HANG, f.into_future())
-        .await
-        .expect("timed out")
-}
-
-fn free_port() -> u16 {
-    let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
-    l.local_addr().unwrap().port()
-}
-
-fn spawn(ep: &str, http: &str, dir: &Path) -> Child {
-    Command::new(env!("CARGO_BIN_EXE_topoq-server"))
-        .args(["--listen", ep, "--http", http, "--state-dir"])
-        .arg(dir)
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .expect("spawn topoq-server")
-}
+mod common;
+use common::{free_port, spawn, t, HANG};
 
 /// Waits for the child to exit, failing (and killing it) after [`HANG`].
 fn wait_bounded(child: &mut Child) -> std::process::ExitStatus {
@@ -56,7 +34,7 @@ async fn sigterm_with_a_stalled_http_client_still_checkpoints_and_exits() {
     let dir = tempfile::tempdir().unwrap();
     let ep = format!("tcp/127.0.0.1:{}", free_port());
     let http = format!("127.0.0.1:{}", free_port());
-    let mut child = spawn(&ep, &http, dir.path());
+    let mut child = spawn(&ep, dir.path(), &["--http", &http]);
     let c = t(Client::connect(&ep)).await.unwrap();
     let b = c.brain("default").unwrap();
     t(async {
