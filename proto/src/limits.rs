@@ -18,9 +18,6 @@ pub const DEFAULT_MAX_BRAINS: usize = 64;
 pub const DEFAULT_MAX_SUGGESTION_TTL: u32 = 100;
 /// An agent silent for this long is dropped even if its token lingers.
 pub const DEFAULT_IDLE_TIMEOUT: Duration = Duration::from_secs(10 * 60);
-/// Active suggestions one agent's field may hold at once; bounds the cost
-/// of building the field input whatever other agents send.
-pub const DEFAULT_MAX_SUGGESTIONS_PER_AGENT: usize = 64;
 
 /// The configurable limits; [`Limits::default`] gives SPEC.md's values.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -30,7 +27,6 @@ pub struct Limits {
     pub max_brains: usize,
     pub max_suggestion_ttl: u32,
     pub idle_timeout: Duration,
-    pub max_suggestions_per_agent: usize,
 }
 
 impl Default for Limits {
@@ -41,7 +37,6 @@ impl Default for Limits {
             max_brains: DEFAULT_MAX_BRAINS,
             max_suggestion_ttl: DEFAULT_MAX_SUGGESTION_TTL,
             idle_timeout: DEFAULT_IDLE_TIMEOUT,
-            max_suggestions_per_agent: DEFAULT_MAX_SUGGESTIONS_PER_AGENT,
         }
     }
 }
@@ -58,6 +53,5 @@ mod tests {
         assert_eq!(l.max_brains, 64);
         assert_eq!(l.max_suggestion_ttl, 100);
         assert_eq!(l.idle_timeout, Duration::from_secs(600));
-        assert_eq!(l.max_suggestions_per_agent, 64);
     }
 }

@@ -188,7 +188,10 @@ impl Brain {
     pub fn suggest(&self, target: &SuggestTarget, s: &Suggestion) -> Result<usize, ProtoError> {
         let mut st = self.lock();
         let d = st.learner.action_space().dims();
-        s.validate(d, self.max_suggestion_ttl)?;
+        // The daemon's limit, or the brain's configured one if lower: a
+        // refusal then names the limit that applies.
+        let ttl = (st.learner.config().explore.max_suggestion_ttl).min(self.max_suggestion_ttl);
+        s.validate(d, ttl)?;
         let field = FieldSuggestion {
             center: s.center.clone(),
             width: (0..d)
@@ -684,6 +687,33 @@ mod tests {
         assert_eq!(b.drop_idle(Instant::now() + idle * 2, idle), 1);
         assert_eq!(b.agents(), 0);
         b.step(&AgentId::new("b").unwrap(), &req).unwrap();
+    }
+
+    /// A brain configured for shorter suggestions than the daemon allows
+    /// refuses by its own limit, and says which.
+    #[test]
+    fn a_suggestion_ttl_is_held_to_the_lower_of_daemon_and_brain() {
+        let mut cfg = LearnerConfig::default();
+        cfg.explore.max_suggestion_ttl = 10;
+        let b = Brain::new(
+            BrainId::default_brain(),
+            AnyLearner::new(cfg).unwrap(),
+            &Limits::default(),
+        );
+        let a = AgentId::new("a").unwrap();
+        b.step(&a, &StepRequest::start(1, vec![0.5; 8])).unwrap();
+        let s = |ttl_steps| Suggestion {
+            v: Version,
+            source: "t".into(),
+            center: vec![0.0, 1.0],
+            width: topoq_proto::Width::Uniform(0.2),
+            gain: 1.0,
+            ttl_steps,
+        };
+        let e = b.suggest(&SuggestTarget::All, &s(50)).unwrap_err();
+        assert_eq!(e.code, ErrorCode::Limit);
+        assert!(e.message.contains("at most 10"), "{}", e.message);
+        assert_eq!(b.suggest(&SuggestTarget::All, &s(10)).unwrap(), 1);
     }
 
     fn brain(method: LearnMethod) -> Brain {
