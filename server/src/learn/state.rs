@@ -86,11 +86,6 @@ pub fn from_document(bytes: &[u8]) -> Result<AnyLearner, StateError> {
         ));
     }
     if let Some(sm) = learner.state_map() {
-        if sm.dim() != cfg.sensor_dim || sm.neurons() != cfg.state_map.neurons {
-            return Err(StateError::Invalid(
-                "the state map does not match the configuration".into(),
-            ));
-        }
         if !sm.is_consistent() {
             return Err(StateError::Invalid(
                 "the state map's reference vectors are broken or not finite".into(),
