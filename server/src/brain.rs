@@ -11,7 +11,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use topoq_proto::{
     AgentId, Axis, BrainId, Done, ErrorCode, Info, Limits, NeuronSnapshot, ProtoError, Snapshot,
     StepRequest, SuggestTarget, Suggestion, Version,
@@ -33,12 +33,52 @@ pub const CURVE_KEPT: usize = 2000;
 pub const WATCH: Duration = Duration::from_secs(30);
 
 /// One ended episode, as `/stats` reports it.
-#[derive(Debug, Clone, Copy, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct EpisodeRecord {
     /// Requests in the episode (the `seq` of its `done` request).
     pub steps: u64,
     /// Ended `terminated` with a positive final reward.
     pub success: bool,
+}
+
+/// The episodes a brain keeps for `/stats` and `/curve`, as its file holds
+/// them (beside the learner, under `service.episodes`), so that both
+/// survive a restart.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EpisodeLog {
+    /// Episodes that fell off the front of the kept ones.
+    pub dropped: u64,
+    /// The kept episodes' steps and successes, oldest first.
+    pub steps: Vec<u64>,
+    pub success: Vec<bool>,
+}
+
+/// What the service keeps of a brain in its file, beside the learner.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ServiceRecord {
+    pub episodes: EpisodeLog,
+}
+
+impl ServiceRecord {
+    /// Checks a loaded record: the two columns must pair up. More than
+    /// [`CURVE_KEPT`] episodes (an edited file) keeps the latest ones.
+    pub fn check(mut self) -> Result<ServiceRecord, String> {
+        let e = &mut self.episodes;
+        if e.steps.len() != e.success.len() {
+            return Err(format!(
+                "service.episodes: {} steps but {} successes",
+                e.steps.len(),
+                e.success.len()
+            ));
+        }
+        let extra = e.steps.len().saturating_sub(CURVE_KEPT);
+        e.steps.drain(..extra);
+        e.success.drain(..extra);
+        e.dropped = e.dropped.saturating_add(extra as u64);
+        Ok(self)
+    }
 }
 
 struct State {
@@ -145,8 +185,27 @@ impl Brain {
                     }
                     None => false,
                 };
-                sess.agent.set_field_trace(watching);
-                session::step(learner, sess, false, req)?
+                // Tracing must be on while the step decides, but only a step
+                // that is served may start or end a watch's trace: a refused
+                // one changes nothing.
+                let was_tracing = sess.agent.is_tracing();
+                if watching {
+                    sess.agent.set_field_trace(true);
+                }
+                match session::step(learner, sess, false, req) {
+                    Ok(out) => {
+                        if !watching {
+                            sess.agent.set_field_trace(false);
+                        }
+                        out
+                    }
+                    Err(e) => {
+                        if !was_tracing {
+                            sess.agent.set_field_trace(false);
+                        }
+                        return Err(e);
+                    }
+                }
             }
             None => {
                 if agents.len() >= self.max_agents {
@@ -278,10 +337,11 @@ impl Brain {
         Some((sm.prototype(s).to_vec(), q.q_map(s).to_vec(), cells))
     }
 
-    /// The learner's versioned document (what a checkpoint writes). The
-    /// bytes include the RNG state, so equal bytes mean an unchanged brain.
+    /// The learner's versioned document with the kept episodes (what a
+    /// checkpoint writes). The bytes include the RNG state, so equal bytes
+    /// mean an unchanged brain.
     pub fn document(&self) -> Vec<u8> {
-        crate::learn::state::to_document(&self.lock().learner)
+        Self::document_of(&self.lock())
     }
 
     /// [`Brain::document`] for a checkpoint: also clears the dirty flags.
@@ -289,7 +349,31 @@ impl Brain {
         let st = self.lock();
         self.dirty.store(false, Ordering::Release);
         self.episode_ended.store(false, Ordering::Release);
-        crate::learn::state::to_document(&st.learner)
+        Self::document_of(&st)
+    }
+
+    fn document_of(st: &State) -> Vec<u8> {
+        let record = ServiceRecord {
+            episodes: EpisodeLog {
+                dropped: st.dropped,
+                steps: st.recent.iter().map(|e| e.steps).collect(),
+                success: st.recent.iter().map(|e| e.success).collect(),
+            },
+        };
+        crate::learn::state::to_document_with(&st.learner, Some(&record))
+    }
+
+    /// Puts back the episodes a brain file kept (see [`ServiceRecord::check`]).
+    pub fn restore(&self, record: ServiceRecord) {
+        let mut st = self.lock();
+        let e = record.episodes;
+        st.dropped = e.dropped;
+        st.recent = e
+            .steps
+            .into_iter()
+            .zip(e.success)
+            .map(|(steps, success)| EpisodeRecord { steps, success })
+            .collect();
     }
 
     /// Marks the brain as needing a save again after a failed write, as
@@ -541,7 +625,8 @@ pub struct Curve {
     pub brain: BrainId,
     /// Episodes the brain has ended in all (saved runs included).
     pub episodes: u64,
-    /// The ordinal, since this process started, of the first episode below.
+    /// The ordinal of the first episode below among all those the clients
+    /// reported to this brain (restarts included).
     pub first: u64,
     pub window: usize,
     /// Steps per episode, oldest first (at most [`CURVE_KEPT`]).
@@ -644,7 +729,7 @@ impl Registry {
     pub fn insert(&mut self, brain: Brain) -> Result<(), ProtoError> {
         if self.brains.len() >= self.limits.max_brains && !self.brains.contains_key(&brain.id) {
             return Err(ProtoError::limit(format!(
-                "at most {} brains per daemon",
+                "at most {} brains per daemon (--max-brains)",
                 self.limits.max_brains
             )));
         }
@@ -757,8 +842,15 @@ mod tests {
             } else {
                 assert_eq!(f.parts.settled.len(), cells);
             }
-            // The watch ends: the next step drops the trace.
+            // A refused step (a seq gap) leaves the trace as it was, in
+            // a watch and after one.
+            let stale = StepRequest::next(1, 5, vec![0.1; 8], 0.0);
+            assert!(b.step(&a, &stale).is_err());
+            assert_eq!(b.field("a", now).unwrap().seq, 1);
             b.lock().watched.insert(a.clone(), now);
+            assert!(b.step(&a, &stale).is_err());
+            assert!(b.lock().agents[&a].agent.field_trace().is_some());
+            // The watch ends: the next step drops the trace.
             b.step(&a, &StepRequest::next(1, 2, vec![0.3; 8], 0.0))
                 .unwrap();
             assert!(!b.lock().agents[&a].agent.is_tracing());

@@ -125,17 +125,19 @@ fn read_config(path: &PathBuf) -> anyhow::Result<LearnerConfig> {
 }
 
 /// The brains to serve: every file in the state directory, then each
-/// `--brain` not already loaded, then `default` if nothing else.
+/// `--brain` not already loaded, then `default` when no `--brain` is given
+/// (unless the directory held it).
 pub fn load_brains(o: &Options) -> anyhow::Result<Registry> {
     let mut reg = Registry::new(o.limits);
     let loaded = match &o.state_dir {
         Some(d) => persist::load_all(d)?,
         None => Vec::new(),
     };
-    for (id, l) in loaded {
+    for (id, l, record) in loaded {
         tracing::info!(brain = %id, "loaded from the state directory");
-        reg.insert(Brain::new(id, l, &o.limits))
-            .map_err(|e| anyhow!("{e}"))?;
+        let brain = Brain::new(id, l, &o.limits);
+        brain.restore(record);
+        reg.insert(brain).map_err(|e| anyhow!("{e}"))?;
     }
     let mut specs = o.brains.clone();
     for (i, spec) in specs.iter().enumerate() {
@@ -241,8 +243,17 @@ pub async fn start(o: Options) -> anyhow::Result<Daemon> {
             "the HTTP token is empty (--http-token or TOPOQ_HTTP_TOKEN): give a real one, or none"
         );
     }
-    if o.limits.max_agents_per_brain == 0 || o.limits.max_payload_bytes == 0 {
-        bail!("--max-agents and --max-payload must be at least 1: a daemon that refuses every step serves nothing");
+    let l = &o.limits;
+    if l.max_agents_per_brain == 0
+        || l.max_payload_bytes == 0
+        || l.max_brains == 0
+        || l.max_suggestion_ttl == 0
+        || l.idle_timeout.is_zero()
+    {
+        bail!(
+            "--max-agents, --max-payload, --max-brains, --max-suggestion-ttl and --idle-timeout \
+             must be at least 1: a daemon with a zero limit refuses everything it is for"
+        );
     }
     if let Some(addr) = o.http {
         if !addr.ip().is_loopback() && o.http_token.is_none() {
@@ -504,6 +515,18 @@ mod tests {
             },
             Limits {
                 max_payload_bytes: 0,
+                ..Limits::default()
+            },
+            Limits {
+                max_brains: 0,
+                ..Limits::default()
+            },
+            Limits {
+                max_suggestion_ttl: 0,
+                ..Limits::default()
+            },
+            Limits {
+                idle_timeout: std::time::Duration::ZERO,
                 ..Limits::default()
             },
         ] {

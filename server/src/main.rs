@@ -53,6 +53,17 @@ struct Args {
     /// Largest request payload, bytes.
     #[arg(long, default_value_t = topoq_proto::limits::DEFAULT_MAX_PAYLOAD_BYTES)]
     max_payload: usize,
+    /// Most brains this daemon serves (saved ones included).
+    #[arg(long, default_value_t = topoq_proto::limits::DEFAULT_MAX_BRAINS)]
+    max_brains: usize,
+    /// Longest suggestion lifetime, in the receiving agent's steps (a
+    /// brain's configuration may set a lower one).
+    #[arg(long, default_value_t = topoq_proto::limits::DEFAULT_MAX_SUGGESTION_TTL)]
+    max_suggestion_ttl: u32,
+    /// Seconds after which a silent agent's session is dropped, even if
+    /// its liveliness token lingers.
+    #[arg(long, default_value_t = topoq_proto::limits::DEFAULT_IDLE_TIMEOUT.as_secs())]
+    idle_timeout: u64,
 }
 
 #[tokio::main]
@@ -85,7 +96,9 @@ async fn main() -> anyhow::Result<()> {
         limits: Limits {
             max_agents_per_brain: a.max_agents,
             max_payload_bytes: a.max_payload,
-            ..Limits::default()
+            max_brains: a.max_brains,
+            max_suggestion_ttl: a.max_suggestion_ttl,
+            idle_timeout: std::time::Duration::from_secs(a.idle_timeout),
         },
     };
     let d = match daemon::start(opts).await {

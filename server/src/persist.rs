@@ -17,11 +17,11 @@ use std::time::{Duration, Instant};
 use anyhow::{anyhow, Context};
 use topoq_proto::BrainId;
 
-use crate::brain::{Brain, Registry};
+use crate::brain::{Brain, Registry, ServiceRecord};
 use crate::metrics::Metrics;
 
 use crate::learn::learner::AnyLearner;
-use crate::learn::state::from_document;
+use crate::learn::state::from_document_with;
 
 /// File name suffix of a brain file.
 pub const SUFFIX: &str = ".brain.json";
@@ -50,7 +50,8 @@ pub fn save(dir: &Path, brain: &BrainId, bytes: &[u8]) -> anyhow::Result<()> {
 
 /// Every brain file in `dir` (created if missing), loaded. Any file that
 /// does not load is an error naming it: the caller must not start.
-pub fn load_all(dir: &Path) -> anyhow::Result<Vec<(BrainId, AnyLearner)>> {
+/// A file saved before the episodes were kept has none: an empty record.
+pub fn load_all(dir: &Path) -> anyhow::Result<Vec<(BrainId, AnyLearner, ServiceRecord)>> {
     fs::create_dir_all(dir).with_context(|| format!("creating state dir {}", dir.display()))?;
     let mut out = Vec::new();
     let mut entries: Vec<_> = fs::read_dir(dir)
@@ -69,14 +70,17 @@ pub fn load_all(dir: &Path) -> anyhow::Result<Vec<(BrainId, AnyLearner)>> {
         let id = BrainId::new(stem)
             .map_err(|err| anyhow!("{}: not a valid brain name: {err}", path.display()))?;
         let bytes = fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
-        let learner = from_document(&bytes).map_err(|err| {
+        let refuse = |err: &dyn std::fmt::Display| {
             anyhow!(
                 "refusing to start: brain file {} cannot be loaded: {err}; \
                  it is left untouched (move it away to start without it)",
                 path.display()
             )
-        })?;
-        out.push((id, learner));
+        };
+        let (learner, record) =
+            from_document_with::<ServiceRecord>(&bytes).map_err(|e| refuse(&e))?;
+        let record = record.unwrap_or_default().check().map_err(|e| refuse(&e))?;
+        out.push((id, learner, record));
     }
     Ok(out)
 }
@@ -193,5 +197,43 @@ mod tests {
         let err = load_all(dir.path()).unwrap_err().to_string();
         assert!(err.contains("b2.brain.json"), "{err}");
         assert_eq!(fs::read(&bad).unwrap(), b"{\"version\":1,");
+    }
+
+    #[test]
+    fn the_reported_episodes_survive_a_restart() {
+        use topoq_proto::{AgentId, Done, Limits, StepRequest};
+        let dir = tempfile::tempdir().unwrap();
+        let id = BrainId::new("b").unwrap();
+        let l = AnyLearner::new(LearnerConfig::default()).unwrap();
+        let b = Brain::new(id.clone(), l, &Limits::default());
+        let a = AgentId::new("a").unwrap();
+        for (e, reward) in [(1u64, 1.0), (2, -1.0), (3, 1.0)] {
+            b.step(&a, &StepRequest::start(e, vec![0.5; 8])).unwrap();
+            let mut end = StepRequest::next(e, 1, vec![0.4; 8], reward);
+            end.done = Some(Done::Terminated);
+            b.step(&a, &end).unwrap();
+        }
+        save(dir.path(), &id, &b.checkpoint_document()).unwrap();
+        let mut back = load_all(dir.path()).unwrap();
+        let (_, learner, record) = back.pop().unwrap();
+        let again = Brain::new(id.clone(), learner, &Limits::default());
+        again.restore(record);
+        let (before, after) = (b.curve(2), again.curve(2));
+        assert_eq!(after.success, vec![true, false, true]);
+        assert_eq!(
+            (after.steps, after.success_rate, after.first, after.episodes),
+            (before.steps, before.success_rate, before.first, 3)
+        );
+        assert_eq!(again.stats().learning_curve, vec![1, 1, 1]);
+
+        // Columns that do not pair up refuse the file, which stays as it was.
+        let path = path_of(dir.path(), &id);
+        let mut doc: serde_json::Value = serde_json::from_slice(&fs::read(&path).unwrap()).unwrap();
+        doc["service"]["episodes"]["success"] = serde_json::json!([true]);
+        let text = serde_json::to_vec(&doc).unwrap();
+        fs::write(&path, &text).unwrap();
+        let err = load_all(dir.path()).unwrap_err().to_string();
+        assert!(err.contains("3 steps but 1 successes"), "{err}");
+        assert_eq!(fs::read(&path).unwrap(), text);
     }
 }

@@ -3,6 +3,7 @@
 //! exactly where saving left off. Bytes in, bytes out: files and atomic
 //! writes are the service's business.
 
+use serde::de::{DeserializeOwned, IgnoredAny};
 use serde::{Deserialize, Serialize};
 
 use super::error::StateError;
@@ -14,14 +15,18 @@ use super::learner::{AnyLearner, Learner};
 pub const STATE_VERSION: u32 = 2;
 
 #[derive(Serialize)]
-struct DocumentRef<'a> {
+struct DocumentRef<'a, S: Serialize> {
     version: u32,
     learner: &'a AnyLearner,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    service: Option<&'a S>,
 }
 
 #[derive(Deserialize)]
-struct Document {
+#[serde(bound = "S: DeserializeOwned")]
+struct Document<S> {
     learner: AnyLearner,
+    service: Option<S>,
 }
 
 #[derive(Deserialize)]
@@ -31,9 +36,17 @@ struct VersionOnly {
 
 /// Serialises a learner to its versioned JSON document.
 pub fn to_document(learner: &AnyLearner) -> Vec<u8> {
+    to_document_with::<()>(learner, None)
+}
+
+/// [`to_document`] with the service's own record of the brain (such as the
+/// episodes its clients reported) under `service`: the learner neither
+/// reads nor needs it, but one file keeps both consistent.
+pub fn to_document_with<S: Serialize>(learner: &AnyLearner, service: Option<&S>) -> Vec<u8> {
     serde_json::to_vec(&DocumentRef {
         version: STATE_VERSION,
         learner,
+        service,
     })
     .expect("a learner always serialises: it holds no maps with non-string keys")
 }
@@ -57,9 +70,17 @@ fn one_step_rule_for_v1(doc: &mut serde_json::Value) {
 /// Loads a learner from its document, refusing other versions, broken
 /// documents, invalid configurations and maps that do not fit them.
 pub fn from_document(bytes: &[u8]) -> Result<AnyLearner, StateError> {
+    from_document_with::<IgnoredAny>(bytes).map(|(learner, _)| learner)
+}
+
+/// [`from_document`], with the `service` record if the document has one (a
+/// record that is not an `S` refuses the document like a broken map).
+pub fn from_document_with<S: DeserializeOwned>(
+    bytes: &[u8],
+) -> Result<(AnyLearner, Option<S>), StateError> {
     let head: VersionOnly =
         serde_json::from_slice(bytes).map_err(|e| StateError::Invalid(e.to_string()))?;
-    let doc: Document = match head.version {
+    let doc: Document<S> = match head.version {
         Some(STATE_VERSION) => {
             serde_json::from_slice(bytes).map_err(|e| StateError::Invalid(e.to_string()))?
         }
@@ -77,7 +98,7 @@ pub fn from_document(bytes: &[u8]) -> Result<AnyLearner, StateError> {
         }
         None => return Err(StateError::Invalid("no \"version\" field".into())),
     };
-    let learner = doc.learner;
+    let Document { learner, service } = doc;
     let cfg = learner.config();
     cfg.validate()?;
     if !learner.fits_config() {
@@ -102,5 +123,5 @@ pub fn from_document(bytes: &[u8]) -> Result<AnyLearner, StateError> {
             ));
         }
     }
-    Ok(learner)
+    Ok((learner, service))
 }
