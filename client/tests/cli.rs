@@ -555,3 +555,52 @@ async fn an_ok_reply_wins_over_another_daemons_unknown_brain() {
     b.shutdown().await.unwrap();
     a.shutdown().await.unwrap();
 }
+
+/// `file` from server/config/ with its `"server/config/..."` paths made
+/// absolute (the examples are relative to the repository's root).
+fn example_config(file: &str, dir: &std::path::Path) -> std::path::PathBuf {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let text = std::fs::read_to_string(root.join("server/config").join(file)).unwrap();
+    let abs = root.join("server/config/");
+    let text = text.replace("\"server/config/", &format!("\"{}", abs.to_string_lossy()));
+    let out = dir.join(file);
+    std::fs::write(&out, text).unwrap();
+    out
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn zenoh_config_reaches_a_tls_daemon() {
+    let dir = tempfile::tempdir().unwrap();
+    let ep = free_endpoint().replace("tcp/", "tls/");
+    let d = start(Options {
+        listen: vec![ep.clone()],
+        zenoh_config: Some(example_config("tls.json5", dir.path())),
+        ..Options::default()
+    })
+    .await;
+    let robot = example_config("robot-tls.json5", dir.path());
+    let robot = robot.to_str().unwrap();
+
+    // The robot's file trusts the example CA; -e points it at this port.
+    let out = topoq(&ep, &["--zenoh-config", robot, "info"]).await;
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let info: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(info["brain"], "default");
+
+    // Without it the daemon's certificate is not trusted: no answer.
+    let out = topoq(&ep, &["info"]).await;
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.starts_with("error: ") && err.contains(&ep), "{err}");
+
+    // A file that is not there is a one-line error naming it.
+    let out = topoq(&ep, &["--zenoh-config", "/nonexistent/robot.json5", "info"]).await;
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("/nonexistent/robot.json5"), "{err}");
+    d.shutdown().await.unwrap();
+}

@@ -1,6 +1,7 @@
-//! User/password authentication with the example configuration shipped in
-//! server/config/: a robot with the wrong password is refused, one with the
-//! right password is served.
+//! The example security configurations shipped in server/config/:
+//! user/password (a robot with the wrong password is refused, one with the
+//! right password is served) and TLS (a robot that trusts the example CA is
+//! served; one that does not, or speaks plain TCP, is not).
 
 mod common;
 
@@ -66,6 +67,64 @@ async fn usrpwd_refuses_a_wrong_password_and_serves_the_right_one() {
     )))
     .await
     .expect("the right password is accepted");
+    tokio::time::sleep(std::time::Duration::from_secs(1)).await;
+    let info = t(c.brain("default").unwrap().info()).await.unwrap();
+    assert_eq!(info.brain, "default");
+    t(c.close()).await.unwrap();
+    t(d.shutdown()).await.unwrap();
+}
+
+/// `file` from server/config/ with every `"server/config/..."` path made
+/// absolute, written to `dir`: the examples are relative to a daemon
+/// started from the repository's root, the tests run elsewhere.
+fn example_config(file: &str, dir: &std::path::Path) -> std::path::PathBuf {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let text = std::fs::read_to_string(root.join("server/config").join(file)).unwrap();
+    let abs = root.join("server/config/");
+    let text = text.replace("\"server/config/", &format!("\"{}", abs.to_string_lossy()));
+    let out = dir.join(file);
+    std::fs::write(&out, text).unwrap();
+    out
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn tls_serves_a_robot_that_trusts_the_ca_and_no_other() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = example_config("tls.json5", dir.path());
+    let port = free_port();
+    let ep = format!("tls/127.0.0.1:{port}");
+    let d = t(daemon::start(Options {
+        listen: vec![ep.clone()],
+        zenoh_config: Some(cfg),
+        ..Options::default()
+    }))
+    .await
+    .unwrap();
+
+    // The robot's example file, pointed at this daemon's port.
+    let robot = example_config("robot-tls.json5", dir.path());
+    let mut trusting = zenoh::Config::from_file(&robot).unwrap();
+    trusting
+        .insert_json5("connect/endpoints", &serde_json::to_string(&[&ep]).unwrap())
+        .unwrap();
+
+    // Without the CA the daemon's certificate is not trusted.
+    let untrusting = robot_config(&ep, None);
+    assert!(
+        t(Client::with_config(untrusting)).await.is_err(),
+        "a robot that does not trust the CA must not connect"
+    );
+    let plain = robot_config(&format!("tcp/127.0.0.1:{port}"), None);
+    let plain = t(Client::with_config(plain)).await;
+    if let Ok(c) = plain {
+        // The TCP connection may open, but no zenoh session over it does.
+        let info = t(c.brain("default").unwrap().info()).await;
+        assert!(info.is_err(), "plain TCP must not reach the brain");
+    }
+
+    let c = t(Client::with_config(trusting))
+        .await
+        .expect("a robot that trusts the CA connects");
     tokio::time::sleep(std::time::Duration::from_secs(1)).await;
     let info = t(c.brain("default").unwrap().info()).await.unwrap();
     assert_eq!(info.brain, "default");

@@ -15,9 +15,15 @@ use topoq_proto::{AgentId, BrainId};
 #[derive(Parser)]
 #[command(name = "topoq", version, about = "Talk to a topoq-server over zenoh")]
 struct Cli {
-    /// Zenoh endpoint of the daemon or a router.
-    #[arg(long, short = 'e', default_value = "tcp/127.0.0.1:7447", global = true)]
-    connect: String,
+    /// Zenoh endpoint of the daemon or a router [default:
+    /// tcp/127.0.0.1:7447, or the --zenoh-config file's endpoints].
+    #[arg(long, short = 'e', global = true)]
+    connect: Option<String>,
+    /// A zenoh json5 configuration file for the session, for TLS or
+    /// user/password (e.g. server/config/robot-tls.json5); -e, if given,
+    /// replaces its connect endpoints.
+    #[arg(long, global = true)]
+    zenoh_config: Option<std::path::PathBuf>,
     /// Brain name.
     #[arg(long, short = 'b', default_value = "default", global = true, value_parser = brain_id)]
     brain: String,
@@ -243,7 +249,11 @@ fn message(f: &Failure, endpoint: &str, brain: &str) -> String {
 #[tokio::main]
 async fn main() -> ExitCode {
     let cli = Cli::parse();
-    let endpoint = cli.connect.clone();
+    let endpoint = match (&cli.connect, &cli.zenoh_config) {
+        (Some(ep), _) => ep.clone(),
+        (None, Some(file)) => format!("the endpoints of {}", file.display()),
+        (None, None) => DEFAULT_ENDPOINT.to_owned(),
+    };
     let brain = cli.brain.clone();
     match run(cli).await {
         Ok(()) | Err(Failure::StdoutClosed) => ExitCode::SUCCESS,
@@ -259,8 +269,29 @@ async fn main() -> ExitCode {
     }
 }
 
+/// Where the CLI looks for a daemon when told nothing else.
+const DEFAULT_ENDPOINT: &str = "tcp/127.0.0.1:7447";
+
+/// The session: from the configuration file if one is given, with `-e`
+/// replacing its endpoints, else a plain peer on `-e`.
+async fn open(cli: &Cli) -> Result<Client, Failure> {
+    let Some(file) = &cli.zenoh_config else {
+        let ep = cli.connect.as_deref().unwrap_or(DEFAULT_ENDPOINT);
+        return Ok(Client::connect(ep).await?);
+    };
+    let bad = |e: &dyn std::fmt::Display| Failure::Other(format!("{}: {e}", file.display()));
+    let mut config = zenoh::Config::from_file(file).map_err(|e| bad(&e))?;
+    if let Some(ep) = &cli.connect {
+        let eps = serde_json::to_string(&[ep]).map_err(|e| bad(&e))?;
+        config
+            .insert_json5("connect/endpoints", &eps)
+            .map_err(|e| bad(&e))?;
+    }
+    Ok(Client::with_config(config).await?)
+}
+
 async fn run(cli: Cli) -> Result<(), Failure> {
-    let client = Client::connect(&cli.connect).await?;
+    let client = open(&cli).await?;
     let r = match client.brain(&cli.brain) {
         Ok(brain) => command(&client, &brain, cli.cmd).await,
         Err(e) => Err(e.into()),
