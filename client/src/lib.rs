@@ -34,7 +34,8 @@ use zenoh::query::QueryTarget;
 use zenoh::Session;
 
 pub use topoq_proto::{
-    ActionEvent, Done, ErrorCode, Info, Mode, Snapshot, StepReply, Suggestion, Version, Width,
+    ActionEvent, Done, ErrorCode, Info, LearnerInfo, Mode, Snapshot, StepReply, Suggestion,
+    Version, Width,
 };
 
 /// Default time to wait for one answer. While nothing on the network
@@ -211,7 +212,32 @@ impl Client {
         p.learners.dedup();
         p.agents.sort();
         p.agents.dedup();
+        p.serving = self.learners().await?;
         Ok(p)
+    }
+
+    /// Every learner process that answers on `topoq/v1/learners/*` within
+    /// the timeout, with the brains it serves, sorted by learner id. A
+    /// reply that is not a [`LearnerInfo`] is skipped.
+    pub async fn learners(&self) -> Result<Vec<LearnerInfo>> {
+        let replies = self
+            .session
+            .get(keyexpr::learners_wildcard())
+            .target(zenoh::query::QueryTarget::All)
+            .consolidation(zenoh::query::ConsolidationMode::None)
+            .timeout(self.timeout)
+            .await
+            .map_err(zerr)?;
+        let mut out: Vec<LearnerInfo> = Vec::new();
+        while let Ok(r) = replies.recv_async().await {
+            let Ok(sample) = r.result() else { continue };
+            if let Ok(l) = decode::<LearnerInfo>(&sample.payload().to_bytes()) {
+                out.push(l);
+            }
+        }
+        out.sort_by(|a, b| a.learner.cmp(&b.learner));
+        out.dedup();
+        Ok(out)
     }
 
     pub async fn close(self) -> Result<()> {
@@ -224,6 +250,8 @@ impl Client {
 pub struct Presence {
     pub learners: Vec<String>,
     pub agents: Vec<String>,
+    /// The learners that answered with the brains they serve.
+    pub serving: Vec<LearnerInfo>,
 }
 
 /// A brain served by some daemon on the network.

@@ -96,6 +96,8 @@ async fn info_step_and_maps_print_json() {
     let learners = info["learners"].as_array().unwrap();
     assert_eq!(learners.len(), 1, "{info}");
     assert!(learners[0].as_str().unwrap().starts_with("topoq-server-"));
+    assert_eq!(info["serving"][0]["learner"], learners[0], "{info}");
+    assert_eq!(info["serving"][0]["brains"], serde_json::json!(["default"]));
     assert_eq!(info["agents"], serde_json::json!([]));
     let step = tokio::time::timeout(
         timeout,

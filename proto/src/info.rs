@@ -76,3 +76,15 @@ mod tests {
         assert!(serde_json::from_str::<Method>("\"NFQ\"").is_err());
     }
 }
+
+/// What a learner process answers on its own token's key,
+/// `topoq/v1/learners/<id>`: the brains it serves (SPEC.md section 5: the
+/// token marks "a learner process, with the brains it serves"; a token
+/// carries no payload, so the list is a query away). `{"v":1, "learner",
+/// "brains"}`, the brains sorted.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct LearnerInfo {
+    pub v: Version,
+    pub learner: crate::Id,
+    pub brains: Vec<BrainId>,
+}

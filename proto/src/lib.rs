@@ -12,7 +12,7 @@
 //! - [`step`]: [`StepRequest`] / [`StepReply`], their validation and decoder.
 //! - [`action`]: the [`ActionEvent`] published after each step.
 //! - [`suggestion`]: [`Suggestion`] (field input from other agents) and its validation.
-//! - [`info`]: [`Info`] and the action [`Axis`] description.
+//! - [`info`]: [`Info`], the action [`Axis`] description, and [`LearnerInfo`].
 //! - [`snapshot`]: the Q-map [`Snapshot`] served on `maps` and HTTP `/maps`.
 //! - [`nested`]: flat row-major Q-maps to nested JSON arrays and back.
 //! - [`limits`]: the configurable [`Limits`] with SPEC.md section 8 defaults.
@@ -35,7 +35,7 @@ pub use action::ActionEvent;
 pub use codec::{decode, decode_step_request, decode_suggestion, encode};
 pub use error::{ErrorBody, ErrorCode, ErrorReply, ProtoError};
 pub use id::{AgentId, BrainId, Id, IdError, MAX_ID_LEN};
-pub use info::{Axis, Info, Method};
+pub use info::{Axis, Info, LearnerInfo, Method};
 pub use keyexpr::{Key, KeyError, SuggestTarget};
 pub use limits::Limits;
 pub use nested::{flatten, nest, NestError};

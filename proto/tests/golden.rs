@@ -48,6 +48,7 @@ fn every_golden_file_is_checked() {
             "action_event.json",
             "error_reply.json",
             "info.json",
+            "learner_info.json",
             "snapshot.json",
             "step_reply.json",
             "step_reply_done.json",
@@ -103,6 +104,16 @@ fn action_event() {
     let e: ActionEvent = round_trip("action_event.json");
     assert_eq!(e.agent, "khepera-1");
     assert!(e.suggested);
+}
+
+#[test]
+fn learner_info() {
+    let l: LearnerInfo = round_trip("learner_info.json");
+    assert_eq!(l.learner, "topoq-server-4242-1f2e3d4c5b6a");
+    assert_eq!(
+        l.brains,
+        [BrainId::default_brain(), BrainId::new("dock").unwrap()]
+    );
 }
 
 // SPEC.md writes the steering range rounded to 0.5236 rad, not as pi/6.

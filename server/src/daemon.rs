@@ -315,6 +315,31 @@ pub async fn start(o: Options) -> anyhow::Result<Daemon> {
         let _token = token;
         std::future::pending::<()>().await
     }));
+    // The token says a learner is there; a query on its key says which
+    // brains it serves (a token has no payload).
+    let mut brains: Vec<BrainId> = registry.brains().map(|b| b.id.clone()).collect();
+    brains.sort();
+    let about = topoq_proto::LearnerInfo {
+        v: topoq_proto::Version,
+        learner: lid.clone(),
+        brains,
+    };
+    let about = topoq_proto::encode(&about).map_err(|e| anyhow!("{e}"))?;
+    let q = session
+        .declare_queryable(keyexpr::learner_token(&lid))
+        .await
+        .map_err(|e| anyhow!("zenoh: {e}"))?;
+    tasks.push(tokio::spawn(async move {
+        while let Ok(query) = q.recv_async().await {
+            let reply = query
+                .reply(query.key_expr().clone(), about.clone())
+                .encoding(zenoh::bytes::Encoding::APPLICATION_JSON)
+                .await;
+            if let Err(e) = reply {
+                tracing::warn!("cannot answer a learner query: {e}");
+            }
+        }
+    }));
 
     let reg = registry.clone();
     tasks.push(tokio::spawn(async move {

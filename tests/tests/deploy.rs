@@ -92,6 +92,20 @@ async fn two_peer_daemons_serve_their_brains_and_a_brain_has_one_owner() {
     let p = t(c.presence("alpha")).await.unwrap();
     assert_eq!(p.learners.len(), 2, "{p:?}");
     assert!(p.learners.iter().all(|l| l.starts_with("topoq-server-")));
+    // And each says which brain it serves.
+    let serving: Vec<(String, Vec<String>)> = p
+        .serving
+        .iter()
+        .map(|l| {
+            let brains = l.brains.iter().map(|b| b.to_string()).collect();
+            (l.learner.to_string(), brains)
+        })
+        .collect();
+    let mut brains: Vec<&[String]> = serving.iter().map(|(_, b)| b.as_slice()).collect();
+    brains.sort();
+    assert_eq!(brains, [["alpha".to_owned()], ["beta".to_owned()]], "{p:?}");
+    let ids: Vec<&String> = serving.iter().map(|(l, _)| l).collect();
+    assert_eq!(ids, p.learners.iter().collect::<Vec<_>>());
 
     // A third daemon that claims alpha is refused, and alpha is untouched.
     let err = start(Some(ep()), Some(&ea), "alpha", ZenohMode::Peer)

@@ -310,6 +310,7 @@ async fn command(client: &Client, brain: &Brain, cmd: Cmd) -> Result<(), Failure
             if let Some(o) = info.as_object_mut() {
                 o.insert("learners".into(), serde_json::json!(present.learners));
                 o.insert("agents".into(), serde_json::json!(present.agents));
+                o.insert("serving".into(), serde_json::json!(present.serving));
             }
             print(&info)
         }
