@@ -293,7 +293,10 @@ impl Brain {
             method: method(l.config()),
             sensor_dim: l.config().sensor_dim,
             axes: axes(l),
-            neurons: l.config().state_map.neurons,
+            // A growing map's current size, not its configured maximum.
+            neurons: l
+                .state_map()
+                .map_or(l.config().state_map.neurons, |sm| sm.neurons()),
             learner_steps: c.learner_steps,
             episodes: c.episodes,
         }
@@ -307,7 +310,9 @@ impl Brain {
         let cells: Vec<usize> = l.action_space().axes().iter().map(|a| a.cells).collect();
         let mut neurons = Vec::new();
         if let (Some(sm), Some(q)) = (l.state_map(), l.q_maps()) {
-            for s in 0..q.neurons() {
+            // The map's current neurons: a growing map's Q-maps hold rows
+            // for its capacity, the ones beyond unused.
+            for s in 0..sm.neurons() {
                 neurons.push(
                     NeuronSnapshot::new(s, sm.prototype(s).to_vec(), q.q_map(s), &cells)
                         .map_err(internal)?,
@@ -330,7 +335,7 @@ impl Brain {
         let st = self.lock();
         let l = &st.learner;
         let (sm, q) = (l.state_map()?, l.q_maps()?);
-        if s >= q.neurons() {
+        if s >= sm.neurons() {
             return None;
         }
         let cells = l.action_space().axes().iter().map(|a| a.cells).collect();

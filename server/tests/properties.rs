@@ -1,11 +1,14 @@
 //! Property tests: whatever finite input arrives, SM2 is a partition of
-//! one, the field's action stays in the box, and no map ever holds a NaN.
+//! one, the field's action stays in the box, and no map ever holds a NaN,
+//! growing state maps included.
 
 use proptest::prelude::*;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use topoq_server::learn::action_space::ActionSpace;
-use topoq_server::learn::config::{FieldConfig, LearnerConfig, StateMapConfig, StateMapInit};
+use topoq_server::learn::config::{
+    FieldConfig, LearnerConfig, StateMapConfig, StateMapInit, StateMapKind,
+};
 use topoq_server::learn::field::NeuralField;
 use topoq_server::learn::learner::{AgentState, AnyLearner, Learner, Mode};
 use topoq_server::learn::qlearn::End;
@@ -78,5 +81,45 @@ proptest! {
         }
         prop_assert!(l.q_maps().unwrap().is_consistent());
         prop_assert!(l.state_map().unwrap().is_consistent());
+    }
+
+    /// A growing map that inserts every other step and drops edges after
+    /// two, shared by two agents, under any finite input: its SM2 stays a
+    /// partition of one and every map stays consistent and finite.
+    #[test]
+    fn no_finite_input_breaks_a_growing_map(
+        seed in any::<u64>(),
+        lambda in prop::sample::select(vec![0.0, 0.9]),
+        steps in prop::collection::vec(
+            (prop::collection::vec(-1e9f64..1e9, 8), -1e9f64..1e9, 0u8..6),
+            1..60,
+        ),
+    ) {
+        let mut config = LearnerConfig { seed, ..LearnerConfig::default() };
+        config.qlearn.lambda = lambda;
+        config.state_map.neurons = 12;
+        config.state_map.kind = StateMapKind::Growing;
+        config.state_map.growing.insert_every = 2;
+        config.state_map.growing.max_edge_age = 2;
+        let mut l = AnyLearner::new(config).unwrap();
+        let mut agents = [AgentState::default(), AgentState::default()];
+        let mut act = StateActivity::default();
+        for (i, (x, r, kind)) in steps.iter().enumerate() {
+            let agent = &mut agents[i % 2];
+            match kind {
+                0 => { l.end(agent, x, *r, End::Terminated).unwrap(); }
+                _ => {
+                    let reward = agent.has_pending().then_some(*r);
+                    let d = l.step(agent, x, reward, Mode::Learn).unwrap();
+                    prop_assert!(d.action.iter().all(|a| a.is_finite()));
+                    prop_assert!(d.q.is_finite());
+                }
+            }
+            let mut map = l.state_map().unwrap().clone();
+            prop_assert!(map.is_consistent());
+            map.activity(x, Some(4), &mut act);
+            prop_assert!((act.sm2.iter().sum::<f64>() - 1.0).abs() < 1e-9);
+        }
+        prop_assert!(l.q_maps().unwrap().is_consistent());
     }
 }

@@ -222,10 +222,81 @@ pub enum StateMapInit {
     Uniform { min: Vec<f64>, max: Vec<f64> },
 }
 
-/// The Neural Gas state map (SM1/SM2).
+/// Which vector quantiser the state map is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum StateMapKind {
+    /// The paper's Neural Gas: a fixed `neurons`, rank-based adaptation (eq. 6).
+    #[default]
+    NeuralGas,
+    /// Fritzke's (1995) Growing Neural Gas, the paper's outlook: it starts
+    /// with `growing.start` neurons and inserts one where the accumulated
+    /// error is largest, up to `neurons`. Its edges also remove neurons
+    /// that no input reaches any more.
+    Growing,
+}
+
+/// Fritzke's (1995) Growing Neural Gas parameters, used when the state map's
+/// `kind` is `growing`. The defaults are Fritzke's, except eps_winner (0.05
+/// instead of his 0.2: here every learning step is one robot step and
+/// consecutive inputs are alike, so a large step drags the winner along
+/// the trajectory) and lambda (10 instead of 100: a docking run of 500
+/// trials is about 7,600 learning steps, in which lambda 100 grows a map
+/// to only about 78 neurons, and nf-Q then docked 0.30 from random starts
+/// against 0.59 at lambda 10; see the README).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GrowingConfig {
+    /// Neurons at the start (Fritzke: 2), placed like Neural Gas's: the
+    /// first inputs, or uniform in `init`'s box.
+    pub start: usize,
+    /// lambda: one neuron is inserted every this many learning steps.
+    pub insert_every: u64,
+    /// epsilon_b: the winner's step towards the input.
+    pub eps_winner: f64,
+    /// epsilon_n: the step of the winner's topological neighbours.
+    pub eps_neighbour: f64,
+    /// a_max: an edge not refreshed for more steps than this goes.
+    pub max_edge_age: u32,
+    /// alpha: q's and f's errors are multiplied by this at an insertion.
+    pub insert_error_decay: f64,
+    /// d: every error is multiplied by this after each step.
+    pub error_decay: f64,
+}
+
+impl Default for GrowingConfig {
+    fn default() -> Self {
+        GrowingConfig {
+            start: 2,
+            insert_every: 10,
+            eps_winner: 0.05,
+            eps_neighbour: 0.006,
+            max_edge_age: 50,
+            insert_error_decay: 0.5,
+            error_decay: 0.995,
+        }
+    }
+}
+
+impl GrowingConfig {
+    /// Serde's test for leaving the section out of a document: a Neural Gas
+    /// configuration then serialises exactly as before the option existed.
+    fn is_default(&self) -> bool {
+        *self == GrowingConfig::default()
+    }
+}
+
+impl StateMapKind {
+    fn is_neural_gas(&self) -> bool {
+        *self == StateMapKind::NeuralGas
+    }
+}
+
+/// The state map (SM1/SM2): Neural Gas, or Growing Neural Gas by `kind`.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct StateMapConfig {
+    /// The number of neurons; for a growing map, the most it grows to.
     pub neurons: usize,
     pub sigma_initial: f64,
     pub sigma_final: f64,
@@ -243,6 +314,14 @@ pub struct StateMapConfig {
     /// SM2 over the k nearest neurons only; `None` is the paper's sum over all.
     pub sm2_nearest: Option<usize>,
     pub init: StateMapInit,
+    /// Left out of a document when it is Neural Gas, so that those
+    /// documents stay as they were.
+    #[serde(skip_serializing_if = "StateMapKind::is_neural_gas")]
+    pub kind: StateMapKind,
+    /// Read only when `kind` is `growing` (validated always). sigma, eta
+    /// and t_max are Neural Gas's and are not used by a growing map.
+    #[serde(skip_serializing_if = "GrowingConfig::is_default")]
+    pub growing: GrowingConfig,
 }
 
 impl Default for StateMapConfig {
@@ -257,6 +336,8 @@ impl Default for StateMapConfig {
             scale: Vec::new(),
             sm2_nearest: Some(4),
             init: StateMapInit::FirstInputs,
+            kind: StateMapKind::NeuralGas,
+            growing: GrowingConfig::default(),
         }
     }
 }
@@ -503,6 +584,69 @@ fn rate(field: &str, v: f64) -> Result<(), ConfigError> {
     within(field, v, MIN_RATE, 1.0)
 }
 
+/// The most steps between insertions, and the oldest edge age, accepted:
+/// beyond them a map would not grow or forget within any run.
+pub const MAX_GROWING_PERIOD: u64 = 1_000_000;
+
+/// The Growing Neural Gas section. Its values are checked whatever the
+/// kind, so a typo shows before someone switches it on; only the start
+/// size against `neurons` is a growing map's own check, since a Neural
+/// Gas of one neuron is fine with the default start of two.
+fn validate_growing(sm: &StateMapConfig) -> Result<(), ConfigError> {
+    let g = &sm.growing;
+    // With fewer than two neurons there is no second-nearest one for
+    // Fritzke's step 2, nor an edge to create.
+    if g.start < 2 {
+        return Err(ConfigError::new(
+            "state_map.growing.start",
+            format!("must be at least 2, got {}", g.start),
+        ));
+    }
+    if sm.kind == StateMapKind::Growing && g.start > sm.neurons {
+        return Err(ConfigError::new(
+            "state_map.growing.start",
+            format!(
+                "must be in [2, {}] (state_map.neurons, the most a growing map \
+                 holds), got {}",
+                sm.neurons, g.start
+            ),
+        ));
+    }
+    count_within(
+        "state_map.growing.insert_every",
+        g.insert_every,
+        1,
+        MAX_GROWING_PERIOD,
+    )?;
+    within("state_map.growing.eps_winner", g.eps_winner, 0.0, 1.0)?;
+    within("state_map.growing.eps_neighbour", g.eps_neighbour, 0.0, 1.0)?;
+    count_within(
+        "state_map.growing.max_edge_age",
+        u64::from(g.max_edge_age),
+        1,
+        MAX_GROWING_PERIOD,
+    )?;
+    within(
+        "state_map.growing.insert_error_decay",
+        g.insert_error_decay,
+        0.0,
+        1.0,
+    )?;
+    within("state_map.growing.error_decay", g.error_decay, 0.0, 1.0)
+}
+
+/// An integer `lo <= v <= hi`, with both bounds in the message as integers.
+fn count_within(field: &str, v: u64, lo: u64, hi: u64) -> Result<(), ConfigError> {
+    if (lo..=hi).contains(&v) {
+        Ok(())
+    } else {
+        Err(ConfigError::new(
+            field,
+            format!("must be in [{lo}, {hi}], got {v}"),
+        ))
+    }
+}
+
 /// `lo <= v <= hi`, with both bounds in the message.
 fn within(field: &str, v: f64, lo: f64, hi: f64) -> Result<(), ConfigError> {
     finite(field, v)?;
@@ -555,7 +699,7 @@ pub const MIN_SPAN: f64 = 1e-6;
 /// The most relaxation iterations per decision.
 pub const MAX_K: u32 = 100_000;
 
-/// The most suggestions active per agent (SPEC's 64 is the default).
+/// The most suggestions active per agent (ours; the default is 64).
 pub const MAX_SUGGESTIONS: usize = 1024;
 
 /// The largest field we accept: beyond this the per-step cost and the map
@@ -675,6 +819,7 @@ impl LearnerConfig {
                 }
             }
         }
+        validate_growing(sm)?;
         if self.method != Method::Random
             && sm
                 .neurons

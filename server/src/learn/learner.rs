@@ -76,6 +76,16 @@ struct Pending {
     /// max_p y^smm_p(t): what Q(lambda)'s TD error measures against.
     #[serde(default)]
     value: f64,
+    /// The state map's topology version `sm2` and `winner` index neurons
+    /// at: a growing map may remove or insert neurons before the reward
+    /// arrives (another agent's step, or this one's own adaptation).
+    /// Always 0 for Neural Gas, and then left out of a document.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    topology: u64,
+}
+
+fn is_zero(v: &u64) -> bool {
+    *v == 0
 }
 
 /// One agent's episode state in a shared brain.
@@ -318,13 +328,20 @@ impl<M: ActionModel> Tabular<M> {
     ) {
         let q = &self.config.qlearn;
         let target = qlearn::target(reward, q.gamma, next.map(|(v, _)| v));
-        let unchanged = next.is_some_and(|(_, w)| w == p.winner);
+        // A growing map may have changed since x(t) was perceived: credit
+        // goes only to the neurons that are still the ones SM2 weighed.
+        let map = &self.state_map;
+        let sm2 = map.surviving(&p.sm2, p.topology);
+        let unchanged =
+            next.is_some_and(|(_, w)| w == p.winner) && map.same_neuron(p.winner, p.topology);
         if !(q.only_on_state_change && unchanged) {
             if q.lambda > 0.0 {
+                let cells = self.model.maps().cells();
+                elig.rebase(map.topology(), cells, |s, stamp| map.same_neuron(s, stamp));
                 qlearn::update_traced(
                     self.model.maps_mut(),
                     elig,
-                    &p.sm2,
+                    &sm2,
                     &p.gate,
                     target - p.value,
                     q.gamma * q.lambda,
@@ -334,14 +351,16 @@ impl<M: ActionModel> Tabular<M> {
             }
             qlearn::update(
                 self.model.maps_mut(),
-                &p.sm2,
+                &sm2,
                 &p.gate,
                 target,
                 q.alpha,
                 q.gate_cutoff,
             );
         }
-        self.state_map.adapt(&p.x);
+        for change in self.state_map.adapt(&p.x) {
+            self.model.maps_mut().apply(change);
+        }
         self.counters.learner_steps = self.counters.learner_steps.saturating_add(1);
     }
 }
@@ -390,6 +409,7 @@ impl<M: ActionModel> Learner for Tabular<M> {
                 winner: self.activity.winner,
                 gate,
                 value: self.max_value(),
+                topology: self.activity.topology,
             });
         }
         Ok(decision)
@@ -621,5 +641,96 @@ impl Learner for AnyLearner {
 
     fn q_maps(&self) -> Option<&MotorMap> {
         self.inner().q_maps()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::learn::config::{StateMapConfig, StateMapKind};
+
+    /// A 2-sensor nf-Q learner on a growing map that changes often: an
+    /// insertion every 3 steps, edges that live 3 steps.
+    fn churning(lambda: f64) -> LearnerConfig {
+        let mut c = LearnerConfig {
+            sensor_dim: 2,
+            seed: 5,
+            state_map: StateMapConfig {
+                neurons: 10,
+                kind: StateMapKind::Growing,
+                scale: Vec::new(),
+                ..StateMapConfig::default()
+            },
+            ..LearnerConfig::default()
+        };
+        c.state_map.growing.insert_every = 3;
+        c.state_map.growing.max_edge_age = 3;
+        c.qlearn.lambda = lambda;
+        c
+    }
+
+    /// An agent's transition perceived before other agents' steps removed
+    /// or moved some of the neurons its SM2 weighed learns exactly as if
+    /// those neurons had had weight 0 (and their traces had gone), never
+    /// crediting whichever neuron holds their index now; and trusting the
+    /// stale indices would have learned differently, so the case arose.
+    #[test]
+    fn credit_from_before_a_topology_change_reaches_only_surviving_neurons() {
+        for lambda in [0.0, 0.9] {
+            let mut l = NfqLearner::new(churning(lambda)).unwrap();
+            let mut inputs = ChaCha8Rng::seed_from_u64(2);
+            let x = |step: usize, rng: &mut ChaCha8Rng| -> Vec<f64> {
+                let c = (step / 20 % 3) as f64 * 4.0;
+                vec![c + rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0)]
+            };
+            let (mut a, mut b) = (AgentState::default(), AgentState::default());
+            let mut found = false;
+            for step in 0..3000 {
+                let xa = x(step, &mut inputs);
+                l.step(&mut a, &xa, Some(0.1), Mode::Learn).unwrap();
+                let stamp = a.pending.as_ref().unwrap().topology;
+                for k in 0..4 {
+                    let xb = x(step + k, &mut inputs);
+                    l.step(&mut b, &xb, Some(0.0), Mode::Learn).unwrap();
+                }
+                let p = a.pending.as_ref().unwrap();
+                let map = &l.state_map;
+                let stale = p
+                    .sm2
+                    .iter()
+                    .enumerate()
+                    .any(|(s, w)| *w > 0.0 && !map.same_neuron(s, stamp));
+                if !stale {
+                    continue;
+                }
+                found = true;
+                let next = x(step, &mut inputs);
+                // What the learner must do: the changed neurons weigh 0.
+                let mut expected = l.clone();
+                let mut ea = a.clone();
+                let ep = ea.pending.as_mut().unwrap();
+                ep.sm2 = map.surviving(&ep.sm2, stamp).into_owned();
+                ep.topology = map.topology();
+                if lambda > 0.0 {
+                    let cells = l.model.maps().cells();
+                    ea.eligibility
+                        .rebase(map.topology(), cells, |s, t| map.same_neuron(s, t));
+                }
+                // What trusting the stale indices would do.
+                let mut naive = l.clone();
+                let mut na = a.clone();
+                na.pending.as_mut().unwrap().topology = map.topology();
+                l.step(&mut a, &next, Some(1.0), Mode::Learn).unwrap();
+                expected
+                    .step(&mut ea, &next, Some(1.0), Mode::Learn)
+                    .unwrap();
+                naive.step(&mut na, &next, Some(1.0), Mode::Learn).unwrap();
+                assert_eq!(l.model.maps(), expected.model.maps(), "lambda {lambda}");
+                assert_eq!(a, ea, "lambda {lambda}");
+                assert_ne!(l.model.maps(), naive.model.maps(), "lambda {lambda}");
+                break;
+            }
+            assert!(found, "lambda {lambda}: no transition outlived its neurons");
+        }
     }
 }

@@ -5,8 +5,11 @@ use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 use super::config::MotorMapConfig;
+use super::state_map::Change;
 
-/// Q-maps, row-major `neurons x cells`: q_s[r] = W^(2)_{r s}.
+/// Q-maps, row-major `neurons x cells`: q_s[r] = W^(2)_{r s}. For a growing
+/// state map `neurons` is its capacity, and the rows beyond its current
+/// neurons are unused until an insertion writes them.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct MotorMap {
     neurons: usize,
@@ -64,6 +67,28 @@ impl MotorMap {
             }
             for (o, q) in out.iter_mut().zip(self.q_map(s)) {
                 *o += w * q;
+            }
+        }
+    }
+
+    /// Keeps the rows indexed like a growing state map's neurons after one
+    /// of its changes (applied in the order the map gave them). A removal
+    /// moves the last neuron's Q-map into the removed one's row, as the map
+    /// moved its reference vector. An inserted neuron's Q-map is the mean
+    /// of q's and f's: its reference vector lies halfway between theirs,
+    /// and SM2 would have interpolated their Q-maps for an input there.
+    pub(crate) fn apply(&mut self, change: Change) {
+        let c = self.cells;
+        match change {
+            Change::Removed { removed, last } => {
+                if removed != last {
+                    self.q.copy_within(last * c..(last + 1) * c, removed * c);
+                }
+            }
+            Change::Inserted { new, q, f } => {
+                for r in 0..c {
+                    self.q[new * c + r] = 0.5 * (self.q[q * c + r] + self.q[f * c + r]);
+                }
             }
         }
     }

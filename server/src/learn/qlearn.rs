@@ -77,12 +77,20 @@ pub struct Eligibility {
     current: Vec<(usize, f64)>,
     #[serde(skip)]
     spare: Vec<(usize, f64)>,
+    /// The state map's topology version the traced neurons are valid at
+    /// (always 0 for Neural Gas, and then left out of a document).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    topology: u64,
+}
+
+fn is_zero(v: &u64) -> bool {
+    *v == 0
 }
 
 /// Equal when the traces are; the scratch buffers are not state.
 impl PartialEq for Eligibility {
     fn eq(&self, other: &Self) -> bool {
-        self.traces == other.traces
+        self.traces == other.traces && self.topology == other.topology
     }
 }
 
@@ -99,6 +107,20 @@ impl Eligibility {
 
     pub fn is_empty(&self) -> bool {
         self.traces.is_empty()
+    }
+
+    /// Brings the traces to a growing state map's topology version `now`:
+    /// those of neurons that `same(s, stamp)` says are not the ones they
+    /// were at the traces' version are dropped, so that a later TD error
+    /// never credits a neuron that was not traced (one inserted since, or
+    /// moved into a removed one's index). `cells` is the Q-maps' row length.
+    pub fn rebase(&mut self, now: u64, cells: usize, same: impl Fn(usize, u64) -> bool) {
+        if self.topology == now {
+            return;
+        }
+        let stamp = self.topology;
+        self.traces.retain(|(i, _)| same(i / cells, stamp));
+        self.topology = now;
     }
 }
 
@@ -333,6 +355,30 @@ mod tests {
             assert_eq!(mm, dense_q);
             assert_eq!(e.len(), dense_e.iter().filter(|t| **t != 0.0).count());
         }
+    }
+
+    /// Rebasing drops exactly the traces of the neurons that changed, and
+    /// does nothing when the topology did not.
+    #[test]
+    fn rebase_drops_the_traces_of_changed_neurons() {
+        let mut mm = flat_maps();
+        let mut e = Eligibility::default();
+        let gate = [(0, 1.0), (2, 0.5)];
+        update_traced(&mut mm, &mut e, &[0.6, 0.4], &gate, 0.0, 0.9, 0.5, 1e-6);
+        assert_eq!(e.len(), 4);
+        e.rebase(0, 3, |_, _| false);
+        assert_eq!(e.len(), 4, "same topology: nothing to check");
+        e.rebase(5, 3, |s, stamp| {
+            assert_eq!(stamp, 0);
+            s == 1
+        });
+        assert_eq!(e.traces.iter().map(|t| t.0).collect::<Vec<_>>(), vec![3, 5]);
+        // Now at version 5: a later check asks about that version.
+        e.rebase(6, 3, |_, stamp| {
+            assert_eq!(stamp, 5);
+            true
+        });
+        assert_eq!(e.len(), 2);
     }
 
     #[test]

@@ -109,7 +109,9 @@ pub fn from_document_with<S: DeserializeOwned>(
     if let Some(sm) = learner.state_map() {
         if !sm.is_consistent() {
             return Err(StateError::Invalid(
-                "the state map's reference vectors are broken or not finite".into(),
+                "the state map's reference vectors (or a growing map's edges, errors or \
+                 counts) are broken or not finite"
+                    .into(),
             ));
         }
     }
