@@ -3,11 +3,12 @@
 //! several agents, resuming from a document bit-identically, and refusing
 //! documents whose growing state is inconsistent. Fixed seeds throughout.
 
+mod drive;
+
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use topoq_server::learn::config::{LearnerConfig, Method, StateMapKind};
 use topoq_server::learn::learner::{AgentState, AnyLearner, Decision, Learner, Mode};
-use topoq_server::learn::qlearn::End;
 use topoq_server::learn::state::{from_document, to_document};
 
 /// The docking learner (8 sensors, 21 x 21 field) on a growing map of at
@@ -41,8 +42,8 @@ fn input(step: usize, rng: &mut ChaCha8Rng) -> Vec<f64> {
         .collect()
 }
 
-/// Drives a learner like the learner tests do, with rewards and ends from
-/// the same seeded stream.
+/// Drives a learner like the learner tests do, its inputs from
+/// [`input`] for steps `from..from + steps`.
 fn drive(
     l: &mut AnyLearner,
     agent: &mut AgentState,
@@ -50,25 +51,12 @@ fn drive(
     from: usize,
     steps: usize,
 ) -> Vec<Decision> {
-    let mut out = Vec::new();
-    let mut reward = None;
-    for step in from..from + steps {
-        let x = input(step, inputs);
-        if inputs.random_range(0..10) == 0 {
-            let end = if inputs.random_bool(0.5) {
-                End::Terminated
-            } else {
-                End::Truncated
-            };
-            l.end(agent, &x, inputs.random_range(0.0..1.0), end)
-                .unwrap();
-            reward = None;
-            continue;
-        }
-        out.push(l.step(agent, &x, reward, Mode::Learn).unwrap());
-        reward = Some(inputs.random_range(0.0..1.0));
-    }
-    out
+    let mut step = from;
+    drive::episodes(l, agent, inputs, steps, 10, |rng| {
+        let x = input(step, rng);
+        step += 1;
+        x
+    })
 }
 
 #[test]

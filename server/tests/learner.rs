@@ -3,6 +3,8 @@
 //! from a document, d-dimensional fields, and refusing bad input and bad
 //! configurations. Fixed seeds throughout.
 
+mod drive;
+
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use topoq_server::learn::config::{AxisConfig, LearnerConfig, Method};
@@ -244,8 +246,8 @@ fn documents_from_before_the_traces_resume_with_the_one_step_rule() {
     );
 }
 
-/// Drives a learner with a seeded stream of inputs; rewards and ends come
-/// from the stream too, so two runs see identical inputs.
+/// Drives a learner with a seeded stream of uniform inputs; rewards and
+/// ends come from the stream too, so two runs see identical inputs.
 fn drive(
     l: &mut AnyLearner,
     agent: &mut AgentState,
@@ -253,25 +255,9 @@ fn drive(
     steps: usize,
 ) -> Vec<Decision> {
     let dim = l.config().sensor_dim;
-    let mut out = Vec::new();
-    let mut reward = None;
-    for _ in 0..steps {
-        let x: Vec<f64> = (0..dim).map(|_| inputs.random_range(0.0..1.0)).collect();
-        if inputs.random_range(0..8) == 0 {
-            let end = if inputs.random_bool(0.5) {
-                End::Terminated
-            } else {
-                End::Truncated
-            };
-            l.end(agent, &x, inputs.random_range(0.0..1.0), end)
-                .unwrap();
-            reward = None;
-            continue;
-        }
-        out.push(l.step(agent, &x, reward, Mode::Learn).unwrap());
-        reward = Some(inputs.random_range(0.0..1.0));
-    }
-    out
+    drive::episodes(l, agent, inputs, steps, 8, |rng| {
+        (0..dim).map(|_| rng.random_range(0.0..1.0)).collect()
+    })
 }
 
 #[test]

@@ -33,16 +33,8 @@ fn robot_config(ep: &str, user: Option<(&str, &str)>) -> zenoh::Config {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn usrpwd_refuses_a_wrong_password_and_serves_the_right_one() {
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    let text = std::fs::read_to_string(root.join("server/config/usrpwd.json5")).unwrap();
-    let dict = root.join("server/config/credentials.txt");
-    let text = text.replace(
-        "\"server/config/credentials.txt\"",
-        &serde_json::to_string(&dict.to_string_lossy()).unwrap(),
-    );
     let dir = tempfile::tempdir().unwrap();
-    let cfg = dir.path().join("usrpwd.json5");
-    std::fs::write(&cfg, text).unwrap();
+    let cfg = example_config("usrpwd.json5", dir.path());
     let ep = format!("tcp/127.0.0.1:{}", free_port());
     let d = t(daemon::start(Options {
         listen: vec![ep.clone()],
