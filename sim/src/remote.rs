@@ -139,6 +139,62 @@ impl Drop for Remote {
     }
 }
 
+/// The brains among `brains` that no learner at `endpoint` serves, in the
+/// order given; when none is missing, each is checked as
+/// [`Remote::connect`] does (method, sensors, axes, fresh). Asks every learner's token for its
+/// brain list (one query, not one per brain), so an experiment of many
+/// brains fails at once, with all the missing names, before its runs
+/// begin.
+pub fn missing_brains(
+    endpoint: &str,
+    brains: &[(String, LearnerConfig)],
+) -> anyhow::Result<Vec<String>> {
+    // zenoh refuses tokio's current-thread scheduler.
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .enable_all()
+        .build()
+        .context("starting the tokio runtime")?;
+    rt.block_on(async {
+        let client = Client::connect(endpoint)
+            .await
+            .with_context(|| format!("connecting to {endpoint}"))?
+            .with_timeout(TIMEOUT);
+        // As in `resume`: the daemon's declarations take a moment to reach
+        // a new session.
+        let deadline = Instant::now() + CONNECT_WAIT;
+        let learners = loop {
+            let l = client.learners().await?;
+            if !l.is_empty() || Instant::now() >= deadline {
+                break l;
+            }
+            tokio::time::sleep(Duration::from_millis(200)).await;
+        };
+        if learners.is_empty() {
+            bail!("no topoq-server daemon answers at {endpoint}");
+        }
+        let served: std::collections::BTreeSet<&str> = learners
+            .iter()
+            .flat_map(|l| l.brains.iter().map(|b| b.as_str()))
+            .collect();
+        let missing: Vec<String> = brains
+            .iter()
+            .filter(|(name, _)| !served.contains(name.as_str()))
+            .map(|(name, _)| name.clone())
+            .collect();
+        // The served ones are worth checking only once none is missing:
+        // then a refusal is the whole story.
+        if missing.is_empty() {
+            for (name, config) in brains {
+                let info = client.brain(name)?.info().await?;
+                check_info(&info, config, 0)?;
+            }
+        }
+        client.close().await?;
+        Ok(missing)
+    })
+}
+
 /// Refuses a brain that cannot give the embedded run's numbers: another
 /// method or shape, or another number of episodes than the `episodes` this
 /// run has behind it (0 for a fresh run).

@@ -75,3 +75,106 @@ fn remote_train_gives_the_embedded_numbers() {
 
     rt.block_on(t(d.shutdown())).unwrap();
 }
+
+/// `reproduce --remote`: every run on its own daemon brain, whose
+/// configurations `--brain-configs` wrote, gives byte for byte the
+/// figures and summary of the embedded `reproduce`; brains that are
+/// missing or already trained are refused before any output is written.
+#[test]
+fn remote_reproduce_gives_the_embedded_figures() {
+    use topoq_proto::BrainId;
+    use topoq_server::daemon::{self, BrainSpec, Options};
+    use topoq_sim::commands::reproduce::{run, ReproduceArgs};
+
+    let dir = tempfile::tempdir().unwrap();
+    let args = |out: &str, remote: Option<&str>, configs: bool| ReproduceArgs {
+        runs: 2,
+        trials: 6,
+        seed: Some(SEED),
+        out: dir.path().join(out),
+        config: None,
+        methods: vec![Method::Nfq, Method::Random],
+        eval_episodes: 2,
+        jobs: Some(2),
+        remote: remote.map(str::to_owned),
+        brain_prefix: "repro".into(),
+        brain_configs: configs.then(|| dir.path().join("brains")),
+    };
+
+    run(args("unused", None, true)).expect("brain configurations written");
+    let mut specs = Vec::new();
+    for entry in std::fs::read_dir(dir.path().join("brains")).unwrap() {
+        let path = entry.unwrap().path();
+        let name = path.file_stem().unwrap().to_str().unwrap().to_owned();
+        let cfg: topoq_server::learn::config::LearnerConfig =
+            serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
+        let (method, run) = name
+            .strip_prefix("repro-")
+            .and_then(|r| r.rsplit_once('-'))
+            .expect("PREFIX-METHOD-I");
+        assert_eq!(cfg.method.as_str(), method, "{name}");
+        assert_eq!(cfg.seed, SEED + run.parse::<u64>().unwrap(), "{name}");
+        specs.push(BrainSpec {
+            name: BrainId::new(name).unwrap(),
+            config: Some(path),
+        });
+    }
+    specs.sort_by(|a, b| a.name.as_str().cmp(b.name.as_str()));
+    let names: Vec<&str> = specs.iter().map(|s| s.name.as_str()).collect();
+    assert_eq!(
+        names,
+        [
+            "repro-nfq-0",
+            "repro-nfq-1",
+            "repro-random-0",
+            "repro-random-1"
+        ]
+    );
+    assert!(
+        !dir.path().join("unused").exists(),
+        "--brain-configs runs nothing"
+    );
+
+    let rt = runtime();
+    let ep = format!("tcp/127.0.0.1:{}", free_port());
+    let d = rt
+        .block_on(t(daemon::start(Options {
+            listen: vec![ep.clone()],
+            http: None,
+            brains: specs,
+            ..Options::default()
+        })))
+        .expect("daemon starts");
+
+    // Another prefix names brains the daemon does not serve.
+    let mut missing = args("missing", Some(&ep), false);
+    missing.brain_prefix = "other".into();
+    let err = run(missing)
+        .expect_err("missing brains are refused")
+        .to_string();
+    assert!(
+        err.contains("4 of the 4 brains")
+            && err.contains("other-nfq-0")
+            && err.contains("--brain-configs"),
+        "{err}"
+    );
+    assert!(!dir.path().join("missing").exists(), "nothing written");
+
+    run(args("remote", Some(&ep), false)).expect("remote reproduce");
+    run(args("embedded", None, false)).expect("embedded reproduce");
+    for f in ["fig8.csv", "fig9.csv", "summary.json"] {
+        let read = |out: &str| std::fs::read(dir.path().join(out).join(f)).unwrap();
+        assert_eq!(read("remote"), read("embedded"), "{f}");
+    }
+    let info = d.registry.get("repro-nfq-1").unwrap().info();
+    assert_eq!(info.episodes, 6 + 4 * 2);
+
+    // The brains have learned now: a second remote run is refused.
+    let err = run(args("again", Some(&ep), false))
+        .expect_err("trained brains are refused")
+        .to_string();
+    assert!(err.contains("not fresh"), "{err}");
+    assert!(!dir.path().join("again").exists(), "nothing written");
+
+    rt.block_on(t(d.shutdown())).unwrap();
+}

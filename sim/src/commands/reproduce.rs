@@ -4,7 +4,7 @@
 //! prints the results beside the paper's claims.
 
 use std::collections::BTreeMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use clap::Args;
@@ -43,6 +43,23 @@ pub struct ReproduceArgs {
     /// Worker threads (default: the number of cores).
     #[arg(long)]
     pub jobs: Option<usize>,
+    /// Run against a running topoq-server daemon at this zenoh endpoint
+    /// instead of embedded learners (a build with `--features remote`).
+    /// Each run needs a fresh brain of its own, PREFIX-METHOD-I (e.g.
+    /// repro-nfq-0), started from its method and seed: --brain-configs
+    /// writes their configurations and the daemon command.
+    #[arg(long, value_name = "ENDPOINT", conflicts_with = "brain_configs")]
+    pub remote: Option<String>,
+    /// The first part of the brains' names (with --remote or
+    /// --brain-configs).
+    #[arg(long, value_name = "PREFIX", default_value = "repro")]
+    pub brain_prefix: String,
+    /// Write the learner configuration of every run's brain to
+    /// DIR/PREFIX-METHOD-I.json (its method and seed S + i), print the
+    /// topoq-server command that serves them all, and stop. Give the same
+    /// --runs, --seed, --methods and --config as the --remote run.
+    #[arg(long, value_name = "DIR")]
+    pub brain_configs: Option<PathBuf>,
 }
 
 pub fn run(args: ReproduceArgs) -> anyhow::Result<()> {
@@ -52,9 +69,16 @@ pub fn run(args: ReproduceArgs) -> anyhow::Result<()> {
     check_methods(&args.methods)?;
     let cfg = super::load_experiment_config(args.config.as_deref())?;
     let seed = args.seed.unwrap_or(cfg.learner.seed);
+    let jobs = job_list(&args, seed)?;
+    if let Some(dir) = &args.brain_configs {
+        return write_brain_configs(&cfg, &jobs, dir);
+    }
+    if let Some(endpoint) = &args.remote {
+        check_remote(endpoint, &cfg, &jobs)?;
+    }
     let out = super::out_dir(&args.out)?;
     let started = std::time::Instant::now();
-    let results = run_all(&cfg, &args, seed)?;
+    let results = run_all(&cfg, &args, &jobs)?;
     let seconds = started.elapsed().as_secs_f64();
 
     fig8(&out, &results)?;
@@ -98,31 +122,165 @@ fn check_methods(methods: &[Method]) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// Every (method, run) pair is one job, run in parallel; run i of each
-/// method uses seed `seed + i`.
+/// One (method, run) pair: its seed and, for --remote, its brain.
+struct Job {
+    method: Method,
+    seed: u64,
+    brain: String,
+}
+
+/// Every (method, run) pair, method by method: run i of each method uses
+/// seed `seed + i` and brain PREFIX-METHOD-i. The names are checked here,
+/// so a bad --brain-prefix fails before anything is written or run.
+fn job_list(args: &ReproduceArgs, seed: u64) -> anyhow::Result<Vec<Job>> {
+    let mut jobs = Vec::new();
+    for method in &args.methods {
+        for i in 0..args.runs as u64 {
+            let brain = format!("{}-{}-{i}", args.brain_prefix, method.as_str());
+            topoq_proto::BrainId::new(brain.as_str())
+                .map_err(|e| anyhow::anyhow!("--brain-prefix {:?}: {e}", args.brain_prefix))?;
+            jobs.push(Job {
+                method: *method,
+                seed: seed.wrapping_add(i),
+                brain,
+            });
+        }
+    }
+    Ok(jobs)
+}
+
+/// The experiment configuration of one job: the shared one with the
+/// job's method and seed.
+fn job_config(cfg: &ExperimentConfig, job: &Job) -> ExperimentConfig {
+    let mut c = cfg.clone();
+    c.learner.method = job.method;
+    c.learner.seed = job.seed;
+    c
+}
+
+/// `--brain-configs DIR`: each job's learner configuration as the file a
+/// daemon's `--brain NAME=FILE` reads, and the command that serves them.
+fn write_brain_configs(cfg: &ExperimentConfig, jobs: &[Job], dir: &Path) -> anyhow::Result<()> {
+    let dir = super::out_dir(dir)?;
+    // The brains must start fresh: a state directory of their own, next
+    // to their configurations, which a later serving must not reuse.
+    let state = dir.join("state");
+    let mut command = format!("topoq-server --state-dir {}", state.display());
+    for job in jobs {
+        let file = dir.join(format!("{}.json", job.brain));
+        let text = serde_json::to_string_pretty(&job_config(cfg, job).learner)?;
+        write_file(&file, text)?;
+        command.push_str(&format!(
+            " \\\n    --brain {}={}",
+            job.brain,
+            file.display()
+        ));
+    }
+    if jobs.len() > topoq_proto::limits::DEFAULT_MAX_BRAINS {
+        command.push_str(&format!(" \\\n    --max-brains {}", jobs.len()));
+    }
+    println!(
+        "wrote {} brain configurations to {}",
+        jobs.len(),
+        dir.display()
+    );
+    let stale = if state.exists() {
+        format!(
+            " (delete {} first: its brains have learned)",
+            state.display()
+        )
+    } else {
+        String::new()
+    };
+    println!("serve them, fresh{stale}, with\n\n{command}\n");
+    Ok(())
+}
+
+/// Every job's brain must be served, fresh and of its method before any
+/// run starts, so a bad daemon fails the command before it writes
+/// anything.
+#[cfg(feature = "remote")]
+fn check_remote(endpoint: &str, cfg: &ExperimentConfig, jobs: &[Job]) -> anyhow::Result<()> {
+    let brains: Vec<(String, _)> = jobs
+        .iter()
+        .map(|j| (j.brain.clone(), job_config(cfg, j).learner))
+        .collect();
+    let missing = crate::remote::missing_brains(endpoint, &brains)?;
+    anyhow::ensure!(
+        missing.is_empty(),
+        "{} of the {} brains this run needs are not served at {endpoint} ({}{}): write their \
+         configurations with `topoq-sim reproduce --brain-configs DIR` and the same --runs, \
+         --seed, --methods, --config and --brain-prefix, and start the daemon with the command \
+         it prints",
+        missing.len(),
+        brains.len(),
+        missing[..missing.len().min(3)].join(", "),
+        if missing.len() > 3 { ", ..." } else { "" }
+    );
+    Ok(())
+}
+
+#[cfg(not(feature = "remote"))]
+fn check_remote(_endpoint: &str, _cfg: &ExperimentConfig, _jobs: &[Job]) -> anyhow::Result<()> {
+    anyhow::bail!("this build has no remote mode: build with --features remote")
+}
+
+/// One job against its brain on the daemon.
+#[cfg(feature = "remote")]
+fn remote_run(
+    endpoint: &str,
+    cfg: &ExperimentConfig,
+    job: &Job,
+    trials: u32,
+    eval_episodes: u32,
+    progress: impl FnMut(u32, &crate::experiment::Episode),
+) -> anyhow::Result<RunResult> {
+    let mut remote =
+        crate::remote::Remote::connect(endpoint, &job.brain, "reproduce", &cfg.learner)?;
+    let r = crate::experiment::train_policy(
+        &mut remote,
+        &cfg.sim,
+        job.seed,
+        trials,
+        eval_episodes,
+        progress,
+    )
+    .map_err(|e| e.context(format!("brain {}", job.brain)))?;
+    remote.close()?;
+    Ok(r)
+}
+
+#[cfg(not(feature = "remote"))]
+fn remote_run(
+    _endpoint: &str,
+    _cfg: &ExperimentConfig,
+    _job: &Job,
+    _trials: u32,
+    _eval_episodes: u32,
+    _progress: impl FnMut(u32, &crate::experiment::Episode),
+) -> anyhow::Result<RunResult> {
+    anyhow::bail!("this build has no remote mode: build with --features remote")
+}
+
+/// Every job in parallel, embedded or against its brain on the daemon.
 fn run_all(
     cfg: &ExperimentConfig,
     args: &ReproduceArgs,
-    seed: u64,
+    jobs: &[Job],
 ) -> anyhow::Result<Vec<(String, Vec<RunResult>)>> {
-    let jobs: Vec<(Method, u64)> = args
-        .methods
-        .iter()
-        .flat_map(|m| (0..args.runs as u64).map(move |i| (*m, i)))
-        .collect();
     let bar = super::runs_bar(jobs.len() as u64 * args.trials as u64)?;
     let done = AtomicUsize::new(0);
-    let results = super::run_parallel(&jobs, args.jobs, |(method, i)| {
-        let mut c = cfg.clone();
-        c.learner.method = *method;
-        let r = train_run(
-            &c,
-            seed.wrapping_add(*i),
-            args.trials,
-            args.eval_episodes,
-            |_, _| bar.inc(1),
-        )
-        .map(|(r, _)| r);
+    let results = super::run_parallel(jobs, args.jobs, |job| {
+        let c = job_config(cfg, job);
+        let progress = |_: u32, _: &crate::experiment::Episode| bar.inc(1);
+        let r = match &args.remote {
+            None => {
+                train_run(&c, job.seed, args.trials, args.eval_episodes, progress).map(|(r, _)| r)
+            }
+            Some(endpoint) => {
+                remote_run(endpoint, &c, job, args.trials, args.eval_episodes, progress)
+            }
+        };
         let d = done.fetch_add(1, Ordering::Relaxed) + 1;
         bar.set_message(format!("{d}/{} runs done", jobs.len()));
         r
