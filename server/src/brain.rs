@@ -302,32 +302,43 @@ impl Brain {
         }
     }
 
-    /// The whole snapshot, taken under the lock.
+    /// The whole snapshot. Only the flat copies are made under the lock
+    /// (one slice copy per neuron); nesting the Q-maps by axis, which
+    /// costs ten times more (about 180 us against 15 at the
+    /// defaults), happens after it is released, so a `/maps` request
+    /// holds up the brain's steps as little as it can.
     pub fn snapshot(&self) -> Result<Snapshot, ProtoError> {
-        let st = self.lock();
-        let l = &st.learner;
-        let c = l.counters();
-        let cells: Vec<usize> = l.action_space().axes().iter().map(|a| a.cells).collect();
-        let mut neurons = Vec::new();
-        if let (Some(sm), Some(q)) = (l.state_map(), l.q_maps()) {
-            // The map's current neurons: a growing map's Q-maps hold rows
-            // for its capacity, the ones beyond unused.
-            for s in 0..sm.neurons() {
-                neurons.push(
-                    NeuronSnapshot::new(s, sm.prototype(s).to_vec(), q.q_map(s), &cells)
-                        .map_err(internal)?,
-                );
+        let (head, cells, flat) = {
+            let st = self.lock();
+            let l = &st.learner;
+            let c = l.counters();
+            let cells: Vec<usize> = l.action_space().axes().iter().map(|a| a.cells).collect();
+            let mut flat: Vec<(Vec<f64>, Vec<f64>)> = Vec::new();
+            if let (Some(sm), Some(q)) = (l.state_map(), l.q_maps()) {
+                // The map's current neurons: a growing map's Q-maps hold
+                // rows for its capacity, the ones beyond unused.
+                flat = (0..sm.neurons())
+                    .map(|s| (sm.prototype(s).to_vec(), q.q_map(s).to_vec()))
+                    .collect();
             }
-        }
-        Ok(Snapshot {
-            v: Version,
-            brain: self.id.clone(),
-            learner_steps: c.learner_steps,
-            episodes: c.episodes,
-            sensor_dim: l.config().sensor_dim,
-            axes: axes(l),
-            neurons,
-        })
+            let head = Snapshot {
+                v: Version,
+                brain: self.id.clone(),
+                learner_steps: c.learner_steps,
+                episodes: c.episodes,
+                sensor_dim: l.config().sensor_dim,
+                axes: axes(l),
+                neurons: Vec::new(),
+            };
+            (head, cells, flat)
+        };
+        let neurons = flat
+            .into_iter()
+            .enumerate()
+            .map(|(s, (prototype, q))| NeuronSnapshot::new(s, prototype, &q, &cells))
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(internal)?;
+        Ok(Snapshot { neurons, ..head })
     }
 
     /// One neuron's prototype and flat Q-map, with the action cells.
@@ -346,18 +357,27 @@ impl Brain {
     /// checkpoint writes). The bytes include the RNG state, so equal bytes
     /// mean an unchanged brain.
     pub fn document(&self) -> Vec<u8> {
-        Self::document_of(&self.lock())
+        let (learner, record) = Self::copy_for_document(&self.lock());
+        crate::learn::state::to_document_with(&learner, Some(&record))
     }
 
     /// [`Brain::document`] for a checkpoint: also clears the dirty flags.
     pub fn checkpoint_document(&self) -> Vec<u8> {
-        let st = self.lock();
-        self.dirty.store(false, Ordering::Release);
-        self.episode_ended.store(false, Ordering::Release);
-        Self::document_of(&st)
+        let (learner, record) = {
+            let st = self.lock();
+            self.dirty.store(false, Ordering::Release);
+            self.episode_ended.store(false, Ordering::Release);
+            Self::copy_for_document(&st)
+        };
+        crate::learn::state::to_document_with(&learner, Some(&record))
     }
 
-    fn document_of(st: &State) -> Vec<u8> {
+    /// What a document holds, copied under the lock so that the JSON is
+    /// written after it is released: at the defaults the copy takes about
+    /// 10 us and the JSON 1.2 ms, which every checkpoint (up to one per
+    /// 0.8 s while episodes end) would otherwise hold all the brain's
+    /// agents up for.
+    fn copy_for_document(st: &State) -> (AnyLearner, ServiceRecord) {
         let record = ServiceRecord {
             episodes: EpisodeLog {
                 dropped: st.dropped,
@@ -365,7 +385,7 @@ impl Brain {
                 success: st.recent.iter().map(|e| e.success).collect(),
             },
         };
-        crate::learn::state::to_document_with(&st.learner, Some(&record))
+        (st.learner.clone(), record)
     }
 
     /// Puts back the episodes a brain file kept (see [`ServiceRecord::check`]).
