@@ -292,3 +292,70 @@ fn share_in_separate_arenas_writes_its_results_and_pictures_the_robots_that_fit(
     assert!(text.contains("| 1-5 |"), "{text}");
     let _ = std::fs::remove_dir_all(out);
 }
+
+/// `--brain-configs` writes one learner configuration per run and method,
+/// named as `--remote` will look for them, and prints the daemon command
+/// that serves them; a prefix that makes no valid brain name is refused
+/// before anything is written.
+#[test]
+fn reproduce_brain_configs_name_every_run() {
+    let dir = scratch("brain-configs");
+    let o = topoq_sim(
+        &[
+            "reproduce",
+            "--runs",
+            "2",
+            "--seed",
+            "40",
+            "--methods",
+            "nfq,discrete",
+            "--brain-configs",
+            dir.to_str().unwrap(),
+        ],
+        None,
+    );
+    let text = succeeded(&o);
+    let mut names: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .collect();
+    names.sort();
+    assert_eq!(
+        names,
+        [
+            "repro-discrete-0.json",
+            "repro-discrete-1.json",
+            "repro-nfq-0.json",
+            "repro-nfq-1.json"
+        ]
+    );
+    let cfg: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("repro-discrete-1.json")).unwrap()).unwrap();
+    assert_eq!(cfg["method"], "discrete");
+    assert_eq!(cfg["seed"], 41);
+    for name in &names {
+        let brain = name.trim_end_matches(".json");
+        let flag = format!("--brain {brain}={}", dir.join(name).display());
+        assert!(text.contains(&flag), "{flag} missing from:\n{text}");
+    }
+    assert!(
+        text.contains(&format!("--state-dir {}", dir.join("state").display())),
+        "{text}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+
+    let bad = scratch("bad-prefix");
+    let o = topoq_sim(
+        &[
+            "reproduce",
+            "--brain-prefix",
+            "a/b",
+            "--brain-configs",
+            bad.to_str().unwrap(),
+        ],
+        None,
+    );
+    let err = refused(&o);
+    assert!(err.contains("--brain-prefix") && err.contains('/'), "{err}");
+    assert!(!bad.exists(), "nothing written");
+}
