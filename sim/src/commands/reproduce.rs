@@ -40,7 +40,8 @@ pub struct ReproduceArgs {
     /// Greedy evaluation episodes per start and run, at least 1.
     #[arg(long, default_value_t = 50)]
     pub eval_episodes: u32,
-    /// Worker threads (default: the number of cores).
+    /// Worker threads (default: the number of cores; with --remote four
+    /// per core, since a remote run mostly waits for its round trips).
     #[arg(long)]
     pub jobs: Option<usize>,
     /// Run against a running topoq-server daemon at this zenoh endpoint
@@ -262,6 +263,12 @@ fn remote_run(
     anyhow::bail!("this build has no remote mode: build with --features remote")
 }
 
+/// Remote runs in flight per core by default. Measured at the defaults
+/// (21 runs, daemon and simulator on 2 cores): 46.4 s with 2 in flight,
+/// 26.5-28.0 s with 8, 26.4 s with all 21, each run a zenoh session and
+/// two threads of its own; 8 keeps most of the gain.
+const REMOTE_JOBS_PER_CORE: usize = 4;
+
 /// Every job in parallel, embedded or against its brain on the daemon.
 fn run_all(
     cfg: &ExperimentConfig,
@@ -270,7 +277,12 @@ fn run_all(
 ) -> anyhow::Result<Vec<(String, Vec<RunResult>)>> {
     let bar = super::runs_bar(jobs.len() as u64 * args.trials as u64)?;
     let done = AtomicUsize::new(0);
-    let results = super::run_parallel(jobs, args.jobs, |job| {
+    let threads = args.jobs.or_else(|| {
+        args.remote.as_ref().map(|_| {
+            REMOTE_JOBS_PER_CORE * std::thread::available_parallelism().map_or(1, |n| n.get())
+        })
+    });
+    let results = super::run_parallel(jobs, threads, |job| {
         let c = job_config(cfg, job);
         let progress = |_: u32, _: &crate::experiment::Episode| bar.inc(1);
         let r = match &args.remote {
