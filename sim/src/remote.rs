@@ -186,7 +186,11 @@ pub fn missing_brains(
         // then a refusal is the whole story.
         if missing.is_empty() {
             for (name, config) in brains {
-                let info = client.brain(name)?.info().await?;
+                let info = client
+                    .brain(name)?
+                    .info()
+                    .await
+                    .with_context(|| format!("brain {name} at {endpoint}"))?;
                 check_info(&info, config, 0)?;
             }
         }

@@ -344,18 +344,47 @@ fn reproduce_brain_configs_name_every_run() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 
-    let bad = scratch("bad-prefix");
+    // A '/' makes no brain name; an empty prefix or a '-' would make the
+    // printed command read a name as a flag.
+    for (prefix, says) in [
+        ("a/b", "'/'"),
+        ("", "letter or a digit"),
+        ("-x", "letter or a digit"),
+    ] {
+        let bad = scratch("bad-prefix");
+        let flag = format!("--brain-prefix={prefix}");
+        let o = topoq_sim(
+            &["reproduce", &flag, "--brain-configs", bad.to_str().unwrap()],
+            None,
+        );
+        let err = refused(&o);
+        assert!(
+            err.contains("--brain-prefix") && err.contains(says),
+            "{prefix:?}: {err}"
+        );
+        assert!(!bad.exists(), "{prefix:?}: nothing written");
+    }
+
+    // A directory with a space is quoted in the printed command.
+    let spaced = scratch("brain configs");
     let o = topoq_sim(
         &[
             "reproduce",
-            "--brain-prefix",
-            "a/b",
+            "--runs",
+            "1",
+            "--methods",
+            "random",
             "--brain-configs",
-            bad.to_str().unwrap(),
+            spaced.to_str().unwrap(),
         ],
         None,
     );
-    let err = refused(&o);
-    assert!(err.contains("--brain-prefix") && err.contains('/'), "{err}");
-    assert!(!bad.exists(), "nothing written");
+    let text = succeeded(&o);
+    let file = spaced.join("repro-random-0.json");
+    assert!(file.exists());
+    assert!(
+        text.contains(&format!("--brain repro-random-0='{}'", file.display())),
+        "{text}"
+    );
+    let _ = std::fs::remove_dir_all(&spaced);
 }

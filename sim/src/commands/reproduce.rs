@@ -58,7 +58,8 @@ pub struct ReproduceArgs {
     /// Write the learner configuration of every run's brain to
     /// DIR/PREFIX-METHOD-I.json (its method and seed S + i), print the
     /// topoq-server command that serves them all, and stop. Give the same
-    /// --runs, --seed, --methods and --config as the --remote run.
+    /// --runs, --seed, --methods, --config and --brain-prefix as the
+    /// --remote run.
     #[arg(long, value_name = "DIR")]
     pub brain_configs: Option<PathBuf>,
 }
@@ -131,15 +132,29 @@ struct Job {
 }
 
 /// Every (method, run) pair, method by method: run i of each method uses
-/// seed `seed + i` and brain PREFIX-METHOD-i. The names are checked here,
-/// so a bad --brain-prefix fails before anything is written or run.
+/// seed `seed + i` and brain PREFIX-METHOD-i. With --remote or
+/// --brain-configs the names are checked here, so a bad --brain-prefix
+/// fails before anything is written or run.
 fn job_list(args: &ReproduceArgs, seed: u64) -> anyhow::Result<Vec<Job>> {
+    let named = args.remote.is_some() || args.brain_configs.is_some();
+    if named {
+        // A name starting with '-' would read as a flag on the daemon's
+        // command line.
+        anyhow::ensure!(
+            args.brain_prefix
+                .starts_with(|c: char| c.is_ascii_alphanumeric()),
+            "--brain-prefix {:?}: must start with a letter or a digit",
+            args.brain_prefix
+        );
+    }
     let mut jobs = Vec::new();
     for method in &args.methods {
         for i in 0..args.runs as u64 {
             let brain = format!("{}-{}-{i}", args.brain_prefix, method.as_str());
-            topoq_proto::BrainId::new(brain.as_str())
-                .map_err(|e| anyhow::anyhow!("--brain-prefix {:?}: {e}", args.brain_prefix))?;
+            if named {
+                topoq_proto::BrainId::new(brain.as_str())
+                    .map_err(|e| anyhow::anyhow!("--brain-prefix {:?}: {e}", args.brain_prefix))?;
+            }
             jobs.push(Job {
                 method: *method,
                 seed: seed.wrapping_add(i),
@@ -166,7 +181,7 @@ fn write_brain_configs(cfg: &ExperimentConfig, jobs: &[Job], dir: &Path) -> anyh
     // The brains must start fresh: a state directory of their own, next
     // to their configurations, which a later serving must not reuse.
     let state = dir.join("state");
-    let mut command = format!("topoq-server --state-dir {}", state.display());
+    let mut command = format!("topoq-server --state-dir {}", shell_word(&state));
     for job in jobs {
         let file = dir.join(format!("{}.json", job.brain));
         let text = serde_json::to_string_pretty(&job_config(cfg, job).learner)?;
@@ -174,7 +189,7 @@ fn write_brain_configs(cfg: &ExperimentConfig, jobs: &[Job], dir: &Path) -> anyh
         command.push_str(&format!(
             " \\\n    --brain {}={}",
             job.brain,
-            file.display()
+            shell_word(&file)
         ));
     }
     if jobs.len() > topoq_proto::limits::DEFAULT_MAX_BRAINS {
@@ -195,6 +210,18 @@ fn write_brain_configs(cfg: &ExperimentConfig, jobs: &[Job], dir: &Path) -> anyh
     };
     println!("serve them, fresh{stale}, with\n\n{command}\n");
     Ok(())
+}
+
+/// A path as one word of a POSIX shell command: as it is when it holds
+/// only characters no shell treats specially, else in single quotes.
+fn shell_word(path: &Path) -> String {
+    let p = path.display().to_string();
+    let plain = |c: char| c.is_ascii_alphanumeric() || "/._-+:@%,=".contains(c);
+    if !p.is_empty() && p.chars().all(plain) {
+        p
+    } else {
+        format!("'{}'", p.replace('\'', "'\\''"))
+    }
 }
 
 /// Every job's brain must be served, fresh and of its method before any
