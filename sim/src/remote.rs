@@ -63,16 +63,9 @@ impl Remote {
         config: &LearnerConfig,
         episodes: u64,
     ) -> anyhow::Result<Remote> {
-        let rt = tokio::runtime::Builder::new_multi_thread()
-            .worker_threads(2)
-            .enable_all()
-            .build()
-            .context("starting the tokio runtime")?;
+        let rt = runtime(2)?;
         let (client, agent) = rt.block_on(async {
-            let client = Client::connect(endpoint)
-                .await
-                .with_context(|| format!("connecting to {endpoint}"))?
-                .with_timeout(TIMEOUT);
+            let client = connect(endpoint).await?;
             let b = client.brain(brain)?;
             // Declarations take a moment to propagate: retry until the
             // brain answers.
@@ -139,27 +132,36 @@ impl Drop for Remote {
     }
 }
 
+/// A runtime of its own for blocking callers (multi-thread: zenoh refuses
+/// tokio's current-thread scheduler).
+fn runtime(workers: usize) -> anyhow::Result<tokio::runtime::Runtime> {
+    tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(workers)
+        .enable_all()
+        .build()
+        .context("starting the tokio runtime")
+}
+
+/// A client session to `endpoint` with this module's request timeout.
+async fn connect(endpoint: &str) -> anyhow::Result<Client> {
+    Ok(Client::connect(endpoint)
+        .await
+        .with_context(|| format!("connecting to {endpoint}"))?
+        .with_timeout(TIMEOUT))
+}
+
 /// The brains among `brains` that no learner at `endpoint` serves, in the
 /// order given; when none is missing, each is checked as
-/// [`Remote::connect`] does (method, sensors, axes, fresh). Asks every learner's token for its
-/// brain list (one query, not one per brain), so an experiment of many
-/// brains fails at once, with all the missing names, before its runs
-/// begin.
+/// [`Remote::connect`] does (method, sensors, axes, fresh). Asks every
+/// learner's token for its brain list (one query, not one per brain), so
+/// an experiment of many brains fails at once, with all the missing
+/// names, before its runs begin.
 pub fn missing_brains(
     endpoint: &str,
     brains: &[(String, LearnerConfig)],
 ) -> anyhow::Result<Vec<String>> {
-    // zenoh refuses tokio's current-thread scheduler.
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(1)
-        .enable_all()
-        .build()
-        .context("starting the tokio runtime")?;
-    rt.block_on(async {
-        let client = Client::connect(endpoint)
-            .await
-            .with_context(|| format!("connecting to {endpoint}"))?
-            .with_timeout(TIMEOUT);
+    runtime(1)?.block_on(async {
+        let client = connect(endpoint).await?;
         // As in `resume`: the daemon's declarations take a moment to reach
         // a new session.
         let deadline = Instant::now() + CONNECT_WAIT;

@@ -68,6 +68,16 @@ pub fn out_dir(dir: &Path) -> anyhow::Result<PathBuf> {
     Ok(dir.to_path_buf())
 }
 
+/// What a `--remote` flag gets from a build without the `remote` feature.
+pub fn no_remote() -> anyhow::Error {
+    anyhow::anyhow!("this build has no remote mode: build with --features remote")
+}
+
+/// The cores this process may use (1 if that cannot be told).
+pub fn cores() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
+}
+
 /// Runs every job on `threads` workers (default: the cores). Workers take
 /// jobs in index order and result i is job i's, so the results do not
 /// depend on scheduling.
@@ -78,10 +88,7 @@ pub fn run_parallel<J: Sync, R: Send>(
 ) -> Vec<R> {
     use std::sync::atomic::{AtomicUsize, Ordering};
     use std::sync::Mutex;
-    let threads = threads
-        .unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
-        .max(1)
-        .min(jobs.len().max(1));
+    let threads = threads.unwrap_or_else(cores).max(1).min(jobs.len().max(1));
     let next = AtomicUsize::new(0);
     let slots: Mutex<Vec<Option<R>>> = Mutex::new((0..jobs.len()).map(|_| None).collect());
     std::thread::scope(|scope| {

@@ -250,7 +250,7 @@ fn check_remote(endpoint: &str, cfg: &ExperimentConfig, jobs: &[Job]) -> anyhow:
 
 #[cfg(not(feature = "remote"))]
 fn check_remote(_endpoint: &str, _cfg: &ExperimentConfig, _jobs: &[Job]) -> anyhow::Result<()> {
-    anyhow::bail!("this build has no remote mode: build with --features remote")
+    Err(super::no_remote())
 }
 
 /// One job against its brain on the daemon.
@@ -287,7 +287,7 @@ fn remote_run(
     _eval_episodes: u32,
     _progress: impl FnMut(u32, &crate::experiment::Episode),
 ) -> anyhow::Result<RunResult> {
-    anyhow::bail!("this build has no remote mode: build with --features remote")
+    Err(super::no_remote())
 }
 
 /// Remote runs in flight per core by default. Measured at the defaults
@@ -305,9 +305,9 @@ fn run_all(
     let bar = super::runs_bar(jobs.len() as u64 * args.trials as u64)?;
     let done = AtomicUsize::new(0);
     let threads = args.jobs.or_else(|| {
-        args.remote.as_ref().map(|_| {
-            REMOTE_JOBS_PER_CORE * std::thread::available_parallelism().map_or(1, |n| n.get())
-        })
+        args.remote
+            .as_ref()
+            .map(|_| REMOTE_JOBS_PER_CORE * super::cores())
     });
     let results = super::run_parallel(jobs, threads, |job| {
         let c = job_config(cfg, job);

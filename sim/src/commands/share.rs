@@ -417,5 +417,5 @@ fn share_remote(
     _: &str,
     _: &std::path::Path,
 ) -> anyhow::Result<()> {
-    anyhow::bail!("this build has no remote mode: build with --features remote")
+    Err(super::no_remote())
 }

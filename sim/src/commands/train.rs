@@ -147,7 +147,7 @@ fn train_remote(
     _out: &std::path::Path,
     _progress: impl FnMut(u32, &Episode),
 ) -> anyhow::Result<RunResult> {
-    anyhow::bail!("this build has no remote mode: build with --features remote")
+    Err(super::no_remote())
 }
 
 fn write_outputs<P: Policy + ?Sized>(
