@@ -388,8 +388,10 @@ impl Brain {
     /// message tells on its own is checked here ([`check_suggestion`]:
     /// finite values, widths > 0, `ttl_steps` >= 1) and refused with
     /// [`Error::Usage`]; the daemon checks the rest (the dimension, the
-    /// magnitudes, its ttl limit, that the agent has a live session), logs
-    /// a refusal and counts it in `topoq_suggestions_rejected_total`.
+    /// magnitudes, its ttl limit), logs a refusal and counts it in
+    /// `topoq_suggestions_rejected_total`. It applies a suggestion before
+    /// any step sent after it over this client's session, and holds one
+    /// for an agent without a session for that agent's first step.
     pub async fn suggest(&self, agent: Option<&str>, s: &Suggestion) -> Result<()> {
         check_suggestion(s)?;
         let target = match agent {

@@ -440,8 +440,8 @@ async fn suggest_checks_the_brain_and_says_the_daemon_decides() {
         "{}",
         stderr(&out)
     );
-    // Published: the daemon will refuse it (no session), and says so only
-    // in its log and metrics; the command says that much.
+    // Published: the daemon holds it for the agent's first step, and would
+    // say a refusal only in its log and metrics; the command says that.
     let out = topoq(
         &ep,
         &[
@@ -453,7 +453,17 @@ async fn suggest_checks_the_brain_and_says_the_daemon_decides() {
     assert!(out.status.success(), "{err}");
     assert!(err.contains("the daemon sends no reply"), "{err}");
     assert!(err.contains("topoq_suggestions_rejected_total"), "{err}");
-    // The help says why a one-shot step's agent cannot take suggestions.
+    assert!(err.contains("holds the suggestion"), "{err}");
+    // Held, not refused: the daemon counts it applied.
+    tokio::time::timeout(std::time::Duration::from_secs(10), async {
+        while d.metrics.suggestions_applied() < 1 {
+            tokio::time::sleep(std::time::Duration::from_millis(20)).await;
+        }
+    })
+    .await
+    .expect("the held suggestion is counted as applied");
+    assert_eq!(d.metrics.suggestions_rejected(), 0);
+    // The help says where a suggestion for a one-shot step's agent goes.
     let help = topoq(&ep, &["suggest", "--help"]).await;
     let text = String::from_utf8(help.stdout).unwrap();
     assert!(text.contains("topoq_suggestions_rejected_total"), "{text}");

@@ -18,7 +18,7 @@ use topoq_proto::{
 };
 
 use crate::learn::config::{LearnerConfig, Method as LearnMethod};
-use crate::learn::learner::{AnyLearner, Learner};
+use crate::learn::learner::{AgentState, AnyLearner, Learner};
 use crate::learn::suggestion::Suggestion as FieldSuggestion;
 use crate::session::{self, AgentSession, Outcome};
 
@@ -86,6 +86,10 @@ struct State {
     agents: HashMap<AgentId, AgentSession>,
     /// When each agent last sent a request that was answered.
     seen: HashMap<AgentId, Instant>,
+    /// Suggestions for agents that have not stepped yet, and when the
+    /// latest came: a teacher may advise an agent's very first decision.
+    /// The agent's first step takes them into its new session.
+    early: HashMap<AgentId, (AgentState, Instant)>,
     recent: VecDeque<EpisodeRecord>,
     /// Episodes that fell off the front of `recent`.
     dropped: u64,
@@ -143,6 +147,7 @@ impl Brain {
                 learner,
                 agents: HashMap::new(),
                 seen: HashMap::new(),
+                early: HashMap::new(),
                 recent: VecDeque::new(),
                 dropped: 0,
                 watched: HashMap::new(),
@@ -170,6 +175,7 @@ impl Brain {
             learner,
             agents,
             seen,
+            early,
             recent,
             dropped,
             watched,
@@ -214,10 +220,26 @@ impl Brain {
                         self.id, self.max_agents
                     )));
                 }
+                // Suggestions made before this first step shape it.
                 let mut sess = AgentSession::default();
-                let out = session::step(learner, &mut sess, true, req)?;
-                agents.insert(agent.clone(), sess);
-                out
+                let since = early.remove(agent).map(|(state, since)| {
+                    sess.agent = state;
+                    since
+                });
+                match session::step(learner, &mut sess, true, req) {
+                    Ok(out) => {
+                        agents.insert(agent.clone(), sess);
+                        out
+                    }
+                    Err(e) => {
+                        // A refused step leaves the session as it was, so
+                        // the suggestions wait on for the next attempt.
+                        if let Some(since) = since {
+                            early.insert(agent.clone(), (sess.agent, since));
+                        }
+                        return Err(e);
+                    }
+                }
             }
         };
         seen.insert(agent.clone(), now);
@@ -260,8 +282,17 @@ impl Brain {
             ttl_steps: s.ttl_steps,
         };
         let State {
-            learner, agents, ..
+            learner,
+            agents,
+            early,
+            ..
         } = &mut *st;
+        let target = match target {
+            SuggestTarget::Agent(a) if !agents.contains_key(a) => {
+                return self.suggest_early(learner, early, a, field).map(|()| 1);
+            }
+            t => t,
+        };
         let mut n = 0;
         for (id, sess) in agents.iter_mut() {
             if matches!(target, SuggestTarget::Agent(a) if a != id) {
@@ -272,15 +303,37 @@ impl Brain {
                 .map_err(session::step_error)?;
             n += 1;
         }
-        if n == 0 {
-            if let SuggestTarget::Agent(a) = target {
-                return Err(ProtoError::malformed(format!(
-                    "agent {a} has no session in brain {}: step first",
-                    self.id
-                )));
-            }
-        }
         Ok(n)
+    }
+
+    /// Holds a suggestion for an agent that has not stepped yet (its
+    /// session begins with its first step), so that the first decision can
+    /// be advised too. At most `max_agents` agents wait so; an idle timeout
+    /// or the agent's token going away drops what they hold.
+    fn suggest_early(
+        &self,
+        learner: &AnyLearner,
+        early: &mut HashMap<AgentId, (AgentState, Instant)>,
+        agent: &AgentId,
+        s: FieldSuggestion,
+    ) -> Result<(), ProtoError> {
+        if !early.contains_key(agent) && early.len() >= self.max_agents {
+            return Err(ProtoError::limit(format!(
+                "brain {} already holds suggestions for {} agents that have not stepped yet \
+                 (the limit)",
+                self.id, self.max_agents
+            )));
+        }
+        let now = Instant::now();
+        let (mut held, since) = early
+            .remove(agent)
+            .unwrap_or_else(|| (AgentState::default(), now));
+        let res = learner.suggest(&mut held, s);
+        if held.active_suggestions() > 0 {
+            let at = if res.is_ok() { now } else { since };
+            early.insert(agent.clone(), (held, at));
+        }
+        res.map_err(session::step_error)
     }
 
     pub fn info(&self) -> Info {
@@ -425,6 +478,7 @@ impl Brain {
         st.learner = fresh;
         st.agents.clear();
         st.seen.clear();
+        st.early.clear();
         st.recent.clear();
         st.dropped = 0;
         st.watched.clear();
@@ -441,7 +495,8 @@ impl Brain {
         let mut st = self.lock();
         st.seen.remove(agent);
         st.watched.remove(agent);
-        st.agents.remove(agent).is_some()
+        let held = st.early.remove(agent).is_some();
+        st.agents.remove(agent).is_some() || held
     }
 
     /// Drops the sessions of agents silent for longer than `idle` at
@@ -451,9 +506,11 @@ impl Brain {
         let State {
             agents,
             seen,
+            early,
             watched,
             ..
         } = &mut *st;
+        early.retain(|_, (_, t)| now.saturating_duration_since(*t) <= idle);
         let before = agents.len();
         seen.retain(|id, t| {
             let keep = now.saturating_duration_since(*t) <= idle;
@@ -824,6 +881,61 @@ mod tests {
         assert_eq!(e.code, ErrorCode::Limit);
         assert!(e.message.contains("at most 10"), "{}", e.message);
         assert_eq!(b.suggest(&SuggestTarget::All, &s(10)).unwrap(), 1);
+    }
+
+    /// A suggestion for an agent that has not stepped yet waits for its
+    /// first step, survives a refused one, and is bounded and dropped like
+    /// a session.
+    #[test]
+    fn suggestions_before_the_first_step_are_held_for_it() {
+        let limits = Limits {
+            max_agents_per_brain: 1,
+            ..Limits::default()
+        };
+        let b = Brain::new(
+            BrainId::default_brain(),
+            AnyLearner::new(LearnerConfig::default()).unwrap(),
+            &limits,
+        );
+        let s = Suggestion {
+            v: Version,
+            source: "t".into(),
+            center: vec![0.0, 1.0],
+            width: topoq_proto::Width::Uniform(0.2),
+            gain: 1.0,
+            ttl_steps: 1,
+        };
+        let (a, other) = (AgentId::new("a").unwrap(), AgentId::new("b").unwrap());
+        assert_eq!(b.suggest(&SuggestTarget::Agent(a.clone()), &s).unwrap(), 1);
+        assert_eq!(b.agents(), 0, "a suggestion opens no session");
+        let e = b
+            .suggest(&SuggestTarget::Agent(other.clone()), &s)
+            .unwrap_err();
+        assert_eq!(e.code, ErrorCode::Limit);
+        // Not for `all`, which means the agents with a session.
+        assert_eq!(b.suggest(&SuggestTarget::All, &s).unwrap(), 0);
+        let bad = StepRequest::start(1, vec![0.5; 3]);
+        assert_eq!(b.step(&a, &bad).unwrap_err().code, ErrorCode::BadDimension);
+        let first = b.step(&a, &StepRequest::start(1, vec![0.5; 8])).unwrap();
+        assert!(
+            first.reply.suggested,
+            "the held suggestion shaped the first step"
+        );
+        let next = b
+            .step(&a, &StepRequest::next(1, 1, vec![0.5; 8], 0.0))
+            .unwrap();
+        assert!(!next.reply.suggested, "a ttl of one step is spent");
+
+        // Held suggestions go with the idle timeout and with the token.
+        let idle = Duration::from_secs(600);
+        b.remove_agent(&a);
+        b.suggest(&SuggestTarget::Agent(other.clone()), &s).unwrap();
+        assert_eq!(b.drop_idle(Instant::now() + idle * 2, idle), 0);
+        // b's hold went, or the limit of one would refuse a's.
+        b.suggest(&SuggestTarget::Agent(a.clone()), &s).unwrap();
+        assert!(b.remove_agent(&a));
+        let fresh = b.step(&a, &StepRequest::start(2, vec![0.5; 8])).unwrap();
+        assert!(!fresh.reply.suggested);
     }
 
     fn brain(method: LearnMethod) -> Brain {

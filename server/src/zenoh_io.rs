@@ -15,7 +15,7 @@ use tokio::task::JoinHandle;
 use topoq_proto::{codec, keyexpr, ActionEvent, ErrorCode, ErrorReply, Key, ProtoError};
 use zenoh::bytes::Encoding;
 use zenoh::query::Query;
-use zenoh::sample::SampleKind;
+use zenoh::sample::{Sample, SampleKind};
 use zenoh::Session;
 
 use crate::brain::{Brain, Registry};
@@ -76,6 +76,22 @@ fn payload(query: &Query) -> Vec<u8> {
         .unwrap_or_default()
 }
 
+fn handle_suggestion(ctx: &Ctx, brain: &Brain, sample: &Sample) {
+    let limit = ctx.registry.limits.max_payload_bytes;
+    let res = (|| {
+        let (_, target) = keyexpr::parse_suggest(sample.key_expr().as_str())?;
+        let s = codec::decode_suggestion(&sample.payload().to_bytes(), limit)?;
+        guarded("the suggestion", || brain.suggest(&target, &s))
+    })();
+    ctx.metrics.suggestion(res.is_ok());
+    match res {
+        Ok(n) => tracing::debug!(brain = %brain.id, agents = n, "suggestion applied"),
+        Err(e) => {
+            tracing::info!(brain = %brain.id, key = %sample.key_expr(), "suggestion refused: {e}")
+        }
+    }
+}
+
 async fn handle_step(session: &Session, ctx: &Ctx, brain: &Brain, query: Query) {
     let t0 = Instant::now();
     let limit = ctx.registry.limits.max_payload_bytes;
@@ -132,10 +148,28 @@ pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Vec<JoinHandle
             .complete(true)
             .await
             .map_err(zerr)?;
+        // Suggestions are served by the step task, and before any step
+        // waiting beside them: zenoh hands one session's messages to the
+        // two handlers in the order they were sent, so a suggestion put
+        // before a step query on the same session shapes that step.
+        let sub = session
+            .declare_subscriber(keyexpr::suggest_wildcard(&id))
+            .await
+            .map_err(zerr)?;
         let (s, c, b) = (session.clone(), ctx.clone(), brain.clone());
         tasks.push(tokio::spawn(async move {
-            while let Ok(query) = q.recv_async().await {
-                handle_step(&s, &c, &b, query).await;
+            loop {
+                tokio::select! {
+                    biased;
+                    sample = sub.recv_async() => match sample {
+                        Ok(sample) => handle_suggestion(&c, &b, &sample),
+                        Err(_) => break,
+                    },
+                    query = q.recv_async() => match query {
+                        Ok(query) => handle_step(&s, &c, &b, query).await,
+                        Err(_) => break,
+                    },
+                }
             }
         }));
 
@@ -166,27 +200,6 @@ pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Vec<JoinHandle
                 match codec::encode(&b.info()) {
                     Ok(body) => reply_ok(&query, body).await,
                     Err(e) => reply_error(&query, &c.metrics, e).await,
-                }
-            }
-        }));
-
-        let sub = session
-            .declare_subscriber(keyexpr::suggest_wildcard(&id))
-            .await
-            .map_err(zerr)?;
-        let (c, b) = (ctx.clone(), brain.clone());
-        tasks.push(tokio::spawn(async move {
-            let limit = c.registry.limits.max_payload_bytes;
-            while let Ok(sample) = sub.recv_async().await {
-                let res = (|| {
-                    let (_, target) = keyexpr::parse_suggest(sample.key_expr().as_str())?;
-                    let s = codec::decode_suggestion(&sample.payload().to_bytes(), limit)?;
-                    guarded("the suggestion", || b.suggest(&target, &s))
-                })();
-                c.metrics.suggestion(res.is_ok());
-                match res {
-                    Ok(n) => tracing::debug!(brain = %b.id, agents = n, "suggestion applied"),
-                    Err(e) => tracing::info!(brain = %b.id, key = %sample.key_expr(), "suggestion refused: {e}"),
                 }
             }
         }));

@@ -207,6 +207,58 @@ async fn excitatory_inhibitory_and_expired_suggestions() {
     t(d.shutdown()).await.unwrap();
 }
 
+/// A teacher advises every decision, the first included, by putting its
+/// suggestion just before the step, with no wait: the daemon holds a
+/// suggestion for an agent that has not stepped yet, and applies a
+/// suggestion and a step from one session in the order sent.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn a_suggestion_put_just_before_a_step_shapes_it_the_first_too() {
+    let dir = tempfile::tempdir().unwrap();
+    let (d, ep) = start(dir.path()).await;
+    let c = client(&ep).await;
+    let flat = c.brain("flat").unwrap();
+    let info = t(flat.info()).await.unwrap();
+    let mut r = greedy_agent(&flat, "pupil").await;
+    // Targets spread over the field, a new one every step.
+    let target = |i: usize| -> Vec<f64> {
+        info.axes
+            .iter()
+            .enumerate()
+            .map(|(k, a)| {
+                // Inside the borders, where a blob is not clipped.
+                let f = 0.15 + 0.7 * ((i * (3 + 2 * k) + k) % 10) as f64 / 9.0;
+                a.min + f * (a.max - a.min)
+            })
+            .collect()
+    };
+    for i in 0..40 {
+        let goal = target(i);
+        t(flat.suggest(Some("pupil"), &suggestion(&info, goal.clone(), 1.5, 2.0, 1)))
+            .await
+            .unwrap();
+        let reply = step(&mut r, &sensors(i), i % 10 == 0).await;
+        assert!(
+            reply.suggested,
+            "step {i} did not feel the suggestion put before it"
+        );
+        let action = reply.action.unwrap();
+        assert!(
+            within_one_cell(&info, &action, &goal),
+            "step {i} chose {action:?} for a suggestion at {goal:?}"
+        );
+        if i % 10 == 9 {
+            t(r.end(&sensors(i), 0.0, topoq_client::Done::Truncated))
+                .await
+                .unwrap();
+        }
+    }
+    assert_eq!(d.metrics.suggestions_applied(), 40);
+    assert_eq!(d.metrics.suggestions_rejected(), 0);
+    t(r.close()).await.unwrap();
+    t(c.close()).await.unwrap();
+    t(d.shutdown()).await.unwrap();
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn a_follower_ends_next_to_its_leader_and_an_avoider_away_from_it() {
     let dir = tempfile::tempdir().unwrap();

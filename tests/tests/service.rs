@@ -412,7 +412,8 @@ async fn two_agents_share_a_brain_and_suggestions_are_validated() {
     assert_eq!(d.registry.get("default").unwrap().agents(), 2);
 
     // A valid suggestion for every agent, one with a wrong dimension, and
-    // one for an agent without a session: one applied, two refused.
+    // one for an agent without a session (held for its first step): two
+    // applied, one refused.
     let good = topoq_client::Suggestion {
         v: topoq_client::Version,
         source: "test".into(),
@@ -429,16 +430,16 @@ async fn two_agents_share_a_brain_and_suggestions_are_validated() {
     t(brain.suggest(Some("left"), &bad)).await.unwrap();
     t(brain.suggest(Some("nobody"), &good)).await.unwrap();
     t(async {
-        while d.metrics.suggestions_rejected() < 2 {
+        while d.metrics.suggestions_rejected() + d.metrics.suggestions_applied() < 3 {
             tokio::time::sleep(Duration::from_millis(50)).await;
         }
     })
     .await;
     let (_, body) = http(d.http_addr.unwrap(), "GET", "/metrics", None).await;
     let text = String::from_utf8(body).unwrap();
-    assert!(text.contains("topoq_suggestions_applied_total 1"), "{text}");
+    assert!(text.contains("topoq_suggestions_applied_total 2"), "{text}");
     assert!(
-        text.contains("topoq_suggestions_rejected_total 2"),
+        text.contains("topoq_suggestions_rejected_total 1"),
         "{text}"
     );
 

@@ -71,13 +71,14 @@ enum Cmd {
     /// refusal and counts it in topoq_suggestions_rejected_total (HTTP
     /// /metrics).
     ///
-    /// With --agent X, X must have a live session on the daemon. A session
-    /// ends when the agent's process exits, so a suggestion sent after a
-    /// one-shot `topoq step --agent X` (whose session ended with it) is
-    /// always refused; suggest to an agent that is running.
+    /// With --agent X, the suggestion shapes X's next decisions. If X has
+    /// no session (it has not stepped yet, or its process exited, as after
+    /// a one-shot `topoq step --agent X`), the daemon holds the suggestion
+    /// for the first step of X's next session, until the idle timeout
+    /// drops it. A suggestion and a step sent over one zenoh session are
+    /// applied in the order sent.
     Suggest {
-        /// The receiving agent, which must have a live session; every
-        /// agent of the brain when absent.
+        /// The receiving agent; every agent with a session when absent.
         #[arg(long, value_parser = agent_id)]
         agent: Option<String>,
         /// The suggested action, one value per action axis, in axis units.
@@ -366,7 +367,8 @@ async fn command(client: &Client, brain: &Brain, cmd: Cmd) -> Result<(), Failure
             let _ = writeln!(
                 std::io::stderr(),
                 "suggestion published for {}; the daemon sends no reply: it logs a refusal and counts it \
-                 in topoq_suggestions_rejected_total (an agent without a live session is refused)",
+                 in topoq_suggestions_rejected_total (for an agent without a session it holds the suggestion \
+                 until that agent's first step)",
                 agent.as_deref().unwrap_or("every agent")
             );
             Ok(())
