@@ -494,6 +494,14 @@ impl Agent {
         self.attempts = attempts.max(1);
     }
 
+    /// A suggestion for this agent's own field ([`Brain::suggest`]). It
+    /// goes over the agent's session, so the daemon applies it before the
+    /// agent's next step: a teacher in the robot's process advises exactly
+    /// that decision, the first of all included.
+    pub async fn suggest(&self, s: &Suggestion) -> Result<()> {
+        self.brain.suggest(Some(self.id.as_str()), s).await
+    }
+
     /// The episode in progress and the seq of its last answered step.
     pub fn position(&self) -> Option<(u64, u64)> {
         self.current

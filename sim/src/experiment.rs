@@ -290,7 +290,7 @@ pub fn train_policy<P: Policy + ?Sized>(
 
 /// [`train_policy`] where `teacher`, if given, advises during the first
 /// `.1` trials; the greedy evaluations come after all trials, unadvised.
-fn train_taught<P: Policy + ?Sized>(
+pub fn train_taught<P: Policy + ?Sized>(
     policy: &mut P,
     sim: &SimConfig,
     seed: u64,

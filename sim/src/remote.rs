@@ -13,11 +13,14 @@
 use std::time::{Duration, Instant};
 
 use anyhow::{anyhow, bail, Context};
-use topoq_client::{Agent, Client, Done, Info, Mode as WireMode};
+use topoq_client::{
+    Agent, Client, Done, Info, Mode as WireMode, Suggestion as WireSuggestion, Version, Width,
+};
 use topoq_server::learn::config::{LearnerConfig, Method};
 use topoq_server::learn::learner::{AnyLearner, Learner, Mode};
 use topoq_server::learn::qlearn::End;
 use topoq_server::learn::schedule;
+use topoq_server::learn::suggestion::Suggestion;
 
 use crate::experiment::{Policy, TeamBrain};
 
@@ -302,6 +305,21 @@ impl Policy for Remote {
     /// brain.
     fn temperature(&self) -> f64 {
         temperature_after(&self.config, self.learning_episodes)
+    }
+
+    /// A put over this agent's own session, which the daemon applies
+    /// before the agent's next step: the embedded run's order.
+    fn suggest(&mut self, s: Suggestion) -> anyhow::Result<()> {
+        let wire = WireSuggestion {
+            v: Version,
+            source: "topoq-sim".into(),
+            center: s.center,
+            width: Width::PerAxis(s.width),
+            gain: s.gain,
+            ttl_steps: s.ttl_steps,
+        };
+        let rt = self.rt.handle().clone();
+        Ok(rt.block_on(self.agent().suggest(&wire))?)
     }
 }
 

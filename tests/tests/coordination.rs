@@ -233,7 +233,7 @@ async fn a_suggestion_put_just_before_a_step_shapes_it_the_first_too() {
     };
     for i in 0..40 {
         let goal = target(i);
-        t(flat.suggest(Some("pupil"), &suggestion(&info, goal.clone(), 1.5, 2.0, 1)))
+        t(r.suggest(&suggestion(&info, goal.clone(), 1.5, 2.0, 1)))
             .await
             .unwrap();
         let reply = step(&mut r, &sensors(i), i % 10 == 0).await;

@@ -1,13 +1,18 @@
-//! `topoq-sim train --remote`: the docking experiment driven through the
-//! client library against an in-process daemon (real zenoh sessions on
-//! loopback, multicast off) gives exactly the numbers of the embedded run
-//! when the daemon's brain starts from the same learner configuration and
-//! seed; a brain that cannot is refused.
+//! `topoq-sim train`, `reproduce` and `teach` with `--remote`: the docking
+//! experiments driven through the client library against an in-process
+//! daemon (real zenoh sessions on loopback, multicast off) give exactly
+//! the numbers of the embedded runs when the daemon's brains start from
+//! the same learner configurations and seeds; brains that cannot are
+//! refused.
 
 mod common;
 
+use std::path::Path;
+
 use common::{brain_file, dock_daemon, free_port, runtime, t};
-use topoq_server::learn::config::Method;
+use topoq_proto::BrainId;
+use topoq_server::daemon::{self, BrainSpec, Daemon, Options};
+use topoq_server::learn::config::{LearnerConfig, Method};
 use topoq_sim::experiment::{train_policy, train_run, ExperimentConfig};
 use topoq_sim::remote::Remote;
 
@@ -82,8 +87,6 @@ fn remote_train_gives_the_embedded_numbers() {
 /// missing or already trained are refused before any output is written.
 #[test]
 fn remote_reproduce_gives_the_embedded_figures() {
-    use topoq_proto::BrainId;
-    use topoq_server::daemon::{self, BrainSpec, Options};
     use topoq_sim::commands::reproduce::{run, ReproduceArgs};
 
     let dir = tempfile::tempdir().unwrap();
@@ -102,24 +105,17 @@ fn remote_reproduce_gives_the_embedded_figures() {
     };
 
     run(args("unused", None, true)).expect("brain configurations written");
-    let mut specs = Vec::new();
-    for entry in std::fs::read_dir(dir.path().join("brains")).unwrap() {
-        let path = entry.unwrap().path();
-        let name = path.file_stem().unwrap().to_str().unwrap().to_owned();
-        let cfg: topoq_server::learn::config::LearnerConfig =
-            serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
+    let specs = brain_specs(&dir.path().join("brains"));
+    for (spec, cfg) in &specs {
+        let name = spec.name.as_str();
         let (method, run) = name
             .strip_prefix("repro-")
             .and_then(|r| r.rsplit_once('-'))
             .expect("PREFIX-METHOD-I");
         assert_eq!(cfg.method.as_str(), method, "{name}");
         assert_eq!(cfg.seed, SEED + run.parse::<u64>().unwrap(), "{name}");
-        specs.push(BrainSpec {
-            name: BrainId::new(name).unwrap(),
-            config: Some(path),
-        });
     }
-    specs.sort_by(|a, b| a.name.as_str().cmp(b.name.as_str()));
+    let specs: Vec<BrainSpec> = specs.into_iter().map(|(s, _)| s).collect();
     let names: Vec<&str> = specs.iter().map(|s| s.name.as_str()).collect();
     assert_eq!(
         names,
@@ -137,14 +133,7 @@ fn remote_reproduce_gives_the_embedded_figures() {
 
     let rt = runtime();
     let ep = format!("tcp/127.0.0.1:{}", free_port());
-    let d = rt
-        .block_on(t(daemon::start(Options {
-            listen: vec![ep.clone()],
-            http: None,
-            brains: specs,
-            ..Options::default()
-        })))
-        .expect("daemon starts");
+    let d = serve(&rt, &ep, specs);
 
     // Another prefix names brains the daemon does not serve.
     let mut missing = args("missing", Some(&ep), false);
@@ -175,6 +164,130 @@ fn remote_reproduce_gives_the_embedded_figures() {
         .to_string();
     assert!(err.contains("not fresh"), "{err}");
     assert!(!dir.path().join("again").exists(), "nothing written");
+
+    rt.block_on(t(d.shutdown())).unwrap();
+}
+
+/// The brains a `--brain-configs` directory describes, sorted by name,
+/// with the configuration each file holds.
+fn brain_specs(dir: &Path) -> Vec<(BrainSpec, LearnerConfig)> {
+    let mut specs: Vec<(BrainSpec, LearnerConfig)> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|entry| entry.unwrap().path())
+        .filter(|path| path.extension().is_some_and(|e| e == "json"))
+        .map(|path| {
+            let name = path.file_stem().unwrap().to_str().unwrap().to_owned();
+            let cfg = serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
+            let spec = BrainSpec {
+                name: BrainId::new(name).unwrap(),
+                config: Some(path),
+            };
+            (spec, cfg)
+        })
+        .collect();
+    specs.sort_by(|a, b| a.0.name.as_str().cmp(b.0.name.as_str()));
+    specs
+}
+
+/// A daemon serving `brains` at `ep`, with no state directory and no HTTP.
+fn serve(rt: &tokio::runtime::Runtime, ep: &str, brains: Vec<BrainSpec>) -> Daemon {
+    rt.block_on(t(daemon::start(Options {
+        listen: vec![ep.to_owned()],
+        http: None,
+        brains,
+        ..Options::default()
+    })))
+    .expect("daemon starts")
+}
+
+/// `teach --remote`: the teacher's advice reaches each taught run's brain
+/// as suggestions, put over the run's agent session just before each
+/// decision, the very first included; teach.json and teach.csv are byte
+/// for byte those of the embedded `teach`, which they could not be if a
+/// suggestion missed its step.
+#[test]
+fn remote_teach_gives_the_embedded_figures() {
+    use topoq_sim::commands::teach::{run, TeachArgs};
+
+    let dir = tempfile::tempdir().unwrap();
+    let args = |out: &str, remote: Option<&str>, configs: bool| TeachArgs {
+        runs: 2,
+        trials: 10,
+        taught: 5,
+        gain: 1.0,
+        width_cells: 1.5,
+        seed: Some(SEED),
+        out: dir.path().join(out),
+        config: None,
+        eval_episodes: 2,
+        jobs: Some(2),
+        remote: remote.map(str::to_owned),
+        brain_prefix: "teach".into(),
+        brain_configs: configs.then(|| dir.path().join("brains")),
+    };
+
+    run(args("unused", None, true)).expect("brain configurations written");
+    let specs = brain_specs(&dir.path().join("brains"));
+    let names: Vec<&str> = specs.iter().map(|(s, _)| s.name.as_str()).collect();
+    assert_eq!(
+        names,
+        [
+            "teach-taught-0",
+            "teach-taught-1",
+            "teach-untaught-0",
+            "teach-untaught-1"
+        ]
+    );
+    for (spec, cfg) in &specs {
+        assert_eq!(cfg.method, Method::Nfq, "{}", spec.name.as_str());
+        let run: u64 = spec
+            .name
+            .as_str()
+            .rsplit_once('-')
+            .unwrap()
+            .1
+            .parse()
+            .unwrap();
+        assert_eq!(cfg.seed, SEED + run, "{}", spec.name.as_str());
+    }
+    assert!(
+        !dir.path().join("unused").exists(),
+        "--brain-configs runs nothing"
+    );
+
+    let rt = runtime();
+    let ep = format!("tcp/127.0.0.1:{}", free_port());
+    let d = serve(&rt, &ep, specs.into_iter().map(|(s, _)| s).collect());
+
+    let mut missing = args("missing", Some(&ep), false);
+    missing.brain_prefix = "other".into();
+    let err = run(missing)
+        .expect_err("missing brains are refused")
+        .to_string();
+    assert!(
+        err.contains("4 of the 4 brains") && err.contains("topoq-sim teach --brain-configs"),
+        "{err}"
+    );
+    assert!(!dir.path().join("missing").exists(), "nothing written");
+
+    run(args("remote", Some(&ep), false)).expect("remote teach");
+    run(args("embedded", None, false)).expect("embedded teach");
+    for f in ["teach.json", "teach.csv"] {
+        let read = |out: &str| std::fs::read(dir.path().join(out).join(f)).unwrap();
+        assert_eq!(read("remote"), read("embedded"), "{f}");
+    }
+    // The advice mattered (the arms differ), at least one suggestion per
+    // taught trial went in, and none was refused.
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.path().join("remote/teach.json")).unwrap())
+            .unwrap();
+    assert_ne!(summary["with_teacher"], summary["without_teacher"]);
+    assert_eq!(d.metrics.suggestions_rejected(), 0);
+    assert!(
+        d.metrics.suggestions_applied() >= 2 * 5,
+        "{}",
+        d.metrics.suggestions_applied()
+    );
 
     rt.block_on(t(d.shutdown())).unwrap();
 }

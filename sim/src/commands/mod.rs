@@ -1,6 +1,7 @@
 //! The subcommands of `topoq-sim`, one file each; `main.rs` only parses
 //! the command line and dispatches here.
 
+pub mod brains;
 pub mod render;
 pub mod reproduce;
 pub mod share;

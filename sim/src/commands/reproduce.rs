@@ -4,12 +4,13 @@
 //! prints the results beside the paper's claims.
 
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use clap::Args;
 use topoq_server::learn::config::{Method, QLearnConfig};
 
+use super::brains::{self, RunBrain};
 use crate::experiment::{train_run, ExperimentConfig, RunResult};
 use crate::report::{
     fig8, fig9, mean_curves, summarise, trials_to_reach, write_file, Curves, Summary,
@@ -71,12 +72,16 @@ pub fn run(args: ReproduceArgs) -> anyhow::Result<()> {
     check_methods(&args.methods)?;
     let cfg = super::load_experiment_config(args.config.as_deref())?;
     let seed = args.seed.unwrap_or(cfg.learner.seed);
-    let jobs = job_list(&args, seed)?;
-    if let Some(dir) = &args.brain_configs {
-        return write_brain_configs(&cfg, &jobs, dir);
-    }
-    if let Some(endpoint) = &args.remote {
-        check_remote(endpoint, &cfg, &jobs)?;
+    let jobs = job_list(&args, seed);
+    if brains::prepare(
+        &args.brain_prefix,
+        &run_brains(&cfg, &jobs),
+        args.brain_configs.as_deref(),
+        args.remote.as_deref(),
+        "reproduce",
+        "--runs, --seed, --methods, --config and --brain-prefix",
+    )? {
+        return Ok(());
     }
     let out = super::out_dir(&args.out)?;
     let started = std::time::Instant::now();
@@ -132,37 +137,19 @@ struct Job {
 }
 
 /// Every (method, run) pair, method by method: run i of each method uses
-/// seed `seed + i` and brain PREFIX-METHOD-i. With --remote or
-/// --brain-configs the names are checked here, so a bad --brain-prefix
-/// fails before anything is written or run.
-fn job_list(args: &ReproduceArgs, seed: u64) -> anyhow::Result<Vec<Job>> {
-    let named = args.remote.is_some() || args.brain_configs.is_some();
-    if named {
-        // A name starting with '-' would read as a flag on the daemon's
-        // command line.
-        anyhow::ensure!(
-            args.brain_prefix
-                .starts_with(|c: char| c.is_ascii_alphanumeric()),
-            "--brain-prefix {:?}: must start with a letter or a digit",
-            args.brain_prefix
-        );
-    }
+/// seed `seed + i` and brain PREFIX-METHOD-i.
+fn job_list(args: &ReproduceArgs, seed: u64) -> Vec<Job> {
     let mut jobs = Vec::new();
     for method in &args.methods {
         for i in 0..args.runs as u64 {
-            let brain = format!("{}-{}-{i}", args.brain_prefix, method.as_str());
-            if named {
-                topoq_proto::BrainId::new(brain.as_str())
-                    .map_err(|e| anyhow::anyhow!("--brain-prefix {:?}: {e}", args.brain_prefix))?;
-            }
             jobs.push(Job {
                 method: *method,
                 seed: seed.wrapping_add(i),
-                brain,
+                brain: brains::name(&args.brain_prefix, method.as_str(), i),
             });
         }
     }
-    Ok(jobs)
+    jobs
 }
 
 /// The experiment configuration of one job: the shared one with the
@@ -174,83 +161,14 @@ fn job_config(cfg: &ExperimentConfig, job: &Job) -> ExperimentConfig {
     c
 }
 
-/// `--brain-configs DIR`: each job's learner configuration as the file a
-/// daemon's `--brain NAME=FILE` reads, and the command that serves them.
-fn write_brain_configs(cfg: &ExperimentConfig, jobs: &[Job], dir: &Path) -> anyhow::Result<()> {
-    let dir = super::out_dir(dir)?;
-    // The brains must start fresh: a state directory of their own, next
-    // to their configurations, which a later serving must not reuse.
-    let state = dir.join("state");
-    let mut command = format!("topoq-server --state-dir {}", shell_word(&state));
-    for job in jobs {
-        let file = dir.join(format!("{}.json", job.brain));
-        let text = serde_json::to_string_pretty(&job_config(cfg, job).learner)?;
-        write_file(&file, text)?;
-        command.push_str(&format!(
-            " \\\n    --brain {}={}",
-            job.brain,
-            shell_word(&file)
-        ));
-    }
-    if jobs.len() > topoq_proto::limits::DEFAULT_MAX_BRAINS {
-        command.push_str(&format!(" \\\n    --max-brains {}", jobs.len()));
-    }
-    println!(
-        "wrote {} brain configurations to {}",
-        jobs.len(),
-        dir.display()
-    );
-    let stale = if state.exists() {
-        format!(
-            " (delete {} first: its brains have learned)",
-            state.display()
-        )
-    } else {
-        String::new()
-    };
-    println!("serve them, fresh{stale}, with\n\n{command}\n");
-    Ok(())
-}
-
-/// A path as one word of a POSIX shell command: as it is when it holds
-/// only characters no shell treats specially, else in single quotes.
-fn shell_word(path: &Path) -> String {
-    let p = path.display().to_string();
-    let plain = |c: char| c.is_ascii_alphanumeric() || "/._-+:@%,=".contains(c);
-    if !p.is_empty() && p.chars().all(plain) {
-        p
-    } else {
-        format!("'{}'", p.replace('\'', "'\\''"))
-    }
-}
-
-/// Every job's brain must be served, fresh and of its method before any
-/// run starts, so a bad daemon fails the command before it writes
-/// anything.
-#[cfg(feature = "remote")]
-fn check_remote(endpoint: &str, cfg: &ExperimentConfig, jobs: &[Job]) -> anyhow::Result<()> {
-    let brains: Vec<(String, _)> = jobs
-        .iter()
-        .map(|j| (j.brain.clone(), job_config(cfg, j).learner))
-        .collect();
-    let missing = crate::remote::missing_brains(endpoint, &brains)?;
-    anyhow::ensure!(
-        missing.is_empty(),
-        "{} of the {} brains this run needs are not served at {endpoint} ({}{}): write their \
-         configurations with `topoq-sim reproduce --brain-configs DIR` and the same --runs, \
-         --seed, --methods, --config and --brain-prefix, and start the daemon with the command \
-         it prints",
-        missing.len(),
-        brains.len(),
-        missing[..missing.len().min(3)].join(", "),
-        if missing.len() > 3 { ", ..." } else { "" }
-    );
-    Ok(())
-}
-
-#[cfg(not(feature = "remote"))]
-fn check_remote(_endpoint: &str, _cfg: &ExperimentConfig, _jobs: &[Job]) -> anyhow::Result<()> {
-    Err(super::no_remote())
+/// Each job's brain and the learner configuration it starts from.
+fn run_brains(cfg: &ExperimentConfig, jobs: &[Job]) -> Vec<RunBrain> {
+    jobs.iter()
+        .map(|j| RunBrain {
+            name: j.brain.clone(),
+            config: job_config(cfg, j).learner,
+        })
+        .collect()
 }
 
 /// One job against its brain on the daemon.
@@ -290,12 +208,6 @@ fn remote_run(
     Err(super::no_remote())
 }
 
-/// Remote runs in flight per core by default. Measured at the defaults
-/// (21 runs, daemon and simulator on 2 cores): 46.4 s with 2 in flight,
-/// 26.5-28.0 s with 8, 26.4 s with all 21, each run a zenoh session and
-/// two threads of its own; 8 keeps most of the gain.
-const REMOTE_JOBS_PER_CORE: usize = 4;
-
 /// Every job in parallel, embedded or against its brain on the daemon.
 fn run_all(
     cfg: &ExperimentConfig,
@@ -304,11 +216,7 @@ fn run_all(
 ) -> anyhow::Result<Vec<(String, Vec<RunResult>)>> {
     let bar = super::runs_bar(jobs.len() as u64 * args.trials as u64)?;
     let done = AtomicUsize::new(0);
-    let threads = args.jobs.or_else(|| {
-        args.remote
-            .as_ref()
-            .map(|_| REMOTE_JOBS_PER_CORE * super::cores())
-    });
+    let threads = brains::threads(args.jobs, args.remote.is_some());
     let results = super::run_parallel(jobs, threads, |job| {
         let c = job_config(cfg, job);
         let progress = |_: u32, _: &crate::experiment::Episode| bar.inc(1);

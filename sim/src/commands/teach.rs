@@ -3,7 +3,10 @@
 //! suggestions in its field for the first `--taught` trials, then stops.
 //! Each seed runs with and without the teacher, so the two differ only in
 //! the advice; the greedy evaluations come after all trials, when the
-//! teacher is long gone.
+//! teacher is long gone. With `--remote`, every run learns on a daemon
+//! brain of its own ([`super::brains`]) and the teacher's advice goes to
+//! it as suggestions over the run's agent session, which the daemon
+//! applies before the step that follows them: the embedded numbers.
 
 use std::path::PathBuf;
 
@@ -11,7 +14,8 @@ use clap::Args;
 use serde::Serialize;
 use topoq_server::learn::config::Method;
 
-use crate::experiment::{teach_run, train_run, RunResult, Teacher};
+use super::brains::{self, RunBrain};
+use crate::experiment::{teach_run, train_run, ExperimentConfig, RunResult, Teacher};
 use crate::report::{arms_chart, mean_curves, summarise, write_file, MethodSummary};
 use crate::teacher::Geometric;
 
@@ -47,9 +51,36 @@ pub struct TeachArgs {
     /// Greedy evaluation episodes per start and run, at least 1.
     #[arg(long, default_value_t = 50)]
     pub eval_episodes: u32,
-    /// Worker threads (default: the number of cores).
+    /// Worker threads (default: the number of cores; with --remote four
+    /// per core, since a remote run mostly waits for its round trips).
     #[arg(long)]
     pub jobs: Option<usize>,
+    /// Run against a running topoq-server daemon at this zenoh endpoint
+    /// instead of embedded learners (a build with `--features remote`).
+    /// Each run of each arm needs a fresh nf-Q brain of its own,
+    /// PREFIX-taught-I or PREFIX-untaught-I, started from seed S + i:
+    /// --brain-configs writes their configurations and the daemon command.
+    /// The teacher's advice goes to the daemon as suggestions.
+    #[arg(long, value_name = "ENDPOINT", conflicts_with = "brain_configs")]
+    pub remote: Option<String>,
+    /// The first part of the brains' names (with --remote or
+    /// --brain-configs).
+    #[arg(long, value_name = "PREFIX", default_value = "teach")]
+    pub brain_prefix: String,
+    /// Write the learner configuration of every run's brain to
+    /// DIR/PREFIX-ARM-I.json (nf-Q, seed S + i), print the topoq-server
+    /// command that serves them all, and stop. Give the same --runs,
+    /// --seed, --config and --brain-prefix as the --remote run.
+    #[arg(long, value_name = "DIR")]
+    pub brain_configs: Option<PathBuf>,
+}
+
+/// One run of one arm: taught or not, its seed, and for --remote its
+/// brain.
+struct Job {
+    taught: bool,
+    seed: u64,
+    brain: String,
 }
 
 /// One arm of the experiment in `teach.json`.
@@ -113,7 +144,6 @@ pub fn run(args: TeachArgs) -> anyhow::Result<()> {
     let mut cfg = super::load_experiment_config(args.config.as_deref())?;
     cfg.learner.method = Method::Nfq;
     let base_seed = args.seed.unwrap_or(cfg.learner.seed);
-    let out = super::out_dir(&args.out)?;
     let teacher = Teacher {
         controller: Geometric::default(),
         gain: args.gain,
@@ -125,33 +155,64 @@ pub fn run(args: TeachArgs) -> anyhow::Result<()> {
             .collect(),
     };
 
-    let started = std::time::Instant::now();
-    let jobs: Vec<(bool, u64)> = [true, false]
+    let jobs: Vec<Job> = [true, false]
         .into_iter()
-        .flat_map(|taught| (0..args.runs as u64).map(move |i| (taught, i)))
+        .flat_map(|taught| {
+            let label = if taught { "taught" } else { "untaught" };
+            let prefix = &args.brain_prefix;
+            (0..args.runs as u64).map(move |i| Job {
+                taught,
+                seed: base_seed.wrapping_add(i),
+                brain: brains::name(prefix, label, i),
+            })
+        })
         .collect();
+    let run_brains: Vec<RunBrain> = jobs
+        .iter()
+        .map(|j| RunBrain {
+            name: j.brain.clone(),
+            config: run_config(&cfg, j.seed).learner,
+        })
+        .collect();
+    let remote = args.remote.as_deref();
+    if brains::prepare(
+        &args.brain_prefix,
+        &run_brains,
+        args.brain_configs.as_deref(),
+        remote,
+        "teach",
+        "--runs, --seed, --config and --brain-prefix",
+    )? {
+        return Ok(());
+    }
+    let out = super::out_dir(&args.out)?;
+
+    let started = std::time::Instant::now();
     let bar = super::runs_bar(jobs.len() as u64 * args.trials as u64)?;
-    let results = super::run_parallel(&jobs, args.jobs, |(taught, i)| {
-        let seed = base_seed.wrapping_add(*i);
+    let threads = brains::threads(args.jobs, remote.is_some());
+    let results = super::run_parallel(&jobs, threads, |job| {
         let tick = |_, _: &_| bar.inc(1);
-        if *taught {
-            teach_run(
+        let advice = job.taught.then(|| (teacher.clone(), args.taught));
+        match remote {
+            Some(endpoint) => remote_run(endpoint, &cfg, job, &args, advice, tick),
+            None if job.taught => teach_run(
                 &cfg,
-                seed,
+                job.seed,
                 args.trials,
                 args.taught,
                 &teacher,
                 args.eval_episodes,
                 tick,
-            )
-        } else {
-            train_run(&cfg, seed, args.trials, args.eval_episodes, tick).map(|(r, _)| r)
+            ),
+            None => {
+                train_run(&cfg, job.seed, args.trials, args.eval_episodes, tick).map(|(r, _)| r)
+            }
         }
     });
     bar.finish();
     let (mut with, mut without) = (Vec::new(), Vec::new());
-    for ((taught, _), r) in jobs.iter().zip(results) {
-        if *taught { &mut with } else { &mut without }.push(r?);
+    for (job, r) in jobs.iter().zip(results) {
+        if job.taught { &mut with } else { &mut without }.push(r?);
     }
     let seconds = started.elapsed().as_secs_f64();
 
@@ -198,6 +259,52 @@ pub fn run(args: TeachArgs) -> anyhow::Result<()> {
         println!("wrote {}", out.join(f).display());
     }
     Ok(())
+}
+
+/// The experiment configuration of the runs with seed `seed`.
+fn run_config(cfg: &ExperimentConfig, seed: u64) -> ExperimentConfig {
+    let mut c = cfg.clone();
+    c.learner.seed = seed;
+    c
+}
+
+/// One run against its brain on the daemon, the teacher's advice sent as
+/// suggestions over the run's agent session.
+#[cfg(feature = "remote")]
+fn remote_run(
+    endpoint: &str,
+    cfg: &ExperimentConfig,
+    job: &Job,
+    args: &TeachArgs,
+    advice: Option<(Teacher, u32)>,
+    progress: impl FnMut(u32, &crate::experiment::Episode),
+) -> anyhow::Result<RunResult> {
+    let c = run_config(cfg, job.seed);
+    let mut remote = crate::remote::Remote::connect(endpoint, &job.brain, "teach", &c.learner)?;
+    let r = crate::experiment::train_taught(
+        &mut remote,
+        &c.sim,
+        job.seed,
+        args.trials,
+        advice,
+        args.eval_episodes,
+        progress,
+    )
+    .map_err(|e| e.context(format!("brain {}", job.brain)))?;
+    remote.close()?;
+    Ok(r)
+}
+
+#[cfg(not(feature = "remote"))]
+fn remote_run(
+    _endpoint: &str,
+    _cfg: &ExperimentConfig,
+    _job: &Job,
+    _args: &TeachArgs,
+    _advice: Option<(Teacher, u32)>,
+    _progress: impl FnMut(u32, &crate::experiment::Episode),
+) -> anyhow::Result<RunResult> {
+    Err(super::no_remote())
 }
 
 fn print_report(s: &TeachSummary, seconds: f64) {
