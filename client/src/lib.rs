@@ -389,9 +389,11 @@ impl Brain {
     /// finite values, widths > 0, `ttl_steps` >= 1) and refused with
     /// [`Error::Usage`]; the daemon checks the rest (the dimension, the
     /// magnitudes, its ttl limit), logs a refusal and counts it in
-    /// `topoq_suggestions_rejected_total`. It applies a suggestion before
-    /// any step sent after it over this client's session, and holds one
-    /// for an agent without a session for that agent's first step.
+    /// `topoq_suggestions_rejected_total`. Once this returns, the daemon
+    /// applies the suggestion before any step sent after it over this
+    /// client's session (it is put with congestion control `Block`, never
+    /// dropped), and holds one for an agent without a session for that
+    /// agent's first step.
     pub async fn suggest(&self, agent: Option<&str>, s: &Suggestion) -> Result<()> {
         check_suggestion(s)?;
         let target = match agent {
@@ -401,9 +403,13 @@ impl Brain {
             None => SuggestTarget::All,
         };
         let body = codec::encode(s)?;
+        // Blocking rather than zenoh's default of dropping a put when the
+        // link is congested: a lost suggestion would leave the step sent
+        // after it unadvised, with no error anywhere.
         self.session
             .put(keyexpr::suggest(&self.id, &target), body)
             .encoding(Encoding::APPLICATION_JSON)
+            .congestion_control(zenoh::qos::CongestionControl::Block)
             .await
             .map_err(zerr)
     }

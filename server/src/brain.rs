@@ -265,7 +265,8 @@ impl Brain {
     }
 
     /// Validates a suggestion and adds it to one agent's field or to every
-    /// agent's. Returns how many agents received it.
+    /// agent's with a session. Returns how many agents received it (a
+    /// suggestion held for an agent's first step counts one).
     pub fn suggest(&self, target: &SuggestTarget, s: &Suggestion) -> Result<usize, ProtoError> {
         let mut st = self.lock();
         let d = st.learner.action_space().dims();
@@ -308,8 +309,11 @@ impl Brain {
 
     /// Holds a suggestion for an agent that has not stepped yet (its
     /// session begins with its first step), so that the first decision can
-    /// be advised too. At most `max_agents` agents wait so; an idle timeout
-    /// or the agent's token going away drops what they hold.
+    /// be advised too. At most `max_agents` agents wait so; the idle
+    /// timeout or a reset drops what they hold. The agent's token going
+    /// away does not: a robot that reconnects declares a new token, and
+    /// the old one's removal may reach the daemon after the new session's
+    /// first suggestion.
     fn suggest_early(
         &self,
         learner: &AnyLearner,
@@ -495,12 +499,12 @@ impl Brain {
         let mut st = self.lock();
         st.seen.remove(agent);
         st.watched.remove(agent);
-        let held = st.early.remove(agent).is_some();
-        st.agents.remove(agent).is_some() || held
+        st.agents.remove(agent).is_some()
     }
 
     /// Drops the sessions of agents silent for longer than `idle` at
-    /// `now`; returns how many went.
+    /// `now`, and suggestions held that long for agents that never
+    /// stepped; returns how many sessions went.
     pub fn drop_idle(&self, now: Instant, idle: Duration) -> usize {
         let mut st = self.lock();
         let State {
@@ -926,16 +930,23 @@ mod tests {
             .unwrap();
         assert!(!next.reply.suggested, "a ttl of one step is spent");
 
-        // Held suggestions go with the idle timeout and with the token.
+        // A hold outlives the agent's old token (a reconnecting robot's
+        // suggestion may come before the old token's removal), and goes
+        // with the idle timeout.
         let idle = Duration::from_secs(600);
-        b.remove_agent(&a);
+        assert!(b.remove_agent(&a));
+        b.suggest(&SuggestTarget::Agent(a.clone()), &s).unwrap();
+        assert!(!b.remove_agent(&a), "no session to remove");
+        let again = b.step(&a, &StepRequest::start(2, vec![0.5; 8])).unwrap();
+        assert!(again.reply.suggested, "the hold survived the token");
+        assert!(b.remove_agent(&a));
         b.suggest(&SuggestTarget::Agent(other.clone()), &s).unwrap();
         assert_eq!(b.drop_idle(Instant::now() + idle * 2, idle), 0);
         // b's hold went, or the limit of one would refuse a's.
         b.suggest(&SuggestTarget::Agent(a.clone()), &s).unwrap();
-        assert!(b.remove_agent(&a));
-        let fresh = b.step(&a, &StepRequest::start(2, vec![0.5; 8])).unwrap();
-        assert!(!fresh.reply.suggested);
+        b.reset().unwrap();
+        let fresh = b.step(&a, &StepRequest::start(3, vec![0.5; 8])).unwrap();
+        assert!(!fresh.reply.suggested, "a reset drops holds");
     }
 
     fn brain(method: LearnMethod) -> Brain {

@@ -148,10 +148,13 @@ pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Vec<JoinHandle
             .complete(true)
             .await
             .map_err(zerr)?;
-        // Suggestions are served by the step task, and before any step
-        // waiting beside them: zenoh hands one session's messages to the
-        // two handlers in the order they were sent, so a suggestion put
-        // before a step query on the same session shapes that step.
+        // Suggestions are served by the step task. zenoh's receiving
+        // thread hands one session's messages to the two handlers in the
+        // order they were sent, so when a step query is visible, every
+        // suggestion put before it on the same session is already in
+        // `sub`: those (all that are there, at most the channel's
+        // capacity) go first, and that step feels them. A suggestion from
+        // another session acts on whichever step follows its arrival.
         let sub = session
             .declare_subscriber(keyexpr::suggest_wildcard(&id))
             .await
@@ -160,13 +163,20 @@ pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Vec<JoinHandle
         tasks.push(tokio::spawn(async move {
             loop {
                 tokio::select! {
-                    biased;
                     sample = sub.recv_async() => match sample {
                         Ok(sample) => handle_suggestion(&c, &b, &sample),
                         Err(_) => break,
                     },
                     query = q.recv_async() => match query {
-                        Ok(query) => handle_step(&s, &c, &b, query).await,
+                        Ok(query) => {
+                            for _ in 0..sub.len() {
+                                match sub.try_recv() {
+                                    Ok(Some(sample)) => handle_suggestion(&c, &b, &sample),
+                                    _ => break,
+                                }
+                            }
+                            handle_step(&s, &c, &b, query).await
+                        }
                         Err(_) => break,
                     },
                 }

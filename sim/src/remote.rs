@@ -40,6 +40,9 @@ pub struct Remote {
     config: LearnerConfig,
     /// Learning episodes this agent finished (the brain was fresh).
     learning_episodes: u64,
+    /// A suggestion was put since the last step: that step must say it
+    /// felt one, or the daemon refused it.
+    advised: bool,
     rt: tokio::runtime::Runtime,
 }
 
@@ -96,6 +99,7 @@ impl Remote {
             mode: Mode::Learn,
             config: config.clone(),
             learning_episodes: episodes,
+            advised: false,
             rt,
         })
     }
@@ -282,6 +286,15 @@ impl Policy for Remote {
         let agent = self.agent();
         agent.set_mode(wire);
         let reply = rt.block_on(agent.step(sensors, reward))?;
+        if std::mem::take(&mut self.advised) && !reply.suggested {
+            bail!(
+                "the daemon did not apply the suggestion put before step {} of episode {} (it \
+                 logs why and counts it in topoq_suggestions_rejected_total), so this run can no \
+                 longer give the embedded run's numbers",
+                reply.seq,
+                reply.episode
+            );
+        }
         reply
             .action
             .ok_or_else(|| anyhow!("the daemon answered a step without an action"))
@@ -319,7 +332,9 @@ impl Policy for Remote {
             ttl_steps: s.ttl_steps,
         };
         let rt = self.rt.handle().clone();
-        Ok(rt.block_on(self.agent().suggest(&wire))?)
+        rt.block_on(self.agent().suggest(&wire))?;
+        self.advised = true;
+        Ok(())
     }
 }
 

@@ -291,3 +291,47 @@ fn remote_teach_gives_the_embedded_figures() {
 
     rt.block_on(t(d.shutdown())).unwrap();
 }
+
+/// A suggestion the daemon refuses (here narrower than a thousandth of a
+/// cell) would leave a remote run quietly unadvised where the embedded
+/// learner refuses it too: the step after it says no suggestion shaped
+/// it, and the remote policy stops there.
+#[test]
+fn a_refused_suggestion_stops_a_remote_run() {
+    use topoq_server::learn::learner::Mode;
+    use topoq_server::learn::suggestion::Suggestion;
+    use topoq_sim::experiment::Policy;
+
+    let mut lcfg = ExperimentConfig::default().learner;
+    lcfg.seed = SEED;
+    let dir = tempfile::tempdir().unwrap();
+    let config = brain_file(dir.path(), &lcfg);
+    let rt = runtime();
+    let ep = format!("tcp/127.0.0.1:{}", free_port());
+    let d = dock_daemon(&rt, &ep, None, &config);
+    let mut remote = Remote::connect(&ep, "dock", "pupil", &lcfg).expect("brain accepted");
+    let advice = |width: f64| Suggestion {
+        center: vec![0.0, 1.0],
+        width: vec![width; 2],
+        gain: 1.0,
+        ttl_steps: 1,
+    };
+    let x = [0.5; 8];
+    remote.suggest(advice(0.1)).unwrap();
+    remote
+        .step(&x, None, Mode::Learn)
+        .expect("an applied suggestion");
+    remote.suggest(advice(1e-9)).unwrap();
+    let err = remote
+        .step(&x, Some(0.0), Mode::Learn)
+        .expect_err("the refused suggestion is noticed")
+        .to_string();
+    assert!(
+        err.contains("did not apply the suggestion put before step 1"),
+        "{err}"
+    );
+    assert_eq!(d.metrics.suggestions_rejected(), 1);
+    assert_eq!(d.metrics.suggestions_applied(), 1);
+    drop(remote);
+    rt.block_on(t(d.shutdown())).unwrap();
+}

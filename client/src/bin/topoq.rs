@@ -75,8 +75,7 @@ enum Cmd {
     /// no session (it has not stepped yet, or its process exited, as after
     /// a one-shot `topoq step --agent X`), the daemon holds the suggestion
     /// for the first step of X's next session, until the idle timeout
-    /// drops it. A suggestion and a step sent over one zenoh session are
-    /// applied in the order sent.
+    /// drops it; so a mistyped name is held too, not refused.
     Suggest {
         /// The receiving agent; every agent with a session when absent.
         #[arg(long, value_parser = agent_id)]
