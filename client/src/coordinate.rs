@@ -11,7 +11,6 @@ use tokio::task::JoinHandle;
 use topoq_proto::{
     codec, keyexpr, ActionEvent, AgentId, SuggestTarget, Suggestion, Version, Width,
 };
-use zenoh::bytes::Encoding;
 
 use crate::{zerr, Brain, Error, Result};
 
@@ -106,9 +105,7 @@ impl Brain {
                 let Ok(body) = codec::encode(&s) else {
                     continue;
                 };
-                if session
-                    .put(&key, body)
-                    .encoding(Encoding::APPLICATION_JSON)
+                if crate::put_suggestion(&session, key.clone(), body)
                     .await
                     .is_ok()
                 {

@@ -403,13 +403,7 @@ impl Brain {
             None => SuggestTarget::All,
         };
         let body = codec::encode(s)?;
-        // Blocking rather than zenoh's default of dropping a put when the
-        // link is congested: a lost suggestion would leave the step sent
-        // after it unadvised, with no error anywhere.
-        self.session
-            .put(keyexpr::suggest(&self.id, &target), body)
-            .encoding(Encoding::APPLICATION_JSON)
-            .congestion_control(zenoh::qos::CongestionControl::Block)
+        put_suggestion(&self.session, keyexpr::suggest(&self.id, &target), body)
             .await
             .map_err(zerr)
     }
@@ -574,6 +568,21 @@ impl Agent {
     pub async fn close(self) -> Result<()> {
         self._token.undeclare().await.map_err(zerr)
     }
+}
+
+/// Puts a suggestion, blocking rather than zenoh's default of dropping a
+/// put when the link is congested: a lost suggestion would leave the step
+/// sent after it unadvised, with no error anywhere.
+pub(crate) async fn put_suggestion(
+    session: &Session,
+    key: String,
+    body: Vec<u8>,
+) -> zenoh::Result<()> {
+    session
+        .put(key, body)
+        .encoding(Encoding::APPLICATION_JSON)
+        .congestion_control(zenoh::qos::CongestionControl::Block)
+        .await
 }
 
 #[cfg(test)]

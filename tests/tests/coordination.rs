@@ -288,8 +288,7 @@ async fn a_follower_ends_next_to_its_leader_and_an_avoider_away_from_it() {
     ))
     .await
     .unwrap();
-    // Let the relay's subscription reach the daemon's publisher. The
-    // follower needs a session before suggestions can reach it.
+    // Let the relay's subscription reach the daemon's publisher.
     tokio::time::sleep(Duration::from_secs(1)).await;
     step(&mut follower, &sensors(19), true).await;
     let mut applied = 0;
