@@ -371,11 +371,10 @@ async fn command(client: &Client, brain: &Brain, cmd: Cmd) -> Result<(), Failure
                 agent.as_deref().unwrap_or("every agent")
             );
             // A held suggestion is not refused, so a mistyped name would
-            // pass unnoticed: say when no such agent is connected. (The
-            // suggestion is out by now, so a failed look is no failure.)
+            // pass unnoticed: say when no such agent is connected.
             if let Some(a) = &agent {
-                let present = client.presence(brain.id().as_str()).await;
-                if present.is_ok_and(|p| !p.agents.iter().any(|p| p == a)) {
+                let present = client.presence(brain.id().as_str()).await?;
+                if !present.agents.iter().any(|p| p == a) {
                     let _ = writeln!(
                         std::io::stderr(),
                         "note: no agent {a} is connected to brain {} now (no liveliness token): the \
