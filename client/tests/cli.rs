@@ -454,10 +454,6 @@ async fn suggest_checks_the_brain_and_says_the_daemon_decides() {
     assert!(err.contains("the daemon sends no reply"), "{err}");
     assert!(err.contains("topoq_suggestions_rejected_total"), "{err}");
     assert!(err.contains("holds the suggestion"), "{err}");
-    assert!(
-        err.contains("note: no agent gone is connected to brain default now"),
-        "{err}"
-    );
     // Held, not refused: the daemon counts it applied.
     tokio::time::timeout(std::time::Duration::from_secs(10), async {
         while d.metrics.suggestions_applied() < 1 {
@@ -467,22 +463,6 @@ async fn suggest_checks_the_brain_and_says_the_daemon_decides() {
     .await
     .expect("the held suggestion is counted as applied");
     assert_eq!(d.metrics.suggestions_rejected(), 0);
-    // An agent that is connected (its token is declared) gets no note.
-    let c = topoq_client::Client::connect(&ep).await.unwrap();
-    let here = c.brain("default").unwrap().agent("here").await.unwrap();
-    let out = topoq(
-        &ep,
-        &[
-            "suggest", "--agent", "here", "--center", "0,1", "--gain", "1",
-        ],
-    )
-    .await;
-    let err = stderr(&out);
-    assert!(out.status.success(), "{err}");
-    assert!(err.contains("suggestion published for here"), "{err}");
-    assert!(!err.contains("note:"), "{err}");
-    here.close().await.unwrap();
-    c.close().await.unwrap();
     // The help says where a suggestion for a one-shot step's agent goes.
     let help = topoq(&ep, &["suggest", "--help"]).await;
     let text = String::from_utf8(help.stdout).unwrap();

@@ -370,19 +370,6 @@ async fn command(client: &Client, brain: &Brain, cmd: Cmd) -> Result<(), Failure
                  until that agent's first step)",
                 agent.as_deref().unwrap_or("every agent")
             );
-            // A held suggestion is not refused, so a mistyped name would
-            // pass unnoticed: say when no such agent is connected.
-            if let Some(a) = &agent {
-                let present = client.presence(brain.id().as_str()).await?;
-                if !present.agents.iter().any(|p| p == a) {
-                    let _ = writeln!(
-                        std::io::stderr(),
-                        "note: no agent {a} is connected to brain {} now (no liveliness token): the \
-                         suggestion waits for its first step",
-                        brain.id()
-                    );
-                }
-            }
             Ok(())
         }
         Cmd::Watch { count } => {
