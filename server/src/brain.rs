@@ -288,23 +288,23 @@ impl Brain {
             early,
             ..
         } = &mut *st;
-        let target = match target {
-            SuggestTarget::Agent(a) if !agents.contains_key(a) => {
-                return self.suggest_early(learner, early, a, field).map(|()| 1);
+        match target {
+            SuggestTarget::Agent(a) => match agents.get_mut(a) {
+                Some(sess) => learner
+                    .suggest(&mut sess.agent, field)
+                    .map_err(session::step_error)
+                    .map(|()| 1),
+                None => self.suggest_early(learner, early, a, field).map(|()| 1),
+            },
+            SuggestTarget::All => {
+                for sess in agents.values_mut() {
+                    learner
+                        .suggest(&mut sess.agent, field.clone())
+                        .map_err(session::step_error)?;
+                }
+                Ok(agents.len())
             }
-            t => t,
-        };
-        let mut n = 0;
-        for (id, sess) in agents.iter_mut() {
-            if matches!(target, SuggestTarget::Agent(a) if a != id) {
-                continue;
-            }
-            learner
-                .suggest(&mut sess.agent, field.clone())
-                .map_err(session::step_error)?;
-            n += 1;
         }
-        Ok(n)
     }
 
     /// Holds a suggestion for an agent that has not stepped yet (its
@@ -321,23 +321,25 @@ impl Brain {
         agent: &AgentId,
         s: FieldSuggestion,
     ) -> Result<(), ProtoError> {
-        if !early.contains_key(agent) && early.len() >= self.max_agents {
+        // The learner refuses a suggestion before it changes the state, so
+        // a refused one leaves the hold (and its time) as it was.
+        let now = Instant::now();
+        if let Some((held, at)) = early.get_mut(agent) {
+            learner.suggest(held, s).map_err(session::step_error)?;
+            *at = now;
+            return Ok(());
+        }
+        if early.len() >= self.max_agents {
             return Err(ProtoError::limit(format!(
                 "brain {} already holds suggestions for {} agents that have not stepped yet \
                  (the limit)",
                 self.id, self.max_agents
             )));
         }
-        let now = Instant::now();
-        let (mut held, since) = early
-            .remove(agent)
-            .unwrap_or_else(|| (AgentState::default(), now));
-        let res = learner.suggest(&mut held, s);
-        if held.active_suggestions() > 0 {
-            let at = if res.is_ok() { now } else { since };
-            early.insert(agent.clone(), (held, at));
-        }
-        res.map_err(session::step_error)
+        let mut held = AgentState::default();
+        learner.suggest(&mut held, s).map_err(session::step_error)?;
+        early.insert(agent.clone(), (held, now));
+        Ok(())
     }
 
     pub fn info(&self) -> Info {
