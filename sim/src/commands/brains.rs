@@ -10,6 +10,7 @@ use std::path::Path;
 
 use topoq_server::learn::config::LearnerConfig;
 
+use crate::experiment::Policy;
 use crate::report::write_file;
 
 /// One run's brain: its name and the learner configuration it must start
@@ -166,5 +167,33 @@ fn check_served(
     _command: &str,
     _flags: &str,
 ) -> anyhow::Result<()> {
+    Err(super::no_remote())
+}
+
+/// One run on brain `brain` at `endpoint`, as agent `agent`: connects (the
+/// brain checked against `config` as `crate::remote::Remote::connect`
+/// does), hands the remote policy to `run`, and closes.
+#[cfg(feature = "remote")]
+pub fn remote_run<R>(
+    endpoint: &str,
+    brain: &str,
+    agent: &str,
+    config: &LearnerConfig,
+    run: impl FnOnce(&mut dyn Policy) -> anyhow::Result<R>,
+) -> anyhow::Result<R> {
+    let mut remote = crate::remote::Remote::connect(endpoint, brain, agent, config)?;
+    let r = run(&mut remote).map_err(|e| e.context(format!("brain {brain}")))?;
+    remote.close()?;
+    Ok(r)
+}
+
+#[cfg(not(feature = "remote"))]
+pub fn remote_run<R>(
+    _endpoint: &str,
+    _brain: &str,
+    _agent: &str,
+    _config: &LearnerConfig,
+    _run: impl FnOnce(&mut dyn Policy) -> anyhow::Result<R>,
+) -> anyhow::Result<R> {
     Err(super::no_remote())
 }

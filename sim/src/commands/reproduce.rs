@@ -11,7 +11,7 @@ use clap::Args;
 use topoq_server::learn::config::{Method, QLearnConfig};
 
 use super::brains::{self, RunBrain};
-use crate::experiment::{train_run, ExperimentConfig, RunResult};
+use crate::experiment::{train_policy, train_run, ExperimentConfig, RunResult};
 use crate::report::{
     fig8, fig9, mean_curves, summarise, trials_to_reach, write_file, Curves, Summary,
 };
@@ -171,43 +171,6 @@ fn run_brains(cfg: &ExperimentConfig, jobs: &[Job]) -> Vec<RunBrain> {
         .collect()
 }
 
-/// One job against its brain on the daemon.
-#[cfg(feature = "remote")]
-fn remote_run(
-    endpoint: &str,
-    cfg: &ExperimentConfig,
-    job: &Job,
-    trials: u32,
-    eval_episodes: u32,
-    progress: impl FnMut(u32, &crate::experiment::Episode),
-) -> anyhow::Result<RunResult> {
-    let mut remote =
-        crate::remote::Remote::connect(endpoint, &job.brain, "reproduce", &cfg.learner)?;
-    let r = crate::experiment::train_policy(
-        &mut remote,
-        &cfg.sim,
-        job.seed,
-        trials,
-        eval_episodes,
-        progress,
-    )
-    .map_err(|e| e.context(format!("brain {}", job.brain)))?;
-    remote.close()?;
-    Ok(r)
-}
-
-#[cfg(not(feature = "remote"))]
-fn remote_run(
-    _endpoint: &str,
-    _cfg: &ExperimentConfig,
-    _job: &Job,
-    _trials: u32,
-    _eval_episodes: u32,
-    _progress: impl FnMut(u32, &crate::experiment::Episode),
-) -> anyhow::Result<RunResult> {
-    Err(super::no_remote())
-}
-
 /// Every job in parallel, embedded or against its brain on the daemon.
 fn run_all(
     cfg: &ExperimentConfig,
@@ -225,7 +188,16 @@ fn run_all(
                 train_run(&c, job.seed, args.trials, args.eval_episodes, progress).map(|(r, _)| r)
             }
             Some(endpoint) => {
-                remote_run(endpoint, &c, job, args.trials, args.eval_episodes, progress)
+                brains::remote_run(endpoint, &job.brain, "reproduce", &c.learner, |p| {
+                    train_policy(
+                        p,
+                        &c.sim,
+                        job.seed,
+                        args.trials,
+                        args.eval_episodes,
+                        progress,
+                    )
+                })
             }
         };
         let d = done.fetch_add(1, Ordering::Relaxed) + 1;

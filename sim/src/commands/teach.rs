@@ -15,7 +15,7 @@ use serde::Serialize;
 use topoq_server::learn::config::Method;
 
 use super::brains::{self, RunBrain};
-use crate::experiment::{teach_run, train_run, ExperimentConfig, RunResult, Teacher};
+use crate::experiment::{teach_run, train_run, train_taught, ExperimentConfig, RunResult, Teacher};
 use crate::report::{arms_chart, mean_curves, summarise, write_file, MethodSummary};
 use crate::teacher::Geometric;
 
@@ -192,9 +192,23 @@ pub fn run(args: TeachArgs) -> anyhow::Result<()> {
     let threads = brains::threads(args.jobs, remote.is_some());
     let results = super::run_parallel(&jobs, threads, |job| {
         let tick = |_, _: &_| bar.inc(1);
-        let advice = job.taught.then(|| (teacher.clone(), args.taught));
         match remote {
-            Some(endpoint) => remote_run(endpoint, &cfg, job, &args, advice, tick),
+            // The teacher's advice goes as suggestions over the run's
+            // agent session.
+            Some(endpoint) => {
+                let c = run_config(&cfg, job.seed);
+                brains::remote_run(endpoint, &job.brain, "teach", &c.learner, |p| {
+                    train_taught(
+                        p,
+                        &c.sim,
+                        job.seed,
+                        args.trials,
+                        job.taught.then(|| (teacher.clone(), args.taught)),
+                        args.eval_episodes,
+                        tick,
+                    )
+                })
+            }
             None if job.taught => teach_run(
                 &cfg,
                 job.seed,
@@ -266,45 +280,6 @@ fn run_config(cfg: &ExperimentConfig, seed: u64) -> ExperimentConfig {
     let mut c = cfg.clone();
     c.learner.seed = seed;
     c
-}
-
-/// One run against its brain on the daemon, the teacher's advice sent as
-/// suggestions over the run's agent session.
-#[cfg(feature = "remote")]
-fn remote_run(
-    endpoint: &str,
-    cfg: &ExperimentConfig,
-    job: &Job,
-    args: &TeachArgs,
-    advice: Option<(Teacher, u32)>,
-    progress: impl FnMut(u32, &crate::experiment::Episode),
-) -> anyhow::Result<RunResult> {
-    let c = run_config(cfg, job.seed);
-    let mut remote = crate::remote::Remote::connect(endpoint, &job.brain, "teach", &c.learner)?;
-    let r = crate::experiment::train_taught(
-        &mut remote,
-        &c.sim,
-        job.seed,
-        args.trials,
-        advice,
-        args.eval_episodes,
-        progress,
-    )
-    .map_err(|e| e.context(format!("brain {}", job.brain)))?;
-    remote.close()?;
-    Ok(r)
-}
-
-#[cfg(not(feature = "remote"))]
-fn remote_run(
-    _endpoint: &str,
-    _cfg: &ExperimentConfig,
-    _job: &Job,
-    _args: &TeachArgs,
-    _advice: Option<(Teacher, u32)>,
-    _progress: impl FnMut(u32, &crate::experiment::Episode),
-) -> anyhow::Result<RunResult> {
-    Err(super::no_remote())
 }
 
 fn print_report(s: &TeachSummary, seconds: f64) {
