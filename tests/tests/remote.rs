@@ -9,9 +9,9 @@ mod common;
 
 use std::path::Path;
 
-use common::{brain_file, dock_daemon, free_port, runtime, t};
+use common::{brain_file, dock_daemon, free_port, runtime, serving, t};
 use topoq_proto::BrainId;
-use topoq_server::daemon::{self, BrainSpec, Daemon, Options};
+use topoq_server::daemon::BrainSpec;
 use topoq_server::learn::config::{LearnerConfig, Method};
 use topoq_sim::experiment::{train_policy, train_run, ExperimentConfig};
 use topoq_sim::remote::Remote;
@@ -133,7 +133,7 @@ fn remote_reproduce_gives_the_embedded_figures() {
 
     let rt = runtime();
     let ep = format!("tcp/127.0.0.1:{}", free_port());
-    let d = serve(&rt, &ep, specs);
+    let d = serving(&rt, &ep, specs, None, None);
 
     // Another prefix names brains the daemon does not serve.
     let mut missing = args("missing", Some(&ep), false);
@@ -187,17 +187,6 @@ fn brain_specs(dir: &Path) -> Vec<(BrainSpec, LearnerConfig)> {
         .collect();
     specs.sort_by(|a, b| a.0.name.as_str().cmp(b.0.name.as_str()));
     specs
-}
-
-/// A daemon serving `brains` at `ep`, with no state directory and no HTTP.
-fn serve(rt: &tokio::runtime::Runtime, ep: &str, brains: Vec<BrainSpec>) -> Daemon {
-    rt.block_on(t(daemon::start(Options {
-        listen: vec![ep.to_owned()],
-        http: None,
-        brains,
-        ..Options::default()
-    })))
-    .expect("daemon starts")
 }
 
 /// `teach --remote`: the teacher's advice reaches each taught run's brain
@@ -257,7 +246,13 @@ fn remote_teach_gives_the_embedded_figures() {
 
     let rt = runtime();
     let ep = format!("tcp/127.0.0.1:{}", free_port());
-    let d = serve(&rt, &ep, specs.into_iter().map(|(s, _)| s).collect());
+    let d = serving(
+        &rt,
+        &ep,
+        specs.into_iter().map(|(s, _)| s).collect(),
+        None,
+        None,
+    );
 
     let mut missing = args("missing", Some(&ep), false);
     missing.brain_prefix = "other".into();

@@ -75,14 +75,33 @@ pub fn dock_daemon(
     state: Option<&Path>,
     config: &Path,
 ) -> Daemon {
+    let dock = BrainSpec {
+        name: BrainId::new("dock").unwrap(),
+        config: Some(config.to_path_buf()),
+    };
+    serving(
+        rt,
+        ep,
+        vec![dock],
+        Some("127.0.0.1:0".parse().unwrap()),
+        state,
+    )
+}
+
+/// A daemon on `rt` listening on `ep`, serving `brains`, with HTTP on
+/// `http` and `state` as its state directory if given.
+pub fn serving(
+    rt: &tokio::runtime::Runtime,
+    ep: &str,
+    brains: Vec<BrainSpec>,
+    http: Option<std::net::SocketAddr>,
+    state: Option<&Path>,
+) -> Daemon {
     rt.block_on(t(daemon::start(Options {
         listen: vec![ep.to_owned()],
-        http: Some("127.0.0.1:0".parse().unwrap()),
+        http,
         state_dir: state.map(Path::to_path_buf),
-        brains: vec![BrainSpec {
-            name: BrainId::new("dock").unwrap(),
-            config: Some(config.to_path_buf()),
-        }],
+        brains,
         ..Options::default()
     })))
     .expect("daemon starts")
