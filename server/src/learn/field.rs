@@ -18,6 +18,9 @@ use super::action_space::ActionSpace;
 use super::config::FieldConfig;
 use super::winner::{WinnerBlob, WinnerSearch};
 
+#[cfg(target_arch = "x86_64")]
+mod avx512;
+
 /// How a decision's field ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum FieldEnd {
@@ -93,6 +96,16 @@ pub struct NeuralField {
 /// anything the winner, its centre or the end detection resolve. Larger
 /// values save little, because the cells that change at all change by
 /// much more than this until the field has settled.
+/// The field is swept eight cells at a time: one AVX-512 register of
+/// doubles, and the partial sums of [`sum`].
+const LANES: usize = 8;
+
+/// Where [`logistic`] clamps its argument: beyond +-50 the logistic is 0
+/// or 1 to 2e-22, and 2^n stays a normal number. Every argument at or
+/// below -50 gives the same floor, bit for bit, which the AVX-512 sweep
+/// writes for a whole register of such cells without evaluating it.
+pub const LOGISTIC_CLAMP: f64 = 50.0;
+
 pub const LATERAL_TOLERANCE: f64 = 1e-9;
 
 impl NeuralField {
@@ -177,20 +190,28 @@ impl NeuralField {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     unsafe fn relax_avx2(&mut self, u: &[f64]) -> FieldOutcome {
-        self.relax_portable(u)
+        self.relax_with::<false>(u)
     }
 
-    /// The same again for AVX-512: eight doubles per instruction. (The
+    /// The same again for AVX-512: eight doubles per instruction, and
+    /// eq. (8)'s update of z and y as one hand-written sweep that skips
+    /// the logistic where it is at its floor (see [`avx512`]). (The
     /// `avx512f` target feature is stable from Rust 1.89, the workspace's
     /// rust-version.)
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f")]
     unsafe fn relax_avx512(&mut self, u: &[f64]) -> FieldOutcome {
-        self.relax_portable(u)
+        self.relax_with::<true>(u)
     }
 
     #[inline(always)]
     fn relax_portable(&mut self, u: &[f64]) -> FieldOutcome {
+        self.relax_with::<false>(u)
+    }
+
+    /// The relaxation itself, with the AVX-512 sweep or without.
+    #[inline(always)]
+    fn relax_with<const AVX512: bool>(&mut self, u: &[f64]) -> FieldOutcome {
         let c = self.cfg.clone();
         self.z.fill(0.0);
         self.y.fill(0.0);
@@ -206,7 +227,7 @@ impl NeuralField {
         while k < c.k_max {
             self.update_lateral();
             let global = c.w_h * h1 + c.w_s * c.h0 * sum_y;
-            let next_sum = self.update_activity(global);
+            let next_sum = self.update::<AVX512>(global);
             h1 = (1.0 - c.a1) * h1 + c.a1 * sum_y;
             h2 = (1.0 - c.a2) * h2 + c.a2 * sum_y;
             sum_y = next_sum;
@@ -234,6 +255,19 @@ impl NeuralField {
             },
             None => self.fallback(u, k),
         }
+    }
+
+    /// Eq. (8)'s z and y for one iteration, by the AVX-512 sweep in the
+    /// AVX-512 build and the portable passes otherwise (the same bits).
+    #[inline(always)]
+    fn update<const AVX512: bool>(&mut self, global: f64) -> f64 {
+        #[cfg(target_arch = "x86_64")]
+        if AVX512 {
+            // SAFETY: only relax_avx512 asks for it, and relax() calls that
+            // only where the CPU has AVX-512F.
+            return unsafe { self.update_activity_avx512(global) };
+        }
+        self.update_activity(global)
     }
 
     /// Eq. (8)'s z and y for one iteration, given the global inhibition
@@ -534,15 +568,21 @@ pub fn argmax(v: &[f64]) -> usize {
 /// result is too.
 #[inline(always)]
 fn sum(v: &[f64]) -> f64 {
-    const LANES: usize = 8;
     let mut partial = [0.0f64; LANES];
     let chunks = v.chunks_exact(LANES);
-    let tail: f64 = chunks.remainder().iter().sum();
+    let tail = chunks.remainder();
     for chunk in chunks {
         for (p, x) in partial.iter_mut().zip(chunk) {
             *p += x;
         }
     }
+    finish_sum(partial, tail)
+}
+
+/// The end of [`sum`]: its partial sums added in order, then the tail.
+#[inline(always)]
+fn finish_sum(partial: [f64; LANES], tail: &[f64]) -> f64 {
+    let tail: f64 = tail.iter().sum();
     partial.iter().sum::<f64>() + tail
 }
 
@@ -596,25 +636,41 @@ fn kernel_rows(
 /// multiply-add), so the result is the same bit for bit on every x86-64.
 #[inline(always)]
 pub fn logistic(x: f64) -> f64 {
-    // Adding 1.5 * 2^52 rounds to an integer and leaves it in the low
-    // mantissa bits.
-    const ROUND: f64 = 6_755_399_441_055_744.0;
-    const LN2_HI: f64 = 0.693_147_180_369_123_8;
-    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
-    let t = -x.clamp(-50.0, 50.0);
+    use logistic_constants::{LN2_HI, LN2_LO, ROUND, TAYLOR};
+    let t = -x.clamp(-LOGISTIC_CLAMP, LOGISTIC_CLAMP);
     let shifted = t * std::f64::consts::LOG2_E + ROUND;
     let n = shifted - ROUND;
     let r = (t - n * LN2_HI) - n * LN2_LO;
-    let p = 1.0
-        + r * (1.0
-            + r * (1.0 / 2.0
-                + r * (1.0 / 6.0
-                    + r * (1.0 / 24.0
-                        + r * (1.0 / 120.0
-                            + r * (1.0 / 720.0 + r * (1.0 / 5040.0 + r * (1.0 / 40320.0))))))));
+    // Horner's rule, from the highest coefficient down.
+    let mut p = TAYLOR[TAYLOR.len() - 1];
+    for &c in TAYLOR.iter().rev().skip(1) {
+        p = c + r * p;
+    }
     let n_bits = shifted.to_bits().wrapping_sub(ROUND.to_bits());
     let two_n = f64::from_bits(n_bits.wrapping_add(1023) << 52);
     1.0 / (1.0 + p * two_n)
+}
+
+/// The constants of [`logistic`], shared with its AVX-512 twin.
+mod logistic_constants {
+    /// Adding 1.5 * 2^52 rounds to an integer and leaves it in the low
+    /// mantissa bits.
+    pub const ROUND: f64 = 6_755_399_441_055_744.0;
+    /// ln 2 in two parts, so that n ln 2 is exact to far below r's error.
+    pub const LN2_HI: f64 = 0.693_147_180_369_123_8;
+    pub const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
+    /// e^r's Taylor coefficients 1 / k!, k = 0..=8.
+    pub const TAYLOR: [f64; 9] = [
+        1.0,
+        1.0,
+        1.0 / 2.0,
+        1.0 / 6.0,
+        1.0 / 24.0,
+        1.0 / 120.0,
+        1.0 / 720.0,
+        1.0 / 5040.0,
+        1.0 / 40320.0,
+    ];
 }
 
 #[cfg(test)]
@@ -746,6 +802,12 @@ mod tests {
         for x in [-1e300, -709.0, 709.0, 1e300, f64::MIN, f64::MAX] {
             let y = logistic(x);
             assert!((0.0..=1.0).contains(&y), "{x}: {y}");
+        }
+        // The AVX-512 sweep writes this floor for every argument at or
+        // below the clamp without evaluating them.
+        let floor = logistic(-LOGISTIC_CLAMP).to_bits();
+        for x in [-50.000_000_1, -51.0, -709.0, -1e300, f64::MIN] {
+            assert_eq!(logistic(x).to_bits(), floor, "{x}");
         }
         assert!(worst < 1e-8, "worst error {worst}");
     }
