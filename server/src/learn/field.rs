@@ -302,26 +302,21 @@ impl NeuralField {
         // the passes are cheaper, and the scan can stop counting.
         let dense_from = (self.y.len() * self.space.dims()).div_ceil(self.row_weight.len());
         self.changed.clear();
-        const CHUNK: usize = 8;
         let mut dense = false;
         'scan: for (c, (y8, l8)) in self
             .y
-            .chunks(CHUNK)
-            .zip(self.y_lat.chunks(CHUNK))
+            .chunks(LANES)
+            .zip(self.y_lat.chunks(LANES))
             .enumerate()
         {
             // Most chunks are quiet once the blob has formed: one
             // vectorised test per chunk, the cells only where it fails.
-            if !y8
-                .iter()
-                .zip(l8)
-                .any(|(y, l)| (y - l).abs() > LATERAL_TOLERANCE)
-            {
+            if !any_moved(y8, l8) {
                 continue;
             }
             for (k, (y, l)) in y8.iter().zip(l8).enumerate() {
                 if (y - l).abs() > LATERAL_TOLERANCE {
-                    self.changed.push(c * CHUNK + k);
+                    self.changed.push(c * LANES + k);
                     if self.changed.len() >= dense_from {
                         dense = true;
                         break 'scan;
@@ -561,6 +556,28 @@ pub fn argmax(v: &[f64]) -> usize {
         }
     }
     best
+}
+
+/// Whether any cell of a chunk moved further than [`LATERAL_TOLERANCE`]
+/// from the activity its lateral input was spread from. A full chunk is
+/// tested without an early exit, so that the test is one vector compare;
+/// `Iterator::any` stops at the first hit, and so compiles to a loop over
+/// the cells (which was 10 % of a step).
+#[inline(always)]
+fn any_moved(y: &[f64], lateral_from: &[f64]) -> bool {
+    if let (Ok(y), Ok(l)) = (
+        <&[f64; LANES]>::try_from(y),
+        <&[f64; LANES]>::try_from(lateral_from),
+    ) {
+        let mut moved = false;
+        for (y, l) in y.iter().zip(l) {
+            moved |= (y - l).abs() > LATERAL_TOLERANCE;
+        }
+        return moved;
+    }
+    y.iter()
+        .zip(lateral_from)
+        .any(|(y, l)| (y - l).abs() > LATERAL_TOLERANCE)
 }
 
 /// The sum of `v` in eight interleaved partial sums, which vectorises and
