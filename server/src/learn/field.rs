@@ -88,14 +88,6 @@ pub struct NeuralField {
     search: WinnerSearch,
 }
 
-/// How far the activity that the lateral input is computed from may
-/// trail y, per cell. A cell's change is spread through the kernel only
-/// once it exceeds this, so the lateral input (unit kernel, peak 1) is off
-/// by at most this times the kernel's sum (about 14 at sigma_w = 1.5 in
-/// 2-D), and z by w_s w_0 times that: about 2e-8 at the defaults, far below
-/// anything the winner, its centre or the end detection resolve. Larger
-/// values save little, because the cells that change at all change by
-/// much more than this until the field has settled.
 /// The field is swept eight cells at a time: one AVX-512 register of
 /// doubles, and the partial sums of [`sum`].
 const LANES: usize = 8;
@@ -106,6 +98,14 @@ const LANES: usize = 8;
 /// writes for a whole register of such cells without evaluating it.
 pub const LOGISTIC_CLAMP: f64 = 50.0;
 
+/// How far the activity that the lateral input is computed from may
+/// trail y, per cell. A cell's change is spread through the kernel only
+/// once it exceeds this, so the lateral input (unit kernel, peak 1) is off
+/// by at most this times the kernel's sum (about 14 at sigma_w = 1.5 in
+/// 2-D), and z by w_s w_0 times that: about 2e-8 at the defaults, far below
+/// anything the winner, its centre or the end detection resolve. Larger
+/// values save little, because the cells that change at all change by
+/// much more than this until the field has settled.
 pub const LATERAL_TOLERANCE: f64 = 1e-9;
 
 impl NeuralField {
