@@ -277,17 +277,26 @@ impl NeuralField {
     /// would be a chain of dependent additions as long as the field.
     #[inline(always)]
     fn update_activity(&mut self, global: f64) -> f64 {
+        self.update_cells(0, global);
+        sum(&self.y)
+    }
+
+    /// Eq. (8)'s z and y for the cells from `from` on (the AVX-512 sweep
+    /// leaves the tail that fills no register to this).
+    #[inline(always)]
+    fn update_cells(&mut self, from: usize, global: f64) {
         let c = &self.cfg;
         let (a, rest) = (c.a, 1.0 - c.a);
         let lateral_gain = c.w_s * c.w0;
-        for ((z, input), lat) in self.z.iter_mut().zip(&self.input).zip(&self.lateral) {
+        let (z, y) = (&mut self.z[from..], &mut self.y[from..]);
+        let (input, lateral) = (&self.input[from..], &self.lateral[from..]);
+        for ((z, input), lat) in z.iter_mut().zip(input).zip(lateral) {
             *z = rest * *z + a * (input - global + lateral_gain * lat);
         }
         let (beta, half_beta) = (c.beta, 0.5 * c.beta);
-        for (y, z) in self.y.iter_mut().zip(&self.z) {
+        for (y, z) in y.iter_mut().zip(&*z) {
             *y = logistic(beta * z - half_beta);
         }
-        sum(&self.y)
     }
 
     /// Brings `lateral` to the unit kernel applied to y, to within

@@ -60,15 +60,7 @@ impl NeuralField {
             };
             partial = _mm512_add_pd(partial, y);
         }
-        let (a, rest) = (c.a, 1.0 - c.a);
-        let lateral_gain = c.w_s * c.w0;
-        let (beta, half_beta) = (c.beta, 0.5 * c.beta);
-        for i in full..m {
-            let z =
-                rest * self.z[i] + a * (self.input[i] - global + lateral_gain * self.lateral[i]);
-            self.z[i] = z;
-            self.y[i] = logistic(beta * z - half_beta);
-        }
+        self.update_cells(full, global);
         let mut lanes = [0.0f64; LANES];
         // SAFETY: `lanes` holds eight doubles.
         unsafe { _mm512_storeu_pd(lanes.as_mut_ptr(), partial) };
