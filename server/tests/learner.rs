@@ -301,6 +301,40 @@ fn same_seed_same_inputs_bit_identical_actions() {
     }
 }
 
+/// Reading a map is not learning: greedy steps on a brain that has seen
+/// no input yet must not place its state map's neurons at their inputs
+/// (they once did, all of them, at every greedy step). The random
+/// baseline is left out: its greedy action is a draw, so its generator
+/// moves, by design.
+#[test]
+fn greedy_steps_leave_a_fresh_brain_unchanged() {
+    for method in [Method::Nfq, Method::Discrete] {
+        for kind in ["neural_gas", "growing"] {
+            let mut cfg = LearnerConfig {
+                method,
+                seed: 5,
+                ..LearnerConfig::default()
+            };
+            cfg.state_map.kind = serde_json::from_value(serde_json::json!(kind)).unwrap();
+            let mut l = AnyLearner::new(cfg).unwrap();
+            let before = to_document(&l);
+            let mut agent = AgentState::default();
+            let mut rng = ChaCha8Rng::seed_from_u64(9);
+            for _ in 0..20 {
+                let x: Vec<f64> = (0..8).map(|_| rng.random_range(0.0..1.0)).collect();
+                let d = l.step(&mut agent, &x, None, Mode::Greedy).unwrap();
+                assert!(d.action.iter().all(|a| a.is_finite()));
+            }
+            assert_eq!(to_document(&l), before, "{method:?} {kind}");
+            // Learning still places the map from its first input.
+            let x = [0.25; 8];
+            l.step(&mut agent, &x, None, Mode::Learn).unwrap();
+            l.step(&mut agent, &x, Some(0.1), Mode::Learn).unwrap();
+            assert_ne!(to_document(&l), before, "{method:?} {kind}");
+        }
+    }
+}
+
 #[test]
 fn save_load_continue_equals_the_uninterrupted_run() {
     for method in [Method::Nfq, Method::Discrete, Method::Random] {

@@ -115,7 +115,7 @@ proptest! {
                     prop_assert!(d.q.is_finite());
                 }
             }
-            let mut map = l.state_map().unwrap().clone();
+            let map = l.state_map().unwrap().clone();
             prop_assert!(map.is_consistent());
             map.activity(x, Some(4), &mut act);
             prop_assert!((act.sm2.iter().sum::<f64>() - 1.0).abs() < 1e-9);

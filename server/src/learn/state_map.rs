@@ -325,10 +325,18 @@ impl StateMap {
     /// y_s = (1/||x - w_s||) / sum_i (1/||x - w_i||), optionally restricted
     /// to the `nearest` closest neurons. Exactly one-hot when x sits on a
     /// reference vector, so it never divides by zero.
-    pub fn activity(&mut self, x: &[f64], nearest: Option<usize>, out: &mut StateActivity) {
-        self.ensure_placed(x);
+    ///
+    /// A map that has seen no input yet answers as if the input had placed
+    /// every neuron (one-hot on neuron 0) without placing them: reading
+    /// the map is not learning, so a greedy step leaves it untouched.
+    pub fn activity(&self, x: &[f64], nearest: Option<usize>, out: &mut StateActivity) {
         let mut dist = std::mem::take(&mut out.sm2);
-        self.distances(x, &mut dist);
+        if self.filled == 0 {
+            dist.clear();
+            dist.resize(self.neurons, 0.0);
+        } else {
+            self.distances(x, &mut dist);
+        }
         let winner = argmin(&dist);
         out.winner = winner;
         out.topology = self.topology();
@@ -690,7 +698,7 @@ mod tests {
             min: vec![0.0; 3],
             max: vec![1.0; 3],
         };
-        let mut map = StateMap::new(&StateMapConfig { init, ..cfg(16) }, 3, &mut rng);
+        let map = StateMap::new(&StateMapConfig { init, ..cfg(16) }, 3, &mut rng);
         let mut act = StateActivity::default();
         for _ in 0..50 {
             let x: Vec<f64> = (0..3).map(|_| rng.random_range(-0.5..1.5)).collect();
