@@ -10,7 +10,7 @@
 use topoq_proto::{Done, ErrorCode, ProtoError, StepReply, StepRequest, Version};
 
 use crate::learn::error::StepError;
-use crate::learn::learner::{AgentState, AnyLearner, Learner, Mode as LearnMode};
+use crate::learn::learner::{check_step, AgentState, AnyLearner, Learner, Mode as LearnMode};
 use crate::learn::qlearn::End;
 
 /// What the daemon keeps per agent between requests.
@@ -56,6 +56,29 @@ fn stale(msg: String) -> ProtoError {
     ProtoError::new(ErrorCode::StaleSeq, msg)
 }
 
+/// What a request's own fields must be at its seq, whatever the session:
+/// seq 0 starts an episode (no reward, no ending), a later seq carries
+/// the reward of the previous action.
+fn check_fields_at_seq(req: &StepRequest) -> Result<(), ProtoError> {
+    if req.seq == 0 {
+        if req.reward.is_some() {
+            return Err(ProtoError::malformed(
+                "seq 0 starts an episode: its reward must be null",
+            ));
+        }
+        if req.done.is_some() {
+            return Err(ProtoError::malformed(
+                "an episode cannot end at seq 0: no action was taken yet",
+            ));
+        }
+    } else if req.reward.is_none() {
+        return Err(ProtoError::malformed(
+            "seq > 0 must carry the reward of the previous action",
+        ));
+    }
+    Ok(())
+}
+
 /// Answers one request. `session` is `None` for an agent the brain has not
 /// seen; the caller inserts the returned session only on success (so a bad
 /// first request creates nothing).
@@ -65,10 +88,15 @@ pub fn step(
     is_new: bool,
     req: &StepRequest,
 ) -> Result<Outcome, ProtoError> {
-    req.validate(learner.config().sensor_dim)?;
+    let dim = learner.config().sensor_dim;
+    req.validate(dim)?;
+    // The learner's own bounds too, before the cache: a retry carrying
+    // input that a fresh request could not is refused like one.
+    check_step(&req.sensors, req.reward, dim).map_err(step_error)?;
     // Retry of the last answered request: same reply, nothing learned.
     if !is_new && req.episode == session.episode && req.seq == session.last_seq {
         if let Some(r) = &session.last_reply {
+            check_fields_at_seq(req)?;
             return Ok(Outcome {
                 reply: r.clone(),
                 fresh: false,
@@ -83,16 +111,6 @@ pub fn step(
                 "episode {} is new here: it must start at seq 0, got {}",
                 req.episode, req.seq
             )));
-        }
-        if req.reward.is_some() {
-            return Err(ProtoError::malformed(
-                "seq 0 starts an episode: its reward must be null",
-            ));
-        }
-        if req.done.is_some() {
-            return Err(ProtoError::malformed(
-                "an episode cannot end at seq 0: no action was taken yet",
-            ));
         }
     } else {
         if session.ended {
@@ -110,12 +128,8 @@ pub fn step(
                 session.last_seq
             )));
         }
-        if req.reward.is_none() {
-            return Err(ProtoError::malformed(
-                "seq > 0 must carry the reward of the previous action",
-            ));
-        }
     }
+    check_fields_at_seq(req)?;
     let mode = match req.mode {
         topoq_proto::Mode::Learn => LearnMode::Learn,
         topoq_proto::Mode::Greedy => LearnMode::Greedy,
@@ -231,6 +245,41 @@ mod tests {
         assert_eq!(err.unwrap_err().code, ErrorCode::StaleSeq);
         assert!(!step(&mut l, &mut sess, false, &end).unwrap().fresh);
         step(&mut l, &mut sess, false, &StepRequest::start(8, s(0.3))).unwrap();
+    }
+
+    /// A retry is answered from the cache only if a fresh request with the
+    /// same fields would have been accepted.
+    #[test]
+    fn a_retry_with_bad_input_is_refused_not_answered() {
+        let mut l = learner();
+        let mut sess = AgentSession::default();
+        step(&mut l, &mut sess, true, &StepRequest::start(3, s(0.1))).unwrap();
+        let ok = StepRequest::next(3, 1, s(0.2), 0.1);
+        step(&mut l, &mut sess, false, &ok).unwrap();
+        let steps = l.counters().learner_steps;
+        let mut big = ok.clone();
+        big.sensors[0] = 2e9;
+        let mut big_reward = ok.clone();
+        big_reward.reward = Some(-1e308);
+        let mut no_reward = ok.clone();
+        no_reward.reward = None;
+        for (bad, code) in [
+            (big, ErrorCode::NonFinite),
+            (big_reward, ErrorCode::NonFinite),
+            (no_reward, ErrorCode::Malformed),
+        ] {
+            let e = step(&mut l, &mut sess, false, &bad).unwrap_err();
+            assert_eq!(e.code, code, "{bad:?}: {}", e.message);
+        }
+        let mut retry_zero = StepRequest::start(4, s(0.1));
+        let mut s4 = AgentSession::default();
+        step(&mut l, &mut s4, true, &retry_zero).unwrap();
+        retry_zero.reward = Some(0.5);
+        let e = step(&mut l, &mut s4, false, &retry_zero).unwrap_err();
+        assert_eq!(e.code, ErrorCode::Malformed, "{}", e.message);
+        // The good retry is still answered, and nothing was learned.
+        assert!(!step(&mut l, &mut sess, false, &ok).unwrap().fresh);
+        assert_eq!(l.counters().learner_steps, steps);
     }
 
     #[test]

@@ -244,8 +244,9 @@ fn check_reward(r: f64) -> Result<(), StepError> {
     }
 }
 
-/// Checks a step's inputs before anything changes.
-fn check_step(x: &[f64], reward: Option<f64>, dim: usize) -> Result<(), StepError> {
+/// Checks a step's inputs before anything changes (the service also asks
+/// before it answers a retry from its cache).
+pub fn check_step(x: &[f64], reward: Option<f64>, dim: usize) -> Result<(), StepError> {
     check_sensors(x, dim)?;
     reward.map_or(Ok(()), check_reward)
 }
