@@ -243,16 +243,25 @@ pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Vec<JoinHandle
         let c = ctx.clone();
         tasks.push(tokio::spawn(async move {
             while let Ok(query) = q.recv_async().await {
-                // Wildcard queries name no single brain: not ours to refuse.
-                if let Ok(k) = Key::parse(query.key_expr().as_str()) {
-                    let brain = k.brain().map(|b| b.as_str()).unwrap_or_default();
-                    if !c.registry.contains(brain) {
-                        let e = ProtoError::new(
-                            ErrorCode::UnknownBrain,
-                            format!("no brain named {brain:?} is served here"),
-                        );
-                        reply_error(&query, &c.metrics, e).await;
+                let key = query.key_expr().as_str();
+                match Key::parse(key) {
+                    Ok(k) => {
+                        let brain = k.brain().map(|b| b.as_str()).unwrap_or_default();
+                        if !c.registry.contains(brain) {
+                            let e = ProtoError::new(
+                                ErrorCode::UnknownBrain,
+                                format!("no brain named {brain:?} is served here"),
+                            );
+                            reply_error(&query, &c.metrics, e).await;
+                        }
                     }
+                    // Wildcard queries name no single brain: not ours to
+                    // refuse. A concrete key with a bad brain name is, or
+                    // the client would hear nothing at all.
+                    Err(e) if !key.contains(['*', '$']) => {
+                        reply_error(&query, &c.metrics, ProtoError::from(e)).await
+                    }
+                    Err(_) => {}
                 }
             }
         }));

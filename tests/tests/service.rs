@@ -179,6 +179,13 @@ async fn bad_inputs_get_their_code_and_change_nothing() {
             ErrorCode::UnknownBrain,
         ),
         (
+            // An invalid brain name (reserved here) is answered, not ignored.
+            "bad brain name",
+            "topoq/v1/learners/step/r1",
+            enc(&StepRequest::start(1, sensors(0))),
+            ErrorCode::Malformed,
+        ),
+        (
             "agents",
             "topoq/v1/default/step/r3",
             enc(&StepRequest::start(1, sensors(0))),
