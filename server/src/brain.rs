@@ -297,6 +297,13 @@ impl Brain {
                 None => self.suggest_early(learner, early, a, field).map(|()| 1),
             },
             SuggestTarget::All => {
+                // Checked once up front, so a bad suggestion is refused
+                // (and counted so) even when no agent is there to get it.
+                let ttl = learner.config().explore.max_suggestion_ttl;
+                field
+                    .clone()
+                    .validate(learner.action_space(), ttl)
+                    .map_err(session::step_error)?;
                 for sess in agents.values_mut() {
                     learner
                         .suggest(&mut sess.agent, field.clone())
@@ -887,6 +894,30 @@ mod tests {
         assert_eq!(e.code, ErrorCode::Limit);
         assert!(e.message.contains("at most 10"), "{}", e.message);
         assert_eq!(b.suggest(&SuggestTarget::All, &s(10)).unwrap(), 1);
+    }
+
+    /// A suggestion for all agents is checked even when no agent has a
+    /// session, so a bad one is refused rather than counted as applied.
+    #[test]
+    fn a_bad_suggestion_for_all_is_refused_with_no_agents_there() {
+        let b = Brain::new(
+            BrainId::default_brain(),
+            AnyLearner::new(LearnerConfig::default()).unwrap(),
+            &Limits::default(),
+        );
+        let s = |gain, width| Suggestion {
+            v: Version,
+            source: "t".into(),
+            center: vec![0.0, 1.0],
+            width: topoq_proto::Width::Uniform(width),
+            gain,
+            ttl_steps: 5,
+        };
+        for bad in [s(2e9, 0.2), s(1.0, 1e-5)] {
+            let e = b.suggest(&SuggestTarget::All, &bad).unwrap_err();
+            assert_eq!(e.code, ErrorCode::Malformed, "{}", e.message);
+        }
+        assert_eq!(b.suggest(&SuggestTarget::All, &s(1.0, 0.2)).unwrap(), 0);
     }
 
     /// A suggestion for an agent that has not stepped yet waits for its
