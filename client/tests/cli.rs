@@ -264,6 +264,7 @@ async fn without_a_daemon_the_error_names_endpoint_brain_and_wait() {
         &["info"][..],
         &["-b", "dock", "maps"],
         &["suggest", "--center", "0,1", "--gain", "1"],
+        &["watch", "--count", "1"],
     ] {
         let out = topoq(&ep, args).await;
         let err = stderr(&out);

@@ -201,7 +201,7 @@ function drawCurve(c) {
   });
   $("curve-note").textContent = `moving average over ${c.window} episodes · ${c.episodes} episodes in all`;
   if (n === 0) {
-    text(svg, W / 2, H / 2, "no episode has ended since the daemon started", { "text-anchor": "middle", class: "muted" });
+    text(svg, W / 2, H / 2, "no episode has ended yet", { "text-anchor": "middle", class: "muted" });
     return;
   }
   const maxSteps = Math.max(1, ...c.steps);
@@ -223,7 +223,7 @@ function drawCurve(c) {
     el("line", { x1: ex(i), x2: ex(i), y1: y1, y2: y1 + 4 }, ax);
     text(ax, ex(i), y1 + 16, String(c.first + i), { "text-anchor": "middle" });
   }
-  text(ax, (x0 + x1) / 2, H - 6, "episode (since the daemon started)", { "text-anchor": "middle" });
+  text(ax, (x0 + x1) / 2, H - 6, "episode", { "text-anchor": "middle" });
   const yl = (y0 + y1) / 2;
   text(ax, 14, yl, "success rate", { "text-anchor": "middle", transform: `rotate(-90 14 ${yl})`, fill: "var(--success)" });
   text(ax, W - 14, yl, "steps per episode", { "text-anchor": "middle", transform: `rotate(90 ${W - 14} ${yl})`, fill: "var(--steps)" });

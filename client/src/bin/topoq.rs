@@ -55,6 +55,7 @@ enum Cmd {
         /// The agent's id (its session ends when this command exits).
         #[arg(long, value_parser = agent_id)]
         agent: String,
+        /// A greedy step: no exploration, and nothing learned from it.
         #[arg(long)]
         greedy: bool,
     },
@@ -378,6 +379,10 @@ async fn command(client: &Client, brain: &Brain, cmd: Cmd) -> Result<(), Failure
                 .declare_subscriber(topoq_proto::keyexpr::action_wildcard(brain.id()))
                 .await
                 .map_err(|e| Error::Zenoh(e.to_string()))?;
+            // Events carry no answer; the brain's info (asked after
+            // subscribing, so no event is missed) shows that a daemon
+            // serves the brain, or names what is missing.
+            brain.info().await?;
             let mut seen = 0u64;
             while count.is_none_or(|c| seen < c) {
                 let Ok(s) = sub.recv_async().await else { break };
