@@ -244,15 +244,20 @@ pub async fn start(o: Options) -> anyhow::Result<Daemon> {
         );
     }
     let l = &o.limits;
-    if l.max_agents_per_brain == 0
-        || l.max_payload_bytes == 0
-        || l.max_brains == 0
-        || l.max_suggestion_ttl == 0
-        || l.idle_timeout.is_zero()
-    {
+    let zero: Vec<&str> = [
+        ("--max-agents", l.max_agents_per_brain == 0),
+        ("--max-payload", l.max_payload_bytes == 0),
+        ("--max-brains", l.max_brains == 0),
+        ("--max-suggestion-ttl", l.max_suggestion_ttl == 0),
+        ("--idle-timeout", l.idle_timeout.is_zero()),
+    ]
+    .into_iter()
+    .filter_map(|(flag, is_zero)| is_zero.then_some(flag))
+    .collect();
+    if !zero.is_empty() {
         bail!(
-            "--max-agents, --max-payload, --max-brains, --max-suggestion-ttl and --idle-timeout \
-             must be at least 1: a daemon with a zero limit refuses everything it is for"
+            "{} must be at least 1: a daemon with a zero limit refuses everything it is for",
+            zero.join(", ")
         );
     }
     if let Some(addr) = o.http {
@@ -533,34 +538,54 @@ mod tests {
         };
         let e = start(empty).await.err().expect("refused");
         assert!(e.to_string().contains("token is empty"), "{e}");
-        for limits in [
-            Limits {
-                max_agents_per_brain: 0,
-                ..Limits::default()
-            },
-            Limits {
-                max_payload_bytes: 0,
-                ..Limits::default()
-            },
-            Limits {
-                max_brains: 0,
-                ..Limits::default()
-            },
-            Limits {
-                max_suggestion_ttl: 0,
-                ..Limits::default()
-            },
-            Limits {
-                idle_timeout: std::time::Duration::ZERO,
-                ..Limits::default()
-            },
+        for (flag, limits) in [
+            (
+                "--max-agents",
+                Limits {
+                    max_agents_per_brain: 0,
+                    ..Limits::default()
+                },
+            ),
+            (
+                "--max-payload",
+                Limits {
+                    max_payload_bytes: 0,
+                    ..Limits::default()
+                },
+            ),
+            (
+                "--max-brains",
+                Limits {
+                    max_brains: 0,
+                    ..Limits::default()
+                },
+            ),
+            (
+                "--max-suggestion-ttl",
+                Limits {
+                    max_suggestion_ttl: 0,
+                    ..Limits::default()
+                },
+            ),
+            (
+                "--idle-timeout",
+                Limits {
+                    idle_timeout: std::time::Duration::ZERO,
+                    ..Limits::default()
+                },
+            ),
         ] {
             let o = Options {
                 limits,
                 ..Options::default()
             };
             let e = start(o).await.err().expect("refused");
-            assert!(e.to_string().contains("at least 1"), "{e}");
+            // The message names the flag that is zero, and only that one.
+            assert!(
+                e.to_string()
+                    .starts_with(&format!("{flag} must be at least 1")),
+                "{e}"
+            );
         }
     }
 }
