@@ -96,9 +96,9 @@ pub enum KeyError {
     },
 }
 
-/// Keys in errors are cut short: the error text must stay bounded whatever
-/// a peer sends.
-fn shown(key: &str) -> String {
+/// Keys (and names taken from them) in errors are cut short: the error
+/// text must stay bounded whatever a peer sends.
+pub fn shown(key: &str) -> String {
     const MAX: usize = 4 * MAX_ID_LEN + 32;
     if key.len() <= MAX {
         key.to_owned()

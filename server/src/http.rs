@@ -12,6 +12,7 @@ use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
 use axum::{Json, Router};
 use serde_json::json;
+use topoq_proto::keyexpr;
 
 use crate::brain::{Brain, Registry};
 use crate::dashboard::{self, Presence};
@@ -48,7 +49,7 @@ fn not_found(what: String) -> HttpError {
 pub fn brain<'a>(st: &'a AppState, name: &str) -> HttpResult<&'a Arc<Brain>> {
     st.registry
         .get(name)
-        .ok_or_else(|| not_found(format!("no brain named {name:?}")))
+        .ok_or_else(|| not_found(format!("no brain named {:?}", keyexpr::shown(name))))
 }
 
 pub fn router(state: AppState) -> Router {
@@ -115,9 +116,16 @@ async fn neuron(
         Some(n) => (n, true),
         None => (neuron.as_str(), false),
     };
-    let s: usize = num
-        .parse()
-        .map_err(|_| not_found(format!("{neuron:?} is not a neuron number")))?;
+    // Digits only: `+1` or ` 1` name no neuron, though usize parses `+1`.
+    let s: usize = Some(num)
+        .filter(|n| !n.is_empty() && n.bytes().all(|b| b.is_ascii_digit()))
+        .and_then(|n| n.parse().ok())
+        .ok_or_else(|| {
+            not_found(format!(
+                "{:?} is not a neuron number",
+                keyexpr::shown(&neuron)
+            ))
+        })?;
     let (prototype, q, cells) = b
         .neuron(s)
         .ok_or_else(|| not_found(format!("brain {name} has no neuron {s}")))?;

@@ -290,6 +290,15 @@ async fn http_endpoints_and_consistent_snapshots_under_a_writer() {
         404
     );
     assert_eq!(http(addr, "GET", "/brains/nope/maps", None).await.0, 404);
+    // Only digits name a neuron, and a long name is not echoed in full.
+    assert_eq!(
+        http(addr, "GET", "/brains/default/maps/+1", None).await.0,
+        404
+    );
+    let long = format!("/brains/{}/maps", "a".repeat(10_000));
+    let (st, body) = http(addr, "GET", &long, None).await;
+    assert_eq!(st, 404);
+    assert!(body.len() < 1000, "{} bytes", body.len());
     let (st, body) = http(addr, "GET", "/brains/default/stats", None).await;
     let v: serde_json::Value = serde_json::from_slice(&body).unwrap();
     assert_eq!(st, 200);
