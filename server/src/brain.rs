@@ -297,12 +297,10 @@ impl Brain {
                 None => self.suggest_early(learner, early, a, field).map(|()| 1),
             },
             SuggestTarget::All => {
-                // Checked once up front, so a bad suggestion is refused
-                // (and counted so) even when no agent is there to get it.
-                let ttl = learner.config().explore.max_suggestion_ttl;
-                field
-                    .clone()
-                    .validate(learner.action_space(), ttl)
+                // Checked up front, so a bad suggestion is refused (and
+                // counted so) even when no agent is there to get it.
+                let field = learner
+                    .check_suggestion(field)
                     .map_err(session::step_error)?;
                 for sess in agents.values_mut() {
                     learner

@@ -462,11 +462,12 @@ impl FieldConfig {
 }
 
 impl Default for FieldConfig {
-    /// The 1-D and 2-D defaults; see [`FieldConfig::for_dims`]. The
-    /// fastest-settling setting of a random search that passed every
-    /// field test (README, field constants): 17 iterations a step where
-    /// the earlier set (a 0.7, w_h 0.2, H_0 0.2, beta 14, a_1 0.3, a_2
-    /// 0.15, theta_d 0.2) took 26.
+    /// The 1-D and 2-D defaults; see [`FieldConfig::for_dims`]. The second
+    /// fastest-settling setting (the fastest was a tie, not yet measured
+    /// on docking) of a random search that passed every field test
+    /// (README, field constants): 17 iterations a step where the earlier
+    /// set (a 0.7, w_h 0.2, H_0 0.2, beta 14, a_1 0.3, a_2 0.15, theta_d
+    /// 0.2) took 26.
     fn default() -> Self {
         FieldConfig {
             a: 0.519,

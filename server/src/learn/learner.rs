@@ -207,11 +207,23 @@ pub trait Learner {
 
     fn q_maps(&self) -> Option<&MotorMap>;
 
+    /// Checks a suggestion against this learner's field and limits, and
+    /// returns it as it would be applied (a single width spread over the
+    /// axes), touching no agent.
+    fn check_suggestion(&self, mut s: Suggestion) -> Result<Suggestion, StepError> {
+        s.validate(
+            self.action_space(),
+            self.config().explore.max_suggestion_ttl,
+        )?;
+        Ok(s)
+    }
+
     /// Adds a suggestion to an agent's field input after checking it.
-    fn suggest(&self, agent: &mut AgentState, mut s: Suggestion) -> Result<(), StepError> {
-        let ex = &self.config().explore;
-        s.validate(self.action_space(), ex.max_suggestion_ttl)?;
-        agent.suggestions.push(s, ex.max_suggestions);
+    fn suggest(&self, agent: &mut AgentState, s: Suggestion) -> Result<(), StepError> {
+        let s = self.check_suggestion(s)?;
+        agent
+            .suggestions
+            .push(s, self.config().explore.max_suggestions);
         Ok(())
     }
 }
