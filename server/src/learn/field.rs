@@ -19,7 +19,7 @@ use super::config::FieldConfig;
 use super::winner::{WinnerBlob, WinnerSearch};
 
 #[cfg(target_arch = "x86_64")]
-mod avx512;
+mod sweep;
 
 /// How a decision's field ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -89,13 +89,21 @@ pub struct NeuralField {
 }
 
 /// The field is swept eight cells at a time: one AVX-512 register of
-/// doubles, and the partial sums of [`sum`].
+/// doubles or two AVX2 ones, and the partial sums of [`sum`].
 const LANES: usize = 8;
+
+/// Which build of the relaxation runs: the portable loops, or those
+/// compiled for AVX2 or AVX-512F with eq. (8)'s vector sweep.
+const PORTABLE: u8 = 0;
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+const AVX2: u8 = 1;
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
+const AVX512: u8 = 2;
 
 /// Where [`logistic`] clamps its argument: beyond +-50 the logistic is 0
 /// or 1 to 2e-22, and 2^n stays a normal number. Every argument at or
-/// below -50 gives the same floor, bit for bit, which the AVX-512 sweep
-/// writes for a whole register of such cells without evaluating it.
+/// below -50 gives the same floor, bit for bit, which the vector sweeps
+/// write for a whole register of such cells without evaluating it.
 pub const LOGISTIC_CLAMP: f64 = 50.0;
 
 /// How far the activity that the lateral input is computed from may
@@ -184,34 +192,37 @@ impl NeuralField {
     }
 
     /// The same code compiled for AVX2: its loops run four cells per
-    /// instruction instead of two. No fused multiply-add is enabled, so
-    /// every operation rounds as in the portable build and the results are
+    /// instruction instead of two, and eq. (8)'s update of z and y is one
+    /// hand-written sweep that skips the logistic where it is at its floor
+    /// (see [`sweep`]). No fused multiply-add is enabled, so every
+    /// operation rounds as in the portable build and the results are
     /// bit-identical (a test checks this).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     unsafe fn relax_avx2(&mut self, u: &[f64]) -> FieldOutcome {
-        self.relax_with::<false>(u)
+        self.relax_with::<AVX2>(u)
     }
 
     /// The same again for AVX-512: eight doubles per instruction, and
     /// eq. (8)'s update of z and y as one hand-written sweep that skips
-    /// the logistic where it is at its floor (see [`avx512`]). (The
+    /// the logistic where it is at its floor (see [`sweep`]). (The
     /// `avx512f` target feature is stable from Rust 1.89, the workspace's
     /// rust-version.)
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f")]
     unsafe fn relax_avx512(&mut self, u: &[f64]) -> FieldOutcome {
-        self.relax_with::<true>(u)
+        self.relax_with::<AVX512>(u)
     }
 
     #[inline(always)]
     fn relax_portable(&mut self, u: &[f64]) -> FieldOutcome {
-        self.relax_with::<false>(u)
+        self.relax_with::<PORTABLE>(u)
     }
 
-    /// The relaxation itself, with the AVX-512 sweep or without.
+    /// The relaxation itself, with eq. (8)'s update as one of the vector
+    /// sweeps or as the portable passes.
     #[inline(always)]
-    fn relax_with<const AVX512: bool>(&mut self, u: &[f64]) -> FieldOutcome {
+    fn relax_with<const BUILD: u8>(&mut self, u: &[f64]) -> FieldOutcome {
         let c = self.cfg.clone();
         self.z.fill(0.0);
         self.y.fill(0.0);
@@ -227,7 +238,7 @@ impl NeuralField {
         while k < c.k_max {
             self.update_lateral();
             let global = c.w_h * h1 + c.w_s * c.h0 * sum_y;
-            let next_sum = self.update::<AVX512>(global);
+            let next_sum = self.update::<BUILD>(global);
             h1 = (1.0 - c.a1) * h1 + c.a1 * sum_y;
             h2 = (1.0 - c.a2) * h2 + c.a2 * sum_y;
             sum_y = next_sum;
@@ -257,15 +268,18 @@ impl NeuralField {
         }
     }
 
-    /// Eq. (8)'s z and y for one iteration, by the AVX-512 sweep in the
-    /// AVX-512 build and the portable passes otherwise (the same bits).
+    /// Eq. (8)'s z and y for one iteration, by the vector sweep of the
+    /// build and the portable passes otherwise (the same bits).
     #[inline(always)]
-    fn update<const AVX512: bool>(&mut self, global: f64) -> f64 {
+    fn update<const BUILD: u8>(&mut self, global: f64) -> f64 {
         #[cfg(target_arch = "x86_64")]
-        if AVX512 {
-            // SAFETY: only relax_avx512 asks for it, and relax() calls that
-            // only where the CPU has AVX-512F.
-            return unsafe { self.update_activity_avx512(global) };
+        match BUILD {
+            // SAFETY: only relax_avx2 asks for it, and relax() calls that
+            // only where the CPU has AVX2.
+            AVX2 => return unsafe { self.update_activity_avx2(global) },
+            // SAFETY: likewise for relax_avx512 and AVX-512F.
+            AVX512 => return unsafe { self.update_activity_avx512(global) },
+            _ => {}
         }
         self.update_activity(global)
     }
@@ -354,6 +368,10 @@ impl NeuralField {
     /// (the zero padding of the separable passes).
     #[inline(always)]
     fn spread(&mut self, i: usize, delta: f64) {
+        if let [rows, cols] = self.space.axes() {
+            let (rows, cols) = (rows.cells, cols.cells);
+            return self.spread_2d(i, delta, rows, cols);
+        }
         let d = self.space.dims();
         self.space.coords(i, &mut self.coords);
         let r = self.taps.len() / 2;
@@ -374,6 +392,27 @@ impl NeuralField {
             let start = (i as isize + self.row_shift[row]) as usize - (c_last - lo);
             let w = delta * self.row_weight[row];
             for (l, t) in self.lateral[start..=start + (hi - lo)].iter_mut().zip(taps) {
+                *l += w * t;
+            }
+        }
+    }
+
+    /// [`Self::spread`] on a plane of `rows` x `cols` cells, the default
+    /// field's shape, where a step spends much of its time: the rows that
+    /// stay inside the field are known from the cell's row at once, so
+    /// the loop over rows tests nothing. The same operations in the same
+    /// order as the general case (its row weight in 2-D is the one tap),
+    /// so the same bits.
+    #[inline(always)]
+    fn spread_2d(&mut self, i: usize, delta: f64, rows: usize, cols: usize) {
+        let r = self.taps.len() / 2;
+        let (row, col) = (i / cols, i % cols);
+        let (lo, hi) = (col.saturating_sub(r), (col + r).min(cols - 1));
+        let taps = &self.taps[lo + r - col..=hi + r - col];
+        for at in row.saturating_sub(r)..=(row + r).min(rows - 1) {
+            let w = delta * self.taps[at + r - row];
+            let start = at * cols + lo;
+            for (l, t) in self.lateral[start..start + taps.len()].iter_mut().zip(taps) {
                 *l += w * t;
             }
         }
@@ -829,7 +868,7 @@ mod tests {
             let y = logistic(x);
             assert!((0.0..=1.0).contains(&y), "{x}: {y}");
         }
-        // The AVX-512 sweep writes this floor for every argument at or
+        // The vector sweeps write this floor for every argument at or
         // below the clamp without evaluating them.
         let floor = logistic(-LOGISTIC_CLAMP).to_bits();
         for x in [-50.000_000_1, -51.0, -709.0, -1e300, f64::MIN] {

@@ -1,0 +1,417 @@
+//! Eq. (8)'s update of z and y written out with vector intrinsics, for the
+//! one thing the compiled portable loops cannot do: skip work per
+//! register. Once the winner blob has formed, about half of a 21 x 21
+//! field's registers lie so deep in the global inhibition that every
+//! argument of the logistic is at or below its clamp (-50), where the
+//! logistic is one constant; those registers store that constant instead
+//! of the polynomial and the division, which is most of the logistic's
+//! cost (the division alone was the hottest instruction of a step on both
+//! machines we profiled). Written as a branch in a plain loop, the
+//! compiler vectorises across registers with gathers instead (measured
+//! slower), hence intrinsics.
+//!
+//! The sweep is written once, over [`Reg`], and built for AVX2 (four
+//! doubles a register) and AVX-512F (eight). Every operation is the
+//! portable code's, in the same order and without fused multiply-adds,
+//! and the partial sums of y are the portable sum's eight, so z, y and the
+//! sum of y are the same bit for bit (tested below and in the
+//! relaxation's tests).
+
+use std::arch::x86_64::*;
+
+use super::{finish_sum, logistic, NeuralField, LANES, LOGISTIC_CLAMP};
+
+/// One vector register of doubles, with the operations the sweep needs.
+///
+/// # Safety
+/// Every method needs the CPU feature of its implementation; they are
+/// only ever inlined into functions compiled for that feature.
+trait Reg: Copy {
+    /// Doubles per register; divides [`LANES`].
+    const WIDTH: usize;
+    unsafe fn splat(x: f64) -> Self;
+    unsafe fn load(p: *const f64) -> Self;
+    unsafe fn store(self, p: *mut f64);
+    unsafe fn add(self, o: Self) -> Self;
+    unsafe fn sub(self, o: Self) -> Self;
+    unsafe fn mul(self, o: Self) -> Self;
+    unsafe fn div(self, o: Self) -> Self;
+    unsafe fn min(self, o: Self) -> Self;
+    unsafe fn max(self, o: Self) -> Self;
+    /// Flips the sign bit, as `-x` does.
+    unsafe fn neg(self) -> Self;
+    /// Whether every lane is at or below `o`'s.
+    unsafe fn all_le(self, o: Self) -> bool;
+    /// 2^n from `n + ROUND` as [`logistic`] computes it: its bits minus
+    /// ROUND's, plus the exponent bias, shifted into the exponent.
+    unsafe fn exp2_of_rounded(shifted: Self, round: f64) -> Self;
+}
+
+#[derive(Clone, Copy)]
+struct Avx2(__m256d);
+
+impl Reg for Avx2 {
+    const WIDTH: usize = 4;
+    #[inline(always)]
+    unsafe fn splat(x: f64) -> Self {
+        Avx2(_mm256_set1_pd(x))
+    }
+    #[inline(always)]
+    unsafe fn load(p: *const f64) -> Self {
+        Avx2(unsafe { _mm256_loadu_pd(p) })
+    }
+    #[inline(always)]
+    unsafe fn store(self, p: *mut f64) {
+        unsafe { _mm256_storeu_pd(p, self.0) }
+    }
+    #[inline(always)]
+    unsafe fn add(self, o: Self) -> Self {
+        Avx2(_mm256_add_pd(self.0, o.0))
+    }
+    #[inline(always)]
+    unsafe fn sub(self, o: Self) -> Self {
+        Avx2(_mm256_sub_pd(self.0, o.0))
+    }
+    #[inline(always)]
+    unsafe fn mul(self, o: Self) -> Self {
+        Avx2(_mm256_mul_pd(self.0, o.0))
+    }
+    #[inline(always)]
+    unsafe fn div(self, o: Self) -> Self {
+        Avx2(_mm256_div_pd(self.0, o.0))
+    }
+    #[inline(always)]
+    unsafe fn min(self, o: Self) -> Self {
+        Avx2(_mm256_min_pd(self.0, o.0))
+    }
+    #[inline(always)]
+    unsafe fn max(self, o: Self) -> Self {
+        Avx2(_mm256_max_pd(self.0, o.0))
+    }
+    #[inline(always)]
+    unsafe fn neg(self) -> Self {
+        Avx2(_mm256_xor_pd(self.0, _mm256_set1_pd(-0.0)))
+    }
+    #[inline(always)]
+    unsafe fn all_le(self, o: Self) -> bool {
+        _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LE_OQ>(self.0, o.0)) == 0xf
+    }
+    #[inline(always)]
+    unsafe fn exp2_of_rounded(shifted: Self, round: f64) -> Self {
+        let n = _mm256_sub_epi64(
+            _mm256_castpd_si256(shifted.0),
+            _mm256_set1_epi64x(round.to_bits() as i64),
+        );
+        Avx2(_mm256_castsi256_pd(_mm256_slli_epi64::<52>(
+            _mm256_add_epi64(n, _mm256_set1_epi64x(1023)),
+        )))
+    }
+}
+
+#[derive(Clone, Copy)]
+struct Avx512(__m512d);
+
+impl Reg for Avx512 {
+    const WIDTH: usize = 8;
+    #[inline(always)]
+    unsafe fn splat(x: f64) -> Self {
+        Avx512(_mm512_set1_pd(x))
+    }
+    #[inline(always)]
+    unsafe fn load(p: *const f64) -> Self {
+        Avx512(unsafe { _mm512_loadu_pd(p) })
+    }
+    #[inline(always)]
+    unsafe fn store(self, p: *mut f64) {
+        unsafe { _mm512_storeu_pd(p, self.0) }
+    }
+    #[inline(always)]
+    unsafe fn add(self, o: Self) -> Self {
+        Avx512(_mm512_add_pd(self.0, o.0))
+    }
+    #[inline(always)]
+    unsafe fn sub(self, o: Self) -> Self {
+        Avx512(_mm512_sub_pd(self.0, o.0))
+    }
+    #[inline(always)]
+    unsafe fn mul(self, o: Self) -> Self {
+        Avx512(_mm512_mul_pd(self.0, o.0))
+    }
+    #[inline(always)]
+    unsafe fn div(self, o: Self) -> Self {
+        Avx512(_mm512_div_pd(self.0, o.0))
+    }
+    #[inline(always)]
+    unsafe fn min(self, o: Self) -> Self {
+        Avx512(_mm512_min_pd(self.0, o.0))
+    }
+    #[inline(always)]
+    unsafe fn max(self, o: Self) -> Self {
+        Avx512(_mm512_max_pd(self.0, o.0))
+    }
+    #[inline(always)]
+    unsafe fn neg(self) -> Self {
+        Avx512(_mm512_castsi512_pd(_mm512_xor_si512(
+            _mm512_castpd_si512(self.0),
+            _mm512_set1_epi64(i64::MIN),
+        )))
+    }
+    #[inline(always)]
+    unsafe fn all_le(self, o: Self) -> bool {
+        _mm512_cmp_pd_mask::<_CMP_LE_OQ>(self.0, o.0) == 0xff
+    }
+    #[inline(always)]
+    unsafe fn exp2_of_rounded(shifted: Self, round: f64) -> Self {
+        let n = _mm512_sub_epi64(
+            _mm512_castpd_si512(shifted.0),
+            _mm512_set1_epi64(round.to_bits() as i64),
+        );
+        Avx512(_mm512_castsi512_pd(_mm512_slli_epi64::<52>(
+            _mm512_add_epi64(n, _mm512_set1_epi64(1023)),
+        )))
+    }
+}
+
+impl NeuralField {
+    /// [`NeuralField::update_activity`] in one AVX2 sweep.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[target_feature(enable = "avx2")]
+    pub(super) unsafe fn update_activity_avx2(&mut self, global: f64) -> f64 {
+        unsafe { self.sweep::<Avx2>(global) }
+    }
+
+    /// [`NeuralField::update_activity`] in one AVX-512 sweep.
+    ///
+    /// # Safety
+    /// The CPU must have AVX-512F.
+    #[target_feature(enable = "avx512f")]
+    pub(super) unsafe fn update_activity_avx512(&mut self, global: f64) -> f64 {
+        unsafe { self.sweep::<Avx512>(global) }
+    }
+
+    /// Eq. (8)'s z and y for one iteration and the new sum of y, as
+    /// [`NeuralField::update_activity`] computes them, [`LANES`] cells at
+    /// a time in registers of `R`, each register with its own partial sum
+    /// so that the eight partial sums are the portable ones.
+    ///
+    /// # Safety
+    /// Only inlined into a function compiled for `R`'s CPU feature.
+    #[inline(always)]
+    unsafe fn sweep<R: Reg>(&mut self, global: f64) -> f64 {
+        const { assert!(LANES.is_multiple_of(R::WIDTH) && LANES / R::WIDTH <= 2) };
+        let c = &self.cfg;
+        let m = self.z.len();
+        // The raw reads and writes below stay within these lengths.
+        assert!(self.y.len() == m && self.input.len() == m && self.lateral.len() == m);
+        let full = m / LANES * LANES;
+        // SAFETY (of every block below): the caller is compiled for R.
+        let k = |x| unsafe { R::splat(x) };
+        let (a, rest, gain, global_v) = (k(c.a), k(1.0 - c.a), k(c.w_s * c.w0), k(global));
+        let (beta, half_beta) = (k(c.beta), k(0.5 * c.beta));
+        let clamp = k(-LOGISTIC_CLAMP);
+        let floor = k(logistic(-LOGISTIC_CLAMP));
+        let mut partial = [k(0.0); 2];
+        let (zp, yp) = (self.z.as_mut_ptr(), self.y.as_mut_ptr());
+        let (input, lateral) = (self.input.as_ptr(), self.lateral.as_ptr());
+        for i in (0..full).step_by(LANES) {
+            for (j, partial) in partial.iter_mut().take(LANES / R::WIDTH).enumerate() {
+                let at = i + j * R::WIDTH;
+                // SAFETY: at + WIDTH <= i + LANES <= full <= m, the length
+                // of all four buffers.
+                unsafe {
+                    let drive = R::load(input.add(at))
+                        .sub(global_v)
+                        .add(gain.mul(R::load(lateral.add(at))));
+                    let z = rest.mul(R::load(zp.add(at))).add(a.mul(drive));
+                    z.store(zp.add(at));
+                    let x = beta.mul(z).sub(half_beta);
+                    let y = if x.all_le(clamp) {
+                        floor
+                    } else {
+                        logistic_reg(x)
+                    };
+                    y.store(yp.add(at));
+                    *partial = partial.add(y);
+                }
+            }
+        }
+        self.update_cells(full, global);
+        let mut lanes = [0.0f64; LANES];
+        for (j, partial) in partial.iter().take(LANES / R::WIDTH).enumerate() {
+            // SAFETY: `lanes` holds LANES doubles, j * WIDTH + WIDTH of them.
+            unsafe { partial.store(lanes.as_mut_ptr().add(j * R::WIDTH)) };
+        }
+        finish_sum(lanes, &self.y[full..])
+    }
+}
+
+/// [`logistic`] of a register, operation for operation.
+///
+/// # Safety
+/// Only inlined into a function compiled for `R`'s CPU feature.
+#[inline(always)]
+unsafe fn logistic_reg<R: Reg>(x: R) -> R {
+    use super::logistic_constants::{LN2_HI, LN2_LO, ROUND, TAYLOR};
+    unsafe {
+        let k = |x| R::splat(x);
+        let t = k(LOGISTIC_CLAMP).min(k(-LOGISTIC_CLAMP).max(x)).neg();
+        let shifted = t.mul(k(std::f64::consts::LOG2_E)).add(k(ROUND));
+        let n = shifted.sub(k(ROUND));
+        let r = t.sub(n.mul(k(LN2_HI))).sub(n.mul(k(LN2_LO)));
+        // Horner's rule from the highest coefficient down, as the scalar
+        // nesting evaluates it.
+        let mut p = k(TAYLOR[TAYLOR.len() - 1]);
+        for &c in TAYLOR.iter().rev().skip(1) {
+            p = k(c).add(r.mul(p));
+        }
+        let two_n = R::exp2_of_rounded(shifted, ROUND);
+        k(1.0).div(k(1.0).add(p.mul(two_n)))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::learn::action_space::ActionSpace;
+    use crate::learn::config::{AxisConfig, FieldConfig};
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn bits(v: &[f64]) -> Vec<u64> {
+        v.iter().map(|x| x.to_bits()).collect()
+    }
+
+    fn has(feature: &str) -> bool {
+        match feature {
+            "avx2" => std::arch::is_x86_feature_detected!("avx2"),
+            _ => std::arch::is_x86_feature_detected!("avx512f"),
+        }
+    }
+
+    #[target_feature(enable = "avx2")]
+    fn logistic8_avx2(x: &[f64; LANES]) -> [f64; LANES] {
+        let mut got = [0.0f64; LANES];
+        for j in 0..2 {
+            // SAFETY: AVX2 is enabled here; both buffers hold eight doubles.
+            unsafe {
+                logistic_reg(Avx2::load(x.as_ptr().add(4 * j))).store(got.as_mut_ptr().add(4 * j))
+            };
+        }
+        got
+    }
+
+    #[target_feature(enable = "avx512f")]
+    fn logistic8_avx512(x: &[f64; LANES]) -> [f64; LANES] {
+        let mut got = [0.0f64; LANES];
+        // SAFETY: AVX-512F is enabled here; both buffers hold eight doubles.
+        unsafe { logistic_reg(Avx512::load(x.as_ptr())).store(got.as_mut_ptr()) };
+        got
+    }
+
+    #[test]
+    fn the_vector_logistic_is_the_scalar_one_bit_for_bit() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let mut xs: Vec<f64> = (0..80_000).map(|_| rng.random_range(-60.0..60.0)).collect();
+        xs.extend([
+            -50.0,
+            50.0,
+            -49.999_999,
+            50.000_001,
+            -0.0,
+            0.0,
+            1e-300,
+            -1e300,
+            1e300,
+            f64::MIN,
+            f64::MAX,
+        ]);
+        xs.resize(xs.len().div_ceil(LANES) * LANES, 0.5);
+        type Logistic8 = unsafe fn(&[f64; LANES]) -> [f64; LANES];
+        let builds: [(&str, Logistic8); 2] =
+            [("avx2", logistic8_avx2), ("avx512f", logistic8_avx512)];
+        for (feature, logistic8) in builds {
+            if !has(feature) {
+                continue;
+            }
+            for x8 in xs.chunks(LANES) {
+                let x8: &[f64; LANES] = x8.try_into().unwrap();
+                // SAFETY: the feature was detected above.
+                let got = unsafe { logistic8(x8) };
+                let want: Vec<f64> = x8.iter().map(|x| logistic(*x)).collect();
+                assert_eq!(bits(&got), bits(&want), "{feature} {x8:?}");
+            }
+        }
+    }
+
+    /// The sweep with its skipped registers against the portable passes,
+    /// on fields where registers lie wholly below the clamp, wholly above
+    /// it or straddle it, with a tail of cells that no register covers.
+    #[test]
+    fn the_sweep_equals_the_portable_passes_bit_for_bit() {
+        type Sweep = unsafe fn(&mut NeuralField, f64) -> f64;
+        let builds: [(&str, Sweep, usize); 2] = [
+            ("avx2", NeuralField::update_activity_avx2, 4),
+            ("avx512f", NeuralField::update_activity_avx512, 8),
+        ];
+        for (feature, sweep, width) in builds {
+            if !has(feature) {
+                continue;
+            }
+            for cells in [21 * 21, 8, 7, 30] {
+                let axes = [AxisConfig {
+                    name: "a".into(),
+                    unit: "u".into(),
+                    min: 0.0,
+                    max: 1.0,
+                    cells,
+                }];
+                let space = ActionSpace::new(&axes);
+                let cfg = FieldConfig::default();
+                let mut rng = ChaCha8Rng::seed_from_u64(9);
+                let mut skipped = 0;
+                for round in 0..200 {
+                    let mut a = NeuralField::new(&cfg, &space);
+                    for i in 0..cells {
+                        // Registers of deeply inhibited cells, of cells
+                        // around the logistic's steep part, and of both.
+                        let deep = match (i / width + round) % 3 {
+                            0 => false,
+                            1 => true,
+                            _ => i % width != 3,
+                        };
+                        if deep {
+                            a.z[i] = rng.random_range(-16.0..-6.0);
+                            a.lateral[i] = rng.random_range(0.0..0.1);
+                        } else {
+                            a.z[i] = rng.random_range(-1.0..1.5);
+                            a.lateral[i] = rng.random_range(0.0..3.0);
+                        }
+                        a.input[i] = rng.random_range(0.0..1.0);
+                    }
+                    let mut b = a.clone();
+                    let global = rng.random_range(0.0..5.0);
+                    // SAFETY: the feature was detected above.
+                    let fast = unsafe { sweep(&mut a, global) };
+                    let portable = b.update_activity(global);
+                    let at = format!("{feature} {cells} round {round}");
+                    assert_eq!(fast.to_bits(), portable.to_bits(), "{at}");
+                    assert_eq!(bits(&a.z), bits(&b.z), "{at}");
+                    assert_eq!(bits(&a.y), bits(&b.y), "{at}");
+                    let floor = logistic(-LOGISTIC_CLAMP).to_bits();
+                    skipped += a.y[..cells / LANES * LANES]
+                        .chunks(width)
+                        .filter(|y| y.iter().all(|y| y.to_bits() == floor))
+                        .count();
+                }
+                if cells >= LANES {
+                    assert!(
+                        skipped > 0,
+                        "{feature} {cells}: no register was all below the clamp"
+                    );
+                }
+            }
+        }
+    }
+}
