@@ -84,9 +84,18 @@ pub struct NeuralField {
     pad_b: Vec<f64>,
     pad_c: Vec<f64>,
     changed: Vec<usize>,
+    /// The 2-D spread's first stage: changes spread along their rows,
+    /// zero between spreads; the span of columns touched in each row
+    /// ([`EMPTY_SPAN`] if none), and the rows touched.
+    stage: Vec<f64>,
+    stage_span: Vec<(usize, usize)>,
+    stage_rows: Vec<usize>,
     coords: Vec<usize>,
     search: WinnerSearch,
 }
+
+/// A span of no columns (start after end).
+const EMPTY_SPAN: (usize, usize) = (1, 0);
 
 /// The field is swept eight cells at a time: one AVX-512 register of
 /// doubles or two AVX2 ones, and the partial sums of [`sum`].
@@ -154,6 +163,9 @@ impl NeuralField {
             pad_c: vec![0.0; padded.total],
             padded,
             changed: Vec::with_capacity(m),
+            stage: vec![0.0; m],
+            stage_span: vec![EMPTY_SPAN; space.axes().first().map_or(0, |a| a.cells)],
+            stage_rows: Vec::new(),
             coords: vec![0; space.dims()],
             search: WinnerSearch::new(m),
         }
@@ -236,7 +248,7 @@ impl NeuralField {
         let mut k = 0u32;
         let mut settled = false;
         while k < c.k_max {
-            self.update_lateral();
+            self.update_lateral::<BUILD>();
             let global = c.w_h * h1 + c.w_s * c.h0 * sum_y;
             let next_sum = self.update::<BUILD>(global);
             h1 = (1.0 - c.a1) * h1 + c.a1 * sum_y;
@@ -319,32 +331,30 @@ impl NeuralField {
     /// change. When so many moved that spreading them costs more than the
     /// separable passes, the passes recompute `lateral` from y instead.
     #[inline(always)]
-    fn update_lateral(&mut self) {
+    fn update_lateral<const BUILD: u8>(&mut self) {
         // Spreading `n` cells costs n rows of the kernel, the dense passes
         // `dims` passes over the field: from `dense_from` changed cells on,
         // the passes are cheaper, and the scan can stop counting.
         let dense_from = (self.y.len() * self.space.dims()).div_ceil(self.row_weight.len());
         self.changed.clear();
         let mut dense = false;
-        'scan: for (c, (y8, l8)) in self
+        for (c, (y8, l8)) in self
             .y
             .chunks(LANES)
             .zip(self.y_lat.chunks(LANES))
             .enumerate()
         {
             // Most chunks are quiet once the blob has formed: one
-            // vectorised test per chunk, the cells only where it fails.
-            if !any_moved(y8, l8) {
-                continue;
+            // vectorised test per chunk, then only its moved cells.
+            let mut moved = moved_cells::<BUILD>(y8, l8);
+            while moved != 0 {
+                self.changed
+                    .push(c * LANES + moved.trailing_zeros() as usize);
+                moved &= moved - 1;
             }
-            for (k, (y, l)) in y8.iter().zip(l8).enumerate() {
-                if (y - l).abs() > LATERAL_TOLERANCE {
-                    self.changed.push(c * LANES + k);
-                    if self.changed.len() >= dense_from {
-                        dense = true;
-                        break 'scan;
-                    }
-                }
+            if self.changed.len() >= dense_from {
+                dense = true;
+                break;
             }
         }
         if dense {
@@ -352,8 +362,16 @@ impl NeuralField {
             self.y_lat.copy_from_slice(&self.y);
             return;
         }
-        if self.changed.is_empty() {
-            return;
+        self.spread_changed();
+    }
+
+    /// Spreads the change y - y_lat of every cell in `changed` through
+    /// the kernel, and brings their y_lat to y.
+    #[inline(always)]
+    fn spread_changed(&mut self) {
+        if let [rows, cols] = self.space.axes() {
+            let (rows, cols) = (rows.cells, cols.cells);
+            return self.spread_changed_2d(rows, cols);
         }
         for n in 0..self.changed.len() {
             let i = self.changed[n];
@@ -363,15 +381,61 @@ impl NeuralField {
         }
     }
 
+    /// [`Self::spread_changed`] on a plane of `rows` x `cols` cells, the
+    /// default field's shape, separably: each change is first spread
+    /// along its row into `stage`, then each row of `stage` that was
+    /// touched is spread across the rows around it, one axpy per tap over
+    /// the touched span. The changed cells are the rim of one blob and
+    /// share rows, so this is a fraction of the work of stamping the whole
+    /// (2R + 1)^2 kernel per cell, in loops long enough to vectorise. The
+    /// sums are the same up to rounding (1e-16, far inside
+    /// [`LATERAL_TOLERANCE`]), not to the bit.
+    #[inline(always)]
+    fn spread_changed_2d(&mut self, rows: usize, cols: usize) {
+        let r = self.taps.len() / 2;
+        for n in 0..self.changed.len() {
+            let i = self.changed[n];
+            let delta = self.y[i] - self.y_lat[i];
+            self.y_lat[i] = self.y[i];
+            let (row, col) = (i / cols, i % cols);
+            let (lo, hi) = (col.saturating_sub(r), (col + r).min(cols - 1));
+            let taps = &self.taps[lo + r - col..=hi + r - col];
+            let start = row * cols + lo;
+            for (s, t) in self.stage[start..start + taps.len()].iter_mut().zip(taps) {
+                *s += delta * t;
+            }
+            let span = &mut self.stage_span[row];
+            if span.0 > span.1 {
+                self.stage_rows.push(row);
+                *span = (lo, hi);
+            } else {
+                *span = (span.0.min(lo), span.1.max(hi));
+            }
+        }
+        for n in 0..self.stage_rows.len() {
+            let row = self.stage_rows[n];
+            let (lo, hi) = std::mem::replace(&mut self.stage_span[row], EMPTY_SPAN);
+            let staged = row * cols + lo..=row * cols + hi;
+            for at in row.saturating_sub(r)..=(row + r).min(rows - 1) {
+                let w = self.taps[at + r - row];
+                let start = at * cols + lo;
+                for (l, s) in self.lateral[start..=start + (hi - lo)]
+                    .iter_mut()
+                    .zip(&self.stage[staged.clone()])
+                {
+                    *l += w * s;
+                }
+            }
+            self.stage[staged].fill(0.0);
+        }
+        self.stage_rows.clear();
+    }
+
     /// Adds `delta` times the unit kernel centred on cell `i` to
     /// `lateral`, row by row along the last axis, clipped at the borders
     /// (the zero padding of the separable passes).
     #[inline(always)]
     fn spread(&mut self, i: usize, delta: f64) {
-        if let [rows, cols] = self.space.axes() {
-            let (rows, cols) = (rows.cells, cols.cells);
-            return self.spread_2d(i, delta, rows, cols);
-        }
         let d = self.space.dims();
         self.space.coords(i, &mut self.coords);
         let r = self.taps.len() / 2;
@@ -392,27 +456,6 @@ impl NeuralField {
             let start = (i as isize + self.row_shift[row]) as usize - (c_last - lo);
             let w = delta * self.row_weight[row];
             for (l, t) in self.lateral[start..=start + (hi - lo)].iter_mut().zip(taps) {
-                *l += w * t;
-            }
-        }
-    }
-
-    /// [`Self::spread`] on a plane of `rows` x `cols` cells, the default
-    /// field's shape, where a step spends much of its time: the rows that
-    /// stay inside the field are known from the cell's row at once, so
-    /// the loop over rows tests nothing. The same operations in the same
-    /// order as the general case (its row weight in 2-D is the one tap),
-    /// so the same bits.
-    #[inline(always)]
-    fn spread_2d(&mut self, i: usize, delta: f64, rows: usize, cols: usize) {
-        let r = self.taps.len() / 2;
-        let (row, col) = (i / cols, i % cols);
-        let (lo, hi) = (col.saturating_sub(r), (col + r).min(cols - 1));
-        let taps = &self.taps[lo + r - col..=hi + r - col];
-        for at in row.saturating_sub(r)..=(row + r).min(rows - 1) {
-            let w = delta * self.taps[at + r - row];
-            let start = at * cols + lo;
-            for (l, t) in self.lateral[start..start + taps.len()].iter_mut().zip(taps) {
                 *l += w * t;
             }
         }
@@ -606,26 +649,37 @@ pub fn argmax(v: &[f64]) -> usize {
     best
 }
 
-/// Whether any cell of a chunk moved further than [`LATERAL_TOLERANCE`]
-/// from the activity its lateral input was spread from. A full chunk is
-/// tested without an early exit, so that the test is one vector compare;
-/// `Iterator::any` stops at the first hit, and so compiles to a loop over
-/// the cells (which was 10 % of a step).
+/// The cells of a chunk (up to [`LANES`]) that moved further than
+/// [`LATERAL_TOLERANCE`] from the activity their lateral input was spread
+/// from, as a bit per cell. A full chunk is one vector compare and a mask;
+/// testing and listing the cells one by one was a branch each (up to 15 %
+/// of a step), and `Iterator::any` compiled to such a loop too.
 #[inline(always)]
-fn any_moved(y: &[f64], lateral_from: &[f64]) -> bool {
+fn moved_cells<const BUILD: u8>(y: &[f64], lateral_from: &[f64]) -> u32 {
+    let moved = |k: usize, (y, l): (&f64, &f64)| u32::from((y - l).abs() > LATERAL_TOLERANCE) << k;
     if let (Ok(y), Ok(l)) = (
         <&[f64; LANES]>::try_from(y),
         <&[f64; LANES]>::try_from(lateral_from),
     ) {
-        let mut moved = false;
-        for (y, l) in y.iter().zip(l) {
-            moved |= (y - l).abs() > LATERAL_TOLERANCE;
+        #[cfg(target_arch = "x86_64")]
+        match BUILD {
+            // SAFETY: only the AVX2 build asks for it, and relax() runs
+            // that only where the CPU has AVX2.
+            AVX2 => return unsafe { sweep::moved_cells_reg::<sweep::Avx2>(y, l) },
+            // SAFETY: likewise for the AVX-512 build and AVX-512F.
+            AVX512 => return unsafe { sweep::moved_cells_reg::<sweep::Avx512>(y, l) },
+            _ => {}
         }
-        return moved;
+        let mut mask = 0;
+        for (k, cell) in y.iter().zip(l).enumerate() {
+            mask |= moved(k, cell);
+        }
+        return mask;
     }
     y.iter()
         .zip(lateral_from)
-        .any(|(y, l)| (y - l).abs() > LATERAL_TOLERANCE)
+        .enumerate()
+        .fold(0, |mask, (k, cell)| mask | moved(k, cell))
 }
 
 /// The sum of `v` in eight interleaved partial sums, which vectorises and
@@ -784,10 +838,8 @@ mod tests {
             let dense = f.lateral.clone();
             f.lateral.fill(0.0);
             f.y_lat.fill(0.0);
-            for i in 0..space.cells() {
-                let delta = f.y[i];
-                f.spread(i, delta);
-            }
+            f.changed = (0..space.cells()).collect();
+            f.spread_changed();
             for (i, (a, b)) in f.lateral.iter().zip(&dense).enumerate() {
                 assert!(
                     (a - b).abs() < 1e-9,
@@ -900,7 +952,7 @@ mod tests {
                         rng.random_range(0.0..LATERAL_TOLERANCE)
                     };
                 }
-                f.update_lateral();
+                f.update_lateral::<PORTABLE>();
                 spreads += f.changed.len();
                 let sparse = f.lateral.clone();
                 f.lateral_gaussian();

@@ -19,14 +19,14 @@
 
 use std::arch::x86_64::*;
 
-use super::{finish_sum, logistic, NeuralField, LANES, LOGISTIC_CLAMP};
+use super::{finish_sum, logistic, NeuralField, LANES, LATERAL_TOLERANCE, LOGISTIC_CLAMP};
 
 /// One vector register of doubles, with the operations the sweep needs.
 ///
 /// # Safety
 /// Every method needs the CPU feature of its implementation; they are
 /// only ever inlined into functions compiled for that feature.
-trait Reg: Copy {
+pub(super) trait Reg: Copy {
     /// Doubles per register; divides [`LANES`].
     const WIDTH: usize;
     unsafe fn splat(x: f64) -> Self;
@@ -42,13 +42,15 @@ trait Reg: Copy {
     unsafe fn neg(self) -> Self;
     /// Whether every lane is at or below `o`'s.
     unsafe fn all_le(self, o: Self) -> bool;
+    /// A bit per lane (the lowest for the first): |self - o| > `tol`.
+    unsafe fn far_from(self, o: Self, tol: f64) -> u32;
     /// 2^n from `n + ROUND` as [`logistic`] computes it: its bits minus
     /// ROUND's, plus the exponent bias, shifted into the exponent.
     unsafe fn exp2_of_rounded(shifted: Self, round: f64) -> Self;
 }
 
 #[derive(Clone, Copy)]
-struct Avx2(__m256d);
+pub(super) struct Avx2(__m256d);
 
 impl Reg for Avx2 {
     const WIDTH: usize = 4;
@@ -97,6 +99,12 @@ impl Reg for Avx2 {
         _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LE_OQ>(self.0, o.0)) == 0xf
     }
     #[inline(always)]
+    unsafe fn far_from(self, o: Self, tol: f64) -> u32 {
+        // abs clears the sign bit.
+        let d = _mm256_andnot_pd(_mm256_set1_pd(-0.0), _mm256_sub_pd(self.0, o.0));
+        _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_GT_OQ>(d, _mm256_set1_pd(tol))) as u32
+    }
+    #[inline(always)]
     unsafe fn exp2_of_rounded(shifted: Self, round: f64) -> Self {
         let n = _mm256_sub_epi64(
             _mm256_castpd_si256(shifted.0),
@@ -109,7 +117,7 @@ impl Reg for Avx2 {
 }
 
 #[derive(Clone, Copy)]
-struct Avx512(__m512d);
+pub(super) struct Avx512(__m512d);
 
 impl Reg for Avx512 {
     const WIDTH: usize = 8;
@@ -159,6 +167,11 @@ impl Reg for Avx512 {
     #[inline(always)]
     unsafe fn all_le(self, o: Self) -> bool {
         _mm512_cmp_pd_mask::<_CMP_LE_OQ>(self.0, o.0) == 0xff
+    }
+    #[inline(always)]
+    unsafe fn far_from(self, o: Self, tol: f64) -> u32 {
+        let d = _mm512_abs_pd(_mm512_sub_pd(self.0, o.0));
+        u32::from(_mm512_cmp_pd_mask::<_CMP_GT_OQ>(d, _mm512_set1_pd(tol)))
     }
     #[inline(always)]
     unsafe fn exp2_of_rounded(shifted: Self, round: f64) -> Self {
@@ -245,6 +258,25 @@ impl NeuralField {
         }
         finish_sum(lanes, &self.y[full..])
     }
+}
+
+/// [`super::moved_cells`] of a full chunk, in registers of `R`.
+///
+/// # Safety
+/// Only inlined into a function compiled for `R`'s CPU feature.
+#[inline(always)]
+pub(super) unsafe fn moved_cells_reg<R: Reg>(y: &[f64; LANES], lateral_from: &[f64; LANES]) -> u32 {
+    let mut mask = 0;
+    for j in 0..LANES / R::WIDTH {
+        let at = j * R::WIDTH;
+        // SAFETY: at + WIDTH <= LANES, the length of both.
+        let moved = unsafe {
+            R::load(y.as_ptr().add(at))
+                .far_from(R::load(lateral_from.as_ptr().add(at)), LATERAL_TOLERANCE)
+        };
+        mask |= moved << at;
+    }
+    mask
 }
 
 /// [`logistic`] of a register, operation for operation.
