@@ -16,6 +16,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 use topoq_proto::{codec, keyexpr, AgentId, Done, ErrorReply, Mode, StepReply, StepRequest};
 use zenoh::bytes::Encoding;
+use zenoh::key_expr::KeyExpr;
 use zenoh::query::QueryTarget;
 use zenoh::Session;
 
@@ -120,7 +121,7 @@ enum Answer {
 
 async fn ask(
     session: &Session,
-    key: &str,
+    key: &KeyExpr<'static>,
     body: &[u8],
     want: (u64, u64),
     timeout: Duration,
@@ -190,7 +191,10 @@ async fn agent_loop(
         .declare_token(keyexpr::agent_token(&brain.id, &id))
         .await
         .map_err(zerr)?;
-    let key = keyexpr::step(&brain.id, &id);
+    let key = session
+        .declare_keyexpr(keyexpr::step(&brain.id, &id))
+        .await
+        .map_err(zerr)?;
     let mut rng = ChaCha8Rng::seed_from_u64(o.seed.wrapping_add(index as u64));
     // Distinct episode ids per run, so a rerun never hits the cache of the
     // last run's episodes.
