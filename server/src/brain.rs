@@ -821,9 +821,10 @@ impl Registry {
 
     pub fn insert(&mut self, brain: Brain) -> Result<(), ProtoError> {
         if self.brains.len() >= self.limits.max_brains && !self.brains.contains_key(&brain.id) {
+            let max = self.limits.max_brains;
+            let brains = if max == 1 { "brain" } else { "brains" };
             return Err(ProtoError::limit(format!(
-                "at most {} brains per daemon (--max-brains)",
-                self.limits.max_brains
+                "at most {max} {brains} per daemon (--max-brains)"
             )));
         }
         self.brains.insert(brain.id.clone(), Arc::new(brain));
