@@ -574,7 +574,9 @@ impl Agent {
         })
     }
 
-    /// Undeclares the liveliness token (the daemon drops the session).
+    /// Undeclares the liveliness token (the daemon drops the session)
+    /// and the step's key expression (which dropping the agent would
+    /// also undeclare, silently).
     pub async fn close(self) -> Result<()> {
         self._token.undeclare().await.map_err(zerr)?;
         self.brain.session.undeclare(self.key).await.map_err(zerr)

@@ -307,8 +307,8 @@ impl NeuralField {
         sum(&self.y)
     }
 
-    /// Eq. (8)'s z and y for the cells from `from` on (the AVX-512 sweep
-    /// leaves the tail that fills no register to this).
+    /// Eq. (8)'s z and y for the cells from `from` on (the vector sweeps
+    /// leave the tail that fills no chunk to this).
     #[inline(always)]
     fn update_cells(&mut self, from: usize, global: f64) {
         let c = &self.cfg;
@@ -770,7 +770,8 @@ pub fn logistic(x: f64) -> f64 {
     1.0 / (1.0 + p * two_n)
 }
 
-/// The constants of [`logistic`], shared with its AVX-512 twin.
+/// The constants of [`logistic`], shared with its vector twin in
+/// `field/sweep.rs`.
 mod logistic_constants {
     /// Adding 1.5 * 2^52 rounds to an integer and leaves it in the low
     /// mantissa bits.
@@ -812,6 +813,8 @@ mod tests {
             (2, vec![5, 6, 7]),
             (50, vec![13]),
             (50, vec![1, 9]),
+            (2, vec![9, 1]),
+            (50, vec![9, 1]),
             (50, vec![3, 1, 4]),
         ];
         for (radius, shape) in cases {
