@@ -278,10 +278,7 @@ pub async fn start(o: Options) -> anyhow::Result<Daemon> {
             return Err(e);
         }
     }
-    let ctx = zenoh_io::Ctx {
-        registry: registry.clone(),
-        metrics: metrics.clone(),
-    };
+    let ctx = zenoh_io::Ctx::new(registry.clone(), metrics.clone());
     let mut tasks = zenoh_io::serve(&session, ctx).await?;
     let presence = Arc::new(Presence::default());
     // Declared before our own token, with history: the set then holds

@@ -7,6 +7,7 @@
 //! - [`brain`]: a named brain (one learner, many agent sessions) and the
 //!   [`brain::Registry`] of all brains, with their limits.
 //! - [`metrics`]: atomic counters rendered as Prometheus text.
+//! - [`log_limit`]: one log line per interval for peer-caused events.
 //! - [`persist`]: versioned brain files, atomic writes, the saver thread.
 //! - [`zenoh_io`]: queryables, subscribers and publications over zenoh.
 //! - [`http`]: the axum router (SPEC.md section 6).
@@ -22,6 +23,7 @@ pub mod dashboard;
 #[cfg(feature = "service")]
 pub mod http;
 pub mod learn;
+pub mod log_limit;
 pub mod metrics;
 pub mod persist;
 pub mod session;

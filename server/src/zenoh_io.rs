@@ -9,7 +9,7 @@
 //! brains in any case, so it can never shadow a real answer.
 
 use std::sync::Arc;
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use tokio::task::JoinHandle;
 use topoq_proto::{codec, keyexpr, ActionEvent, ErrorCode, ErrorReply, Key, ProtoError};
@@ -19,6 +19,7 @@ use zenoh::sample::{Sample, SampleKind};
 use zenoh::Session;
 
 use crate::brain::{Brain, Registry};
+use crate::log_limit::LogLimit;
 use crate::metrics::Metrics;
 
 /// What the zenoh tasks share.
@@ -26,6 +27,18 @@ use crate::metrics::Metrics;
 pub struct Ctx {
     pub registry: Arc<Registry>,
     pub metrics: Arc<Metrics>,
+    /// Refused suggestions are logged at most once a second.
+    pub refused_suggestions: Arc<LogLimit>,
+}
+
+impl Ctx {
+    pub fn new(registry: Arc<Registry>, metrics: Arc<Metrics>) -> Ctx {
+        Ctx {
+            registry,
+            metrics,
+            refused_suggestions: Arc::new(LogLimit::new(Duration::from_secs(1))),
+        }
+    }
 }
 
 fn zerr(e: zenoh::Error) -> anyhow::Error {
@@ -87,7 +100,15 @@ fn handle_suggestion(ctx: &Ctx, brain: &Brain, sample: &Sample) {
     match res {
         Ok(n) => tracing::debug!(brain = %brain.id, agents = n, "suggestion applied"),
         Err(e) => {
-            tracing::info!(brain = %brain.id, key = %sample.key_expr(), "suggestion refused: {e}")
+            if let Some(suppressed) = ctx.refused_suggestions.admit(Instant::now()) {
+                // `suppressed`: refusals since the last line, not logged.
+                tracing::info!(
+                    brain = %brain.id,
+                    key = %sample.key_expr(),
+                    suppressed,
+                    "suggestion refused: {e}"
+                )
+            }
         }
     }
 }
