@@ -84,9 +84,9 @@ pub struct NeuralField {
     pad_b: Vec<f64>,
     pad_c: Vec<f64>,
     changed: Vec<usize>,
-    /// The 2-D spread's first stage: changes spread along their rows,
-    /// zero between spreads; the span of columns touched in each row
-    /// ([`EMPTY_SPAN`] if none), and the rows touched.
+    /// The 2-D spread's first stage (empty in other dimensions): changes
+    /// spread along their rows, zero between spreads; the span of columns
+    /// touched in each row ([`EMPTY_SPAN`] if none), and the rows touched.
     stage: Vec<f64>,
     stage_span: Vec<(usize, usize)>,
     stage_rows: Vec<usize>,
@@ -145,6 +145,11 @@ impl NeuralField {
         let m = space.cells();
         let (row_offsets, row_shift, row_weight) = kernel_rows(space, &taps, &reach);
         let padded = PaddedGrid::new(space, &reach);
+        // Only a 2-D field spreads through the stage.
+        let (stage_cells, stage_rows) = match space.axes() {
+            [rows, _] => (m, rows.cells),
+            _ => (0, 0),
+        };
         NeuralField {
             cfg: cfg.clone(),
             space: space.clone(),
@@ -163,9 +168,9 @@ impl NeuralField {
             pad_c: vec![0.0; padded.total],
             padded,
             changed: Vec::with_capacity(m),
-            stage: vec![0.0; m],
-            stage_span: vec![EMPTY_SPAN; space.axes().first().map_or(0, |a| a.cells)],
-            stage_rows: Vec::new(),
+            stage: vec![0.0; stage_cells],
+            stage_span: vec![EMPTY_SPAN; stage_rows],
+            stage_rows: Vec::with_capacity(stage_rows),
             coords: vec![0; space.dims()],
             search: WinnerSearch::new(m),
         }
@@ -392,14 +397,13 @@ impl NeuralField {
     /// [`LATERAL_TOLERANCE`]), not to the bit.
     #[inline(always)]
     fn spread_changed_2d(&mut self, rows: usize, cols: usize) {
-        let r = self.taps.len() / 2;
         for n in 0..self.changed.len() {
             let i = self.changed[n];
             let delta = self.y[i] - self.y_lat[i];
             self.y_lat[i] = self.y[i];
             let (row, col) = (i / cols, i % cols);
-            let (lo, hi) = (col.saturating_sub(r), (col + r).min(cols - 1));
-            let taps = &self.taps[lo + r - col..=hi + r - col];
+            let (lo, taps) = clipped_taps(&self.taps, col, cols);
+            let hi = lo + taps.len() - 1;
             let start = row * cols + lo;
             for (s, t) in self.stage[start..start + taps.len()].iter_mut().zip(taps) {
                 *s += delta * t;
@@ -416,8 +420,8 @@ impl NeuralField {
             let row = self.stage_rows[n];
             let (lo, hi) = std::mem::replace(&mut self.stage_span[row], EMPTY_SPAN);
             let staged = row * cols + lo..=row * cols + hi;
-            for at in row.saturating_sub(r)..=(row + r).min(rows - 1) {
-                let w = self.taps[at + r - row];
+            let (first, row_taps) = clipped_taps(&self.taps, row, rows);
+            for (at, &w) in (first..).zip(row_taps) {
                 let start = at * cols + lo;
                 for (l, s) in self.lateral[start..=start + (hi - lo)]
                     .iter_mut()
@@ -438,12 +442,9 @@ impl NeuralField {
     fn spread(&mut self, i: usize, delta: f64) {
         let d = self.space.dims();
         self.space.coords(i, &mut self.coords);
-        let r = self.taps.len() / 2;
         let m_last = self.space.axes()[d - 1].cells;
         let c_last = self.coords[d - 1];
-        let lo = c_last.saturating_sub(r);
-        let hi = (c_last + r).min(m_last - 1);
-        let taps = &self.taps[lo + r - c_last..=hi + r - c_last];
+        let (lo, taps) = clipped_taps(&self.taps, c_last, m_last);
         let outer = d - 1;
         'rows: for row in 0..self.row_weight.len() {
             let offsets = &self.row_offsets[row * outer..(row + 1) * outer];
@@ -455,7 +456,7 @@ impl NeuralField {
             }
             let start = (i as isize + self.row_shift[row]) as usize - (c_last - lo);
             let w = delta * self.row_weight[row];
-            for (l, t) in self.lateral[start..=start + (hi - lo)].iter_mut().zip(taps) {
+            for (l, t) in self.lateral[start..start + taps.len()].iter_mut().zip(taps) {
                 *l += w * t;
             }
         }
@@ -647,6 +648,16 @@ pub fn argmax(v: &[f64]) -> usize {
         }
     }
     best
+}
+
+/// The kernel's taps that land inside an axis of `m` cells when centred on
+/// cell `c`, with the first cell they land on: the borders clip the
+/// kernel (the zero padding of the separable passes).
+#[inline(always)]
+fn clipped_taps(taps: &[f64], c: usize, m: usize) -> (usize, &[f64]) {
+    let r = taps.len() / 2;
+    let (lo, hi) = (c.saturating_sub(r), (c + r).min(m - 1));
+    (lo, &taps[lo + r - c..=hi + r - c])
 }
 
 /// The cells of a chunk (up to [`LANES`]) that moved further than
