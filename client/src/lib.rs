@@ -123,9 +123,19 @@ pub struct Client {
     timeout: Duration,
 }
 
+/// Checks that `endpoint` parses as a zenoh endpoint, with an error that
+/// gives the expected form (zenoh's own names its source file).
+pub fn check_endpoint(endpoint: &str) -> Result<()> {
+    endpoint
+        .parse::<zenoh::config::EndPoint>()
+        .map(drop)
+        .map_err(|_| Error::Usage(topoq_proto::bad_endpoint(endpoint)))
+}
+
 /// A peer-mode config that connects to `endpoint`, with multicast
 /// scouting off and listening only on loopback.
 pub fn config_for(endpoint: &str) -> Result<zenoh::Config> {
+    check_endpoint(endpoint)?;
     let mut c = zenoh::Config::default();
     let set = |c: &mut zenoh::Config, k: &str, v: &str| c.insert_json5(k, v).map_err(zerr);
     set(&mut c, "mode", "\"peer\"")?;

@@ -291,6 +291,22 @@ async fn without_a_daemon_the_error_names_endpoint_brain_and_wait() {
     );
 }
 
+/// A mistyped endpoint gets the form it should have, on one line, and not
+/// zenoh's message with its source file in it.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn a_mistyped_endpoint_is_named_with_the_expected_form() {
+    for ep in ["127.0.0.1:7447", "foo", "tcp"] {
+        let out = topoq(ep, &["info"]).await;
+        let err = stderr(&out);
+        assert_eq!(out.status.code(), Some(1), "{ep}: {err}");
+        assert_eq!(
+            err.trim_end(),
+            format!("error: {}", topoq_proto::bad_endpoint(ep))
+        );
+        assert_eq!(out.stdout, b"");
+    }
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn refusals_are_printed_as_one_error_line() {
     let (d, ep) = start_daemon().await;

@@ -16,10 +16,12 @@
 //! - [`snapshot`]: the Q-map [`Snapshot`] served on `maps` and HTTP `/maps`.
 //! - [`nested`]: flat row-major Q-maps to nested JSON arrays and back.
 //! - [`limits`]: the configurable [`Limits`] with SPEC.md section 8 defaults.
+//! - [`endpoint`]: the default zenoh endpoint and the bad-endpoint message.
 //! - [`codec`]: size-bounded decoding of any message into a [`ProtoError`].
 
 pub mod action;
 pub mod codec;
+pub mod endpoint;
 pub mod error;
 pub mod id;
 pub mod info;
@@ -33,6 +35,7 @@ pub mod version;
 
 pub use action::ActionEvent;
 pub use codec::{decode, decode_step_request, decode_suggestion, encode};
+pub use endpoint::{bad_endpoint, DEFAULT_ENDPOINT};
 pub use error::{ErrorBody, ErrorCode, ErrorReply, ProtoError};
 pub use id::{AgentId, BrainId, Id, IdError, MAX_ID_LEN};
 pub use info::{Axis, Info, LearnerInfo, Method};

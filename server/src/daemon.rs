@@ -104,6 +104,9 @@ pub fn zenoh_config(o: &Options) -> anyhow::Result<zenoh::Config> {
         c.insert_json5("mode", &format!("\"{}\"", m.as_str()))
             .map_err(z)?;
     }
+    for ep in o.listen.iter().chain(&o.connect) {
+        check_endpoint(ep)?;
+    }
     if !o.listen.is_empty() {
         c.insert_json5("listen/endpoints", &serde_json::to_string(&o.listen)?)
             .map_err(z)?;
@@ -115,12 +118,19 @@ pub fn zenoh_config(o: &Options) -> anyhow::Result<zenoh::Config> {
     Ok(c)
 }
 
+/// Zenoh's own parse error names its source file and line; a user who
+/// typed `--connect 127.0.0.1:7447` needs the expected form instead.
+fn check_endpoint(ep: &str) -> anyhow::Result<()> {
+    ep.parse::<zenoh::config::EndPoint>()
+        .map(drop)
+        .map_err(|_| anyhow!("{}", topoq_proto::bad_endpoint(ep)))
+}
+
 fn read_config(path: &PathBuf) -> anyhow::Result<LearnerConfig> {
     let text = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
     let cfg: LearnerConfig = serde_json::from_slice(&text)
         .with_context(|| format!("{}: not a learner configuration", path.display()))?;
-    cfg.validate()
-        .with_context(|| format!("{}: invalid", path.display()))?;
+    cfg.validate().with_context(|| path.display().to_string())?;
     Ok(cfg)
 }
 
@@ -234,8 +244,19 @@ pub struct Daemon {
     persister: Option<(Arc<Persister>, std::thread::JoinHandle<()>)>,
 }
 
-/// Starts everything; returns once all declarations are made.
+/// Starts everything; returns once all declarations are made. A start that
+/// fails removes the state directory again if it made it and it is still
+/// empty, so a mistyped flag leaves nothing behind.
 pub async fn start(o: Options) -> anyhow::Result<Daemon> {
+    let made = o.state_dir.clone().filter(|d| !d.exists());
+    let started = start_inner(o).await;
+    if let (Err(_), Some(d)) = (&started, made) {
+        let _ = std::fs::remove_dir(d); // fails, as it should, unless empty
+    }
+    started
+}
+
+async fn start_inner(o: Options) -> anyhow::Result<Daemon> {
     // An empty token (`TOPOQ_HTTP_TOKEN=` left set) would pass the guard
     // below and then refuse every request that could present it.
     if o.http_token.as_deref().is_some_and(|t| t.trim().is_empty()) {
@@ -265,9 +286,12 @@ pub async fn start(o: Options) -> anyhow::Result<Daemon> {
             bail!("HTTP on {addr} is not loopback: give --http-token (SPEC section 8)");
         }
     }
+    // Before the brains: a bad endpoint or zenoh file is caught before any
+    // state is read.
+    let zconfig = zenoh_config(&o)?;
     let registry = Arc::new(load_brains(&o)?);
     let metrics = Arc::new(Metrics::default());
-    let session = zenoh::open(zenoh_config(&o)?)
+    let session = zenoh::open(zconfig)
         .await
         .map_err(|e| anyhow!("cannot open the zenoh session: {e}"))?;
     // Only a daemon that joins a network can meet another owner at start;
@@ -584,5 +608,36 @@ mod tests {
                 "{e}"
             );
         }
+    }
+
+    /// A mistyped endpoint is named with the form it should have, and a
+    /// start that fails leaves no state directory behind.
+    #[tokio::test(flavor = "multi_thread", worker_threads = 1)]
+    async fn a_bad_endpoint_is_refused_and_leaves_no_state_dir() {
+        let dir = tempfile::tempdir().unwrap();
+        let state = dir.path().join("state");
+        for (listen, connect) in [(vec!["127.0.0.1:7447"], vec![]), (vec![], vec!["foo"])] {
+            let o = Options {
+                listen: listen.iter().map(|s| s.to_string()).collect(),
+                connect: connect.iter().map(|s| s.to_string()).collect(),
+                state_dir: Some(state.clone()),
+                ..Options::default()
+            };
+            let e = format!("{:#}", start(o).await.err().expect("refused"));
+            let bad = listen.first().or(connect.first()).unwrap();
+            assert!(e.contains(&topoq_proto::bad_endpoint(bad)), "{e}");
+            assert!(!e.contains(".rs:"), "zenoh's source location leaked: {e}");
+            assert!(!state.exists(), "a failed start left {}", state.display());
+        }
+        // A start that fails after it made the directory: the port is taken.
+        let taken = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+        let o = Options {
+            listen: vec![format!("tcp/{}", taken.local_addr().unwrap())],
+            state_dir: Some(state.clone()),
+            ..Options::default()
+        };
+        let e = start(o).await.err().expect("refused");
+        assert!(format!("{e:#}").contains("zenoh session"), "{e:#}");
+        assert!(!state.exists(), "a failed start left {}", state.display());
     }
 }

@@ -104,7 +104,10 @@ async fn learners(State(st): State<AppState>) -> Json<serde_json::Value> {
     Json(json!({ "learners": st.presence.learners() }))
 }
 
+/// Unknown parameters are refused: `?windw=5` would otherwise quietly
+/// answer with the default window.
 #[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
 struct CurveQuery {
     window: Option<usize>,
 }

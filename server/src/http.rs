@@ -367,6 +367,12 @@ mod tests {
                 "/brains/default/curve?window=0",
                 StatusCode::BAD_REQUEST,
             ),
+            (
+                "GET",
+                "/brains/default/curve?windw=5",
+                StatusCode::BAD_REQUEST,
+            ),
+            ("GET", "/brains/default/curve?%zz", StatusCode::BAD_REQUEST),
         ] {
             let (st, body) = call(app(None), method, uri, None).await;
             assert_eq!(st, status, "{method} {uri}");

@@ -79,7 +79,7 @@ async fn main() -> anyhow::Result<()> {
         .init();
     let a = Args::parse();
     let listen = if a.listen.is_empty() && a.zenoh_config.is_none() {
-        vec!["tcp/127.0.0.1:7447".to_owned()]
+        vec![topoq_proto::DEFAULT_ENDPOINT.to_owned()]
     } else {
         a.listen
     };
@@ -104,7 +104,11 @@ async fn main() -> anyhow::Result<()> {
     let d = match daemon::start(opts).await {
         Ok(d) => d,
         Err(e) => {
-            tracing::error!("{e:#}");
+            // Once on the terminal; the log gets it too when it goes
+            // elsewhere (a file, journald).
+            if !std::io::stdout().is_terminal() {
+                tracing::error!("{e:#}");
+            }
             eprintln!("topoq-server: {e:#}");
             std::process::exit(2);
         }

@@ -1,6 +1,8 @@
 //! `topoq-sim`: a thin clap dispatcher. Each subcommand is one variant of
 //! [`Command`] and one module of `topoq_sim::commands`.
 
+use std::process::ExitCode;
+
 use clap::{Parser, Subcommand};
 use topoq_sim::commands::{render, reproduce, share, teach, train};
 
@@ -37,12 +39,21 @@ enum Command {
     Render(render::RenderArgs),
 }
 
-fn main() -> anyhow::Result<()> {
-    match Cli::parse().command {
+/// Errors are printed as one line of causes, not returned from `main`:
+/// that would print `Debug`, with a stack trace when RUST_BACKTRACE is set.
+fn main() -> ExitCode {
+    let done = match Cli::parse().command {
         Command::Train(args) => train::run(args),
         Command::Reproduce(args) => reproduce::run(args),
         Command::Teach(args) => teach::run(args),
         Command::Share(args) => share::run(args),
         Command::Render(args) => render::run(args),
+    };
+    match done {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
     }
 }

@@ -77,12 +77,17 @@ fn refused_config(name: &str, json: &str) -> String {
         .arg(&cfg)
         .arg("--out")
         .arg(dir.join("out"))
+        // The error must stay one line even where traces are asked for.
+        .env("RUST_BACKTRACE", "1")
         .output()
         .unwrap();
     assert!(!out.status.success());
     assert!(!dir.join("out").join("trials.csv").exists());
     let _ = std::fs::remove_dir_all(dir);
-    String::from_utf8_lossy(&out.stderr).into_owned()
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(err.starts_with("error: "), "{err}");
+    assert_eq!(err.lines().count(), 1, "{err}");
+    err
 }
 
 #[test]

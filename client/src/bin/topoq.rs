@@ -10,7 +10,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 use topoq_client::{bench, Brain, Client, Error, Mode, Suggestion, Width};
-use topoq_proto::{AgentId, BrainId};
+use topoq_proto::{AgentId, BrainId, DEFAULT_ENDPOINT};
 
 #[derive(Parser)]
 #[command(name = "topoq", version, about = "Talk to a topoq-server over zenoh")]
@@ -272,9 +272,6 @@ async fn main() -> ExitCode {
     }
 }
 
-/// Where the CLI looks for a daemon when told nothing else.
-const DEFAULT_ENDPOINT: &str = "tcp/127.0.0.1:7447";
-
 /// The session: from the configuration file if one is given, with `-e`
 /// replacing its endpoints, else a plain peer on `-e`.
 async fn open(cli: &Cli) -> Result<Client, Failure> {
@@ -285,6 +282,7 @@ async fn open(cli: &Cli) -> Result<Client, Failure> {
     let bad = |e: &dyn std::fmt::Display| Failure::Other(format!("{}: {e}", file.display()));
     let mut config = zenoh::Config::from_file(file).map_err(|e| bad(&e))?;
     if let Some(ep) = &cli.connect {
+        topoq_client::check_endpoint(ep)?;
         let eps = serde_json::to_string(&[ep]).map_err(|e| bad(&e))?;
         config
             .insert_json5("connect/endpoints", &eps)
