@@ -7,14 +7,9 @@ use topoq_client::ErrorCode;
 use topoq_proto::BrainId;
 use topoq_server::daemon::{self, BrainSpec, Daemon, Options};
 
-/// Only there so that a broken test fails instead of hanging.
-const HANG: Duration = Duration::from_secs(60);
-
-/// A loopback endpoint on a port that was free a moment ago.
-fn free_endpoint() -> String {
-    let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
-    format!("tcp/127.0.0.1:{}", l.local_addr().unwrap().port())
-}
+#[path = "../../tests/tests/common/support.rs"]
+mod support;
+use support::{example_config, free_endpoint, HANG};
 
 /// A daemon with the default brain, listening on a free loopback port, and
 /// its endpoint.
@@ -583,18 +578,6 @@ async fn an_ok_reply_wins_over_another_daemons_unknown_brain() {
     }
     b.shutdown().await.unwrap();
     a.shutdown().await.unwrap();
-}
-
-/// `file` from server/config/ with its `"server/config/..."` paths made
-/// absolute (the examples are relative to the repository's root).
-fn example_config(file: &str, dir: &std::path::Path) -> std::path::PathBuf {
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    let text = std::fs::read_to_string(root.join("server/config").join(file)).unwrap();
-    let abs = root.join("server/config/");
-    let text = text.replace("\"server/config/", &format!("\"{}", abs.to_string_lossy()));
-    let out = dir.join(file);
-    std::fs::write(&out, text).unwrap();
-    out
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]

@@ -256,7 +256,7 @@ impl Brain {
             });
             if recent.len() > CURVE_KEPT {
                 recent.pop_front();
-                *dropped += 1;
+                *dropped = dropped.saturating_add(1);
             }
             self.dirty.store(true, Ordering::Release);
             self.episode_ended.store(true, Ordering::Release);
@@ -549,7 +549,9 @@ impl Brain {
             window: n,
             success_rate: (n > 0)
                 .then(|| last.iter().filter(|e| e.success).count() as f64 / n as f64),
-            mean_steps: (n > 0).then(|| curve.iter().sum::<u64>() as f64 / n as f64),
+            // Summed wide: the counts may come from an edited state file.
+            mean_steps: (n > 0)
+                .then(|| curve.iter().map(|&s| s as u128).sum::<u128>() as f64 / n as f64),
             learning_curve: curve,
         }
     }
@@ -562,12 +564,13 @@ impl Brain {
         let steps: Vec<u64> = st.recent.iter().map(|e| e.steps).collect();
         let success: Vec<bool> = st.recent.iter().map(|e| e.success).collect();
         let (mut mean_steps, mut success_rate) = (Vec::new(), Vec::new());
-        let (mut sum, mut wins) = (0u64, 0usize);
+        // Wide, as in `stats`: no sum of u64 counts overflows a u128.
+        let (mut sum, mut wins) = (0u128, 0usize);
         for i in 0..steps.len() {
-            sum += steps[i];
+            sum += steps[i] as u128;
             wins += usize::from(success[i]);
             if i >= window {
-                sum -= steps[i - window];
+                sum -= steps[i - window] as u128;
                 wins -= usize::from(success[i - window]);
             }
             let n = (i + 1).min(window) as f64;
@@ -577,7 +580,7 @@ impl Brain {
         Curve {
             brain: self.id.clone(),
             episodes: st.learner.counters().episodes,
-            first: st.dropped + 1,
+            first: st.dropped.saturating_add(1),
             window,
             steps,
             success,
@@ -866,6 +869,29 @@ mod tests {
         assert_eq!(b.drop_idle(Instant::now() + idle * 2, idle), 1);
         assert_eq!(b.agents(), 0);
         b.step(&AgentId::new("b").unwrap(), &req).unwrap();
+    }
+
+    /// Episode counts from an edited state file, however large, give sane
+    /// statistics rather than an overflow.
+    #[test]
+    fn huge_episode_counts_from_a_file_do_not_overflow() {
+        let b = Brain::new(
+            BrainId::default_brain(),
+            AnyLearner::new(LearnerConfig::default()).unwrap(),
+            &Limits::default(),
+        );
+        let record = ServiceRecord {
+            episodes: EpisodeLog {
+                dropped: u64::MAX,
+                steps: vec![u64::MAX; 3],
+                success: vec![true; 3],
+            },
+        };
+        b.restore(record.check().unwrap());
+        let c = b.curve(2);
+        assert_eq!(c.first, u64::MAX);
+        assert_eq!(c.mean_steps, vec![u64::MAX as f64; 3]);
+        assert_eq!(b.stats().mean_steps, Some(u64::MAX as f64));
     }
 
     /// A brain configured for shorter suggestions than the daemon allows

@@ -155,8 +155,21 @@ async fn projection(State(st): State<AppState>, Path(name): Path<String>) -> Htt
             format!("brain {name} is a random learner: it has no state map"),
         )
     })?;
-    // The eigen-decomposition runs outside the brain's lock.
-    let p = pca2(&rows);
+    let d = rows.first().map_or(0, Vec::len);
+    if d > MAX_PROJECTION_DIM {
+        return Err(HttpError(
+            StatusCode::CONFLICT,
+            format!(
+                "brain {name} has {d} sensors: the projection is drawn for at most \
+                 {MAX_PROJECTION_DIM} (its cost grows as the cube)"
+            ),
+        ));
+    }
+    // The eigen-decomposition runs outside the brain's lock, and off the
+    // threads that serve zenoh and the other requests.
+    let p = tokio::task::spawn_blocking(move || pca2(&rows))
+        .await
+        .map_err(|e| HttpError(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()))?;
     Ok(Json(json!({
         "brain": b.id,
         "method": "pca",
@@ -169,6 +182,11 @@ async fn projection(State(st): State<AppState>, Path(name): Path<String>) -> Htt
     }))
     .into_response())
 }
+
+/// The most sensors the projection accepts: the covariance is d x d and
+/// its eigen-decomposition O(d^3), tens of milliseconds at 256 where 4096
+/// would hold a thread for minutes (and an unbounded d, the memory).
+pub const MAX_PROJECTION_DIM: usize = 256;
 
 /// The first two principal axes of a point set and the points on them.
 #[derive(Debug, Clone, PartialEq, Serialize)]

@@ -262,23 +262,9 @@ mod tests {
     use crate::learn::config::LearnerConfig;
     use crate::learn::learner::AnyLearner;
 
+    /// The default brain, with `token` for the mutating endpoints.
     fn app(token: Option<&str>) -> Router {
-        let limits = topoq_proto::Limits::default();
-        let mut reg = Registry::new(limits);
-        let l = AnyLearner::new(LearnerConfig::default()).unwrap();
-        reg.insert(Brain::new(
-            topoq_proto::BrainId::default_brain(),
-            l,
-            &limits,
-        ))
-        .unwrap();
-        router(AppState {
-            registry: Arc::new(reg),
-            metrics: Arc::default(),
-            token: token.map(str::to_owned),
-            persister: None,
-            presence: Arc::default(),
-        })
+        serving_with("default", LearnerConfig::default(), token)
     }
 
     async fn call(
@@ -382,11 +368,29 @@ mod tests {
         }
     }
 
+    /// The router over one brain `name` built from `cfg`.
+    fn serving(name: &str, cfg: LearnerConfig) -> Router {
+        serving_with(name, cfg, None)
+    }
+
+    fn serving_with(name: &str, cfg: LearnerConfig, token: Option<&str>) -> Router {
+        let limits = topoq_proto::Limits::default();
+        let mut reg = Registry::new(limits);
+        let id = topoq_proto::BrainId::new(name).unwrap();
+        reg.insert(Brain::new(id, AnyLearner::new(cfg).unwrap(), &limits))
+            .unwrap();
+        router(AppState {
+            registry: Arc::new(reg),
+            metrics: Arc::default(),
+            token: token.map(str::to_owned),
+            persister: None,
+            presence: Arc::default(),
+        })
+    }
+
     /// A neuron of a 3-D brain exists; only its heatmap cannot be drawn.
     #[tokio::test]
     async fn a_heatmap_of_a_3d_field_is_a_bad_request_not_a_missing_neuron() {
-        let limits = topoq_proto::Limits::default();
-        let mut reg = Registry::new(limits);
         let mut cfg = LearnerConfig::default();
         cfg.axes.push(crate::learn::config::AxisConfig {
             name: "z".into(),
@@ -397,16 +401,7 @@ mod tests {
         });
         cfg.field = crate::learn::config::FieldConfig::for_dims(3);
         cfg.state_map.neurons = 4;
-        let id = topoq_proto::BrainId::new("ax3").unwrap();
-        reg.insert(Brain::new(id, AnyLearner::new(cfg).unwrap(), &limits))
-            .unwrap();
-        let app = router(AppState {
-            registry: Arc::new(reg),
-            metrics: Arc::default(),
-            token: None,
-            persister: None,
-            presence: Arc::default(),
-        });
+        let app = serving("ax3", cfg);
         let (st, body) = call(app.clone(), "GET", "/brains/ax3/maps/0.png", None).await;
         assert_eq!(st, StatusCode::BAD_REQUEST);
         assert!(String::from_utf8_lossy(&body).contains("3 axes"));
@@ -414,6 +409,42 @@ mod tests {
             call(app, "GET", "/brains/ax3/maps/0", None).await.0,
             StatusCode::OK
         );
+    }
+
+    /// The projection's eigen-decomposition grows as the cube of the
+    /// sensor count: a brain with too many sensors is told so, not served
+    /// by a request that holds a thread for minutes.
+    #[tokio::test]
+    async fn a_projection_of_too_many_sensors_is_refused() {
+        let cfg = |sensor_dim| {
+            let mut c = LearnerConfig {
+                sensor_dim,
+                ..LearnerConfig::default()
+            };
+            c.state_map.scale.clear();
+            c.state_map.neurons = 4;
+            c
+        };
+        let max = crate::dashboard::MAX_PROJECTION_DIM;
+        let (st, body) = call(
+            serving("wide", cfg(max + 1)),
+            "GET",
+            "/brains/wide/projection",
+            None,
+        )
+        .await;
+        assert_eq!(st, StatusCode::CONFLICT);
+        assert!(String::from_utf8_lossy(&body).contains(&format!("at most {max}")));
+        let (st, body) = call(
+            serving("fit", cfg(max)),
+            "GET",
+            "/brains/fit/projection",
+            None,
+        )
+        .await;
+        assert_eq!(st, StatusCode::OK, "{}", String::from_utf8_lossy(&body));
+        let v: serde_json::Value = serde_json::from_slice(&body).unwrap();
+        assert_eq!(v["axes"][0].as_array().unwrap().len(), max);
     }
 
     #[tokio::test]

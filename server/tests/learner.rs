@@ -638,6 +638,17 @@ fn corrupt_or_foreign_documents_are_refused() {
             "not finite",
             Box::new(|v| v["learner"]["nfq"]["state_map"]["prototypes"][0] = 1e300.into()),
         ),
+        (
+            // Finite, but eq. (7)'s difference with it overflows.
+            "huge Q-value",
+            "beyond 1e30",
+            Box::new(|v| v["learner"]["nfq"]["model"]["maps"]["q"][0] = 1.7e308.into()),
+        ),
+        (
+            "method",
+            builds,
+            Box::new(|v| v["learner"]["nfq"]["config"]["method"] = "random".into()),
+        ),
     ];
     let base: serde_json::Value = serde_json::from_slice(&doc).unwrap();
     assert!(

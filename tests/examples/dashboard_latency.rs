@@ -65,10 +65,9 @@ fn args() -> Args {
     a
 }
 
-fn free_port() -> u16 {
-    let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
-    l.local_addr().unwrap().port()
-}
+#[path = "../tests/common/support.rs"]
+mod support;
+use support::free_port;
 
 fn sensors(i: usize) -> Vec<f64> {
     (0..8)

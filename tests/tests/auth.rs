@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{free_port, t};
+use common::{example_config, free_port, t};
 use topoq_client::Client;
 use topoq_server::daemon::{self, Options};
 
@@ -64,19 +64,6 @@ async fn usrpwd_refuses_a_wrong_password_and_serves_the_right_one() {
     assert_eq!(info.brain, "default");
     t(c.close()).await.unwrap();
     t(d.shutdown()).await.unwrap();
-}
-
-/// `file` from server/config/ with every `"server/config/..."` path made
-/// absolute, written to `dir`: the examples are relative to a daemon
-/// started from the repository's root, the tests run elsewhere.
-fn example_config(file: &str, dir: &std::path::Path) -> std::path::PathBuf {
-    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
-    let text = std::fs::read_to_string(root.join("server/config").join(file)).unwrap();
-    let abs = root.join("server/config/");
-    let text = text.replace("\"server/config/", &format!("\"{}", abs.to_string_lossy()));
-    let out = dir.join(file);
-    std::fs::write(&out, text).unwrap();
-    out
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]

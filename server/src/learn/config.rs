@@ -720,6 +720,19 @@ pub const MAX_SUGGESTIONS: usize = 1024;
 /// memory (neurons x cells) stop being a learner and start being an outage.
 pub const MAX_FIELD_CELLS: usize = 1 << 20;
 
+/// The most entries a state map (neurons x sensor_dim) or a set of Q-maps
+/// (neurons x cells) may have: 32 MiB each. A snapshot serves every
+/// Q-value as JSON to anyone who asks for `/maps`, about 20 bytes each, and
+/// building it takes several times that; 2^22 keeps one request near a
+/// few hundred MB at worst. The defaults use 2^10 and 2^16.
+pub const MAX_MAP_VALUES: usize = 1 << 22;
+
+/// The most values a field's padded buffers and kernel rows may take
+/// ([`super::field::footprint`]): 128 MiB. A million cells in up to five
+/// axes fit at the default kernel radius; twenty axes of two cells (also a
+/// million cells) would need billions.
+pub const MAX_FIELD_FOOTPRINT: usize = 1 << 24;
+
 impl LearnerConfig {
     /// Number of cells of the action field.
     pub fn field_cells(&self) -> usize {
@@ -759,15 +772,32 @@ impl LearnerConfig {
                 format!("the field has {cells} cells, more than the limit {MAX_FIELD_CELLS}"),
             ));
         }
+        let shape: Vec<usize> = self.axes.iter().map(|a| a.cells).collect();
+        let padded = super::field::footprint(self.field.kernel_radius, &shape);
+        // Only nf-Q builds a field.
+        if self.method == Method::Nfq && padded > MAX_FIELD_FOOTPRINT {
+            return Err(ConfigError::new(
+                "axes",
+                format!(
+                    "the field's kernel and padding need {padded} values, more than the limit \
+                     {MAX_FIELD_FOOTPRINT}: use fewer axes or cells, or a smaller \
+                     field.kernel_radius"
+                ),
+            ));
+        }
 
         let sm = &self.state_map;
         if sm.neurons == 0 {
             return Err(ConfigError::new("state_map.neurons", "must be at least 1"));
         }
-        if sm.neurons.saturating_mul(self.sensor_dim) > 1 << 26 {
+        if sm.neurons.saturating_mul(self.sensor_dim) > MAX_MAP_VALUES {
             return Err(ConfigError::new(
                 "sensor_dim",
-                "neurons x sensor_dim exceeds 2^26 reference vector entries",
+                format!(
+                    "neurons x sensor_dim is {}, more than {MAX_MAP_VALUES} (2^22) reference \
+                     vector entries",
+                    sm.neurons.saturating_mul(self.sensor_dim)
+                ),
             ));
         }
         within(
@@ -834,15 +864,16 @@ impl LearnerConfig {
             }
         }
         validate_growing(sm)?;
-        if self.method != Method::Random
-            && sm
-                .neurons
-                .saturating_mul(cells.max(self.discrete_actions()))
-                > 1 << 26
-        {
+        let q_values = sm
+            .neurons
+            .saturating_mul(cells.max(self.discrete_actions()));
+        if self.method != Method::Random && q_values > MAX_MAP_VALUES {
             return Err(ConfigError::new(
                 "state_map.neurons",
-                "neurons x field cells exceeds 2^26 Q-values",
+                format!(
+                    "neurons x field cells is {q_values}, more than {MAX_MAP_VALUES} (2^22) \
+                     Q-values"
+                ),
             ));
         }
 
@@ -959,6 +990,54 @@ mod tests {
         // Colour fits weigh more than black ones, the energy least.
         let s = &c.state_map.scale;
         assert!(s[3..7].iter().all(|w| *w > s[0]) && s[7] < s[0]);
+    }
+
+    /// The limits on sizes: each names its field, and what only nf-Q
+    /// builds (the field's padding) does not refuse the other methods.
+    #[test]
+    fn sizes_beyond_the_limits_are_refused_by_name() {
+        let small = |axes: usize, cells: usize, method: Method| LearnerConfig {
+            method,
+            axes: (0..axes)
+                .map(|i| AxisConfig {
+                    name: format!("a{i}"),
+                    unit: "u".into(),
+                    min: 0.0,
+                    max: 1.0,
+                    cells,
+                })
+                .collect(),
+            sensor_dim: 2,
+            state_map: StateMapConfig {
+                neurons: 2,
+                scale: vec![],
+                ..StateMapConfig::default()
+            },
+            discrete: DiscreteConfig {
+                actions_per_axis: 2,
+                ..DiscreteConfig::default()
+            },
+            // What a configuration file without a field section gets.
+            field: FieldConfig::for_dims(axes),
+            ..LearnerConfig::default()
+        };
+        // A million cells in twenty axes: fine for random actions, but
+        // nf-Q's kernel rows and padding would take billions of values.
+        small(20, 2, Method::Random).validate().unwrap();
+        let e = small(20, 2, Method::Nfq).validate().unwrap_err();
+        assert_eq!(e.field, "axes");
+        assert!(e.to_string().contains("kernel and padding"), "{e}");
+        // A million cells in five axes fit.
+        let mut c = small(5, 16, Method::Nfq);
+        c.validate().unwrap();
+        c.state_map.neurons = 5;
+        let e = c.validate().unwrap_err();
+        assert_eq!(e.field, "state_map.neurons");
+        assert!(e.to_string().contains("Q-values"), "{e}");
+        let mut c = small(1, 3, Method::Nfq);
+        c.sensor_dim = MAX_MAP_VALUES;
+        let e = c.validate().unwrap_err();
+        assert_eq!(e.field, "sensor_dim");
     }
 
     #[test]

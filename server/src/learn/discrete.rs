@@ -45,11 +45,14 @@ pub fn choose(
         DiscreteExploration::Boltzmann { scale } => {
             let tau = temperature * scale;
             let top = values[greedy];
-            let total: f64 = values.iter().map(|v| ((v - top) / tau).exp()).sum();
+            // The best weighs 1 even when tau underflows to 0, where
+            // (top - top) / tau would be NaN and poison the draw.
+            let weight = |v: f64| if v == top { 1.0 } else { ((v - top) / tau).exp() };
+            let total: f64 = values.iter().map(|&v| weight(v)).sum();
             let mut draw = rng.random::<f64>() * total;
             let mut pick = values.len() - 1;
-            for (i, v) in values.iter().enumerate() {
-                draw -= ((v - top) / tau).exp();
+            for (i, &v) in values.iter().enumerate() {
+                draw -= weight(v);
                 if draw <= 0.0 {
                     pick = i;
                     break;
@@ -87,6 +90,17 @@ mod tests {
             assert_eq!(choose(e, &v, 0.0, &mut rng), (1, false));
             let explored = (0..500).filter(|_| choose(e, &v, 1.0, &mut rng).1).count();
             assert!(explored > 50, "{e:?} explored {explored}");
+        }
+    }
+
+    /// A temperature so small that T x scale underflows to 0 is greedy,
+    /// not a NaN draw that falls through to the last action.
+    #[test]
+    fn boltzmann_with_an_underflowing_temperature_is_greedy() {
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let e = DiscreteExploration::Boltzmann { scale: 1e-300 };
+        for _ in 0..20 {
+            assert_eq!(choose(e, &[0.1, 0.9, 0.2], 1e-300, &mut rng), (1, false));
         }
     }
 }

@@ -131,10 +131,7 @@ impl NeuralField {
         // so taps beyond that reach nothing: the kernel is cut to what the
         // field can use (the same sums; a configured radius far beyond the
         // field costs no memory).
-        let reach: Vec<usize> = space
-            .shape()
-            .map(|m| cfg.kernel_radius.min(m - 1))
-            .collect();
+        let reach = reaches(cfg.kernel_radius, space.shape());
         let r = reach.iter().copied().max().unwrap_or(0) as i64;
         let taps: Vec<f64> = (-r..=r)
             .map(|d| {
@@ -559,20 +556,8 @@ impl PaddedGrid {
     /// padding that axis gets.
     fn new(space: &ActionSpace, reach: &[usize]) -> Self {
         let d = space.dims();
-        let mut strides = vec![1usize; d];
-        for i in (0..d - 1).rev() {
-            strides[i] = strides[i + 1] * (space.axes()[i + 1].cells + reach[i + 1]);
-        }
-        // Zeros before (and after) the box for the farthest read of any
-        // pass: the outermost axis's, unless that axis is too short to
-        // reach as far as an inner one.
-        let start = reach
-            .iter()
-            .zip(&strides)
-            .map(|(q, s)| q * s)
-            .max()
-            .unwrap_or(0);
-        let len = space.axes()[0].cells * strides[0];
+        let shape: Vec<usize> = space.shape().collect();
+        let (strides, start, len) = padded_layout(&shape, reach);
         // The blocks run over the cells of axes 0..d-2; the last of those
         // axes is spanned by each block, so only the axes before it index
         // the blocks.
@@ -714,6 +699,54 @@ fn sum(v: &[f64]) -> f64 {
 fn finish_sum(partial: [f64; LANES], tail: &[f64]) -> f64 {
     let tail: f64 = tail.iter().sum();
     partial.iter().sum::<f64>() + tail
+}
+
+/// How far the kernel reaches along each axis: along an axis of m cells no
+/// two cells are more than m - 1 apart, so taps beyond that reach nothing.
+fn reaches(kernel_radius: usize, shape: impl Iterator<Item = usize>) -> Vec<usize> {
+    shape.map(|m| kernel_radius.min(m - 1)).collect()
+}
+
+/// The padded box of [`PaddedGrid`]: its strides (the last axis
+/// contiguous), the zeros before it for the farthest read of any pass (the
+/// outermost axis's, unless that axis is too short to reach as far as an
+/// inner one), and its length. Saturating, so that [`footprint`] can size
+/// any configuration before it is built.
+fn padded_layout(cells: &[usize], reach: &[usize]) -> (Vec<usize>, usize, usize) {
+    let d = cells.len();
+    let mut strides = vec![1usize; d];
+    for i in (0..d.saturating_sub(1)).rev() {
+        strides[i] = strides[i + 1].saturating_mul(cells[i + 1].saturating_add(reach[i + 1]));
+    }
+    let start = reach
+        .iter()
+        .zip(&strides)
+        .map(|(q, s)| q.saturating_mul(*s))
+        .max()
+        .unwrap_or(0);
+    let len = cells.first().map_or(0, |c| c.saturating_mul(strides[0]));
+    (strides, start, len)
+}
+
+/// How many values a field of `shape` holds beyond its cells: the three
+/// padded buffers and the kernel's rows (each with its offsets, shift and
+/// weight). Both grow with the number of axes, as (cells + reach)^d and
+/// (2 reach + 1)^(d-1), so a field of many short axes can need far more
+/// than its cell count; configuration checks bound this (saturating).
+pub fn footprint(kernel_radius: usize, shape: &[usize]) -> usize {
+    if shape.contains(&0) {
+        return 0;
+    }
+    let reach = reaches(kernel_radius, shape.iter().copied());
+    let (_, start, len) = padded_layout(shape, &reach);
+    let total = start.saturating_mul(2).saturating_add(len);
+    let outer = shape.len().saturating_sub(1);
+    let rows = reach[..outer].iter().fold(1usize, |n, q| {
+        n.saturating_mul(q.saturating_mul(2).saturating_add(1))
+    });
+    total
+        .saturating_mul(3)
+        .saturating_add(rows.saturating_mul(outer.saturating_add(2)))
 }
 
 /// The rows of the d-dimensional unit kernel along the last axis: every
@@ -906,6 +939,33 @@ mod tests {
             let out = f.relax(&u);
             assert!(out.coords.iter().all(|c| c.is_finite()), "{shape:?}");
         }
+    }
+
+    /// What validation bounds is what the field allocates.
+    #[test]
+    fn the_footprint_is_what_a_field_allocates() {
+        for (radius, shape) in [
+            (4, vec![21, 21]),
+            (4, vec![1, 500]),
+            (5, vec![15, 15, 15]),
+            (4, vec![7]),
+            (2, vec![3, 4, 5, 6]),
+            (1 << 40, vec![9, 2, 2]),
+        ] {
+            let cfg = FieldConfig {
+                kernel_radius: radius,
+                ..FieldConfig::default()
+            };
+            let f = NeuralField::new(&cfg, &space_of(&shape));
+            let outer = shape.len() - 1;
+            assert_eq!(f.row_offsets.len(), f.row_weight.len() * outer);
+            let held =
+                f.pad_y.len() + f.pad_b.len() + f.pad_c.len() + f.row_weight.len() * (outer + 2);
+            assert_eq!(footprint(radius, &shape), held, "{radius} {shape:?}");
+        }
+        // Twenty axes of two cells: a million cells, billions of values.
+        assert!(footprint(4, &[2; 20]) > 1 << 30);
+        assert_eq!(footprint(4, &[2; 200]), usize::MAX);
     }
 
     fn space_of(shape: &[usize]) -> ActionSpace {

@@ -584,14 +584,17 @@ impl AnyLearner {
     }
 
     /// Whether the parts a document stores beside its configuration (the
-    /// state map's size, weights and schedule, the action space, the
-    /// discrete exploration) are the ones that configuration builds.
+    /// learner itself, the state map's size, weights and schedule, the
+    /// action space, the discrete exploration) are the ones that
+    /// configuration builds. An edited `method` would otherwise serve one
+    /// learner and report, validate and reset as another.
     pub fn fits_config(&self) -> bool {
-        match self {
-            AnyLearner::Nfq(l) => l.fits_config(),
-            AnyLearner::Discrete(l) => l.fits_config(),
-            AnyLearner::Random(l) => l.space == ActionSpace::new(&l.config.axes),
-        }
+        let (method, fits) = match self {
+            AnyLearner::Nfq(l) => (Method::Nfq, l.fits_config()),
+            AnyLearner::Discrete(l) => (Method::Discrete, l.fits_config()),
+            AnyLearner::Random(l) => (Method::Random, l.space == ActionSpace::new(&l.config.axes)),
+        };
+        fits && method == self.config().method
     }
 
     fn inner(&self) -> &dyn Learner {

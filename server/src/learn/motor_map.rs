@@ -94,11 +94,18 @@ impl MotorMap {
     }
 
     /// True when the maps have their stated size and every Q-value is
-    /// finite: the guard for a document loaded from outside.
+    /// within [`MAX_Q`]: the guard for a document loaded from outside.
     pub fn is_consistent(&self) -> bool {
-        self.q.len() == self.neurons * self.cells && self.q.iter().all(|v| v.is_finite())
+        self.q.len() == self.neurons * self.cells && self.q.iter().all(|v| v.abs() <= MAX_Q)
     }
 }
+
+/// The largest |Q| a loaded document may hold. Learning cannot get near it
+/// (each update moves a value by less than the reward bound, 1e9, plus its
+/// own distance to the target), but an edited file's 1e308 would overflow
+/// in eq. (7)'s difference and the growing map's midpoints, into inf and
+/// then NaN.
+pub const MAX_Q: f64 = 1e30;
 
 #[cfg(test)]
 mod tests {

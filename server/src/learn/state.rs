@@ -120,9 +120,11 @@ pub fn from_document_with<S: DeserializeOwned>(
             || q.cells() != learner.action_space().cells()
             || !q.is_consistent()
         {
-            return Err(StateError::Invalid(
-                "the Q-maps do not match the configuration or are not finite".into(),
-            ));
+            return Err(StateError::Invalid(format!(
+                "the Q-maps do not match the configuration, or hold a value that is not \
+                 finite or is beyond {:e}",
+                super::motor_map::MAX_Q
+            )));
         }
     }
     Ok((learner, service))

@@ -1,7 +1,6 @@
 //! Shared helpers: a daemon on a free loopback port, a client, raw queries.
 #![allow(dead_code)]
 
-use std::future::IntoFuture;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -12,19 +11,9 @@ use topoq_proto::{ErrorReply, Limits};
 use topoq_server::daemon::{self, BrainSpec, Daemon, Options};
 use topoq_server::learn::config::LearnerConfig;
 
-/// Generous: only there so a broken test fails instead of hanging.
-pub const HANG: Duration = Duration::from_secs(60);
-
-pub async fn t<F: IntoFuture>(f: F) -> F::Output {
-    tokio::time::timeout(HANG, f.into_future())
-        .await
-        .expect("timed out")
-}
-
-pub fn free_port() -> u16 {
-    let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
-    l.local_addr().unwrap().port()
-}
+mod support;
+#[allow(unused_imports)] // each test binary uses its own subset
+pub use support::{example_config, free_port, t, HANG};
 
 #[derive(Default)]
 pub struct Setup {
