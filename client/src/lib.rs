@@ -110,8 +110,9 @@ pub fn wait_text(timeout: Duration, attempts: u32) -> String {
     }
 }
 
+/// Without zenoh's source paths, which tell a user nothing.
 fn zerr(e: impl std::fmt::Display) -> Error {
-    Error::Zenoh(e.to_string())
+    Error::Zenoh(topoq_proto::plain_zenoh_error(&e.to_string()))
 }
 
 pub type Result<T, E = Error> = std::result::Result<T, E>;

@@ -16,18 +16,19 @@
 //! - [`snapshot`]: the Q-map [`Snapshot`] served on `maps` and HTTP `/maps`.
 //! - [`nested`]: flat row-major Q-maps to nested JSON arrays and back.
 //! - [`limits`]: the configurable [`Limits`] with SPEC.md section 8 defaults.
-//! - [`endpoint`]: the default zenoh endpoint and the bad-endpoint message.
+//! - [`network`]: the default zenoh endpoint, the bad-endpoint message, and
+//!   zenoh's errors without their source locations.
 //! - [`codec`]: size-bounded decoding of any message into a [`ProtoError`].
 
 pub mod action;
 pub mod codec;
-pub mod endpoint;
 pub mod error;
 pub mod id;
 pub mod info;
 pub mod keyexpr;
 pub mod limits;
 pub mod nested;
+pub mod network;
 pub mod snapshot;
 pub mod step;
 pub mod suggestion;
@@ -35,13 +36,13 @@ pub mod version;
 
 pub use action::ActionEvent;
 pub use codec::{decode, decode_step_request, decode_suggestion, encode};
-pub use endpoint::{bad_endpoint, DEFAULT_ENDPOINT};
 pub use error::{ErrorBody, ErrorCode, ErrorReply, ProtoError};
 pub use id::{AgentId, BrainId, Id, IdError, MAX_ID_LEN};
 pub use info::{Axis, Info, LearnerInfo, Method};
 pub use keyexpr::{Key, KeyError, SuggestTarget};
 pub use limits::Limits;
 pub use nested::{flatten, nest, NestError};
+pub use network::{bad_endpoint, plain_zenoh_error, DEFAULT_ENDPOINT};
 pub use snapshot::{NeuronSnapshot, Snapshot};
 pub use step::{Done, Mode, StepReply, StepRequest};
 pub use suggestion::{Suggestion, Width};

@@ -85,10 +85,10 @@ impl ZenohMode {
 /// Builds the zenoh configuration: the file if given (plus explicit
 /// `--listen`/`--connect`), else a peer with multicast scouting as asked.
 pub fn zenoh_config(o: &Options) -> anyhow::Result<zenoh::Config> {
-    let z = |e: zenoh::Error| anyhow!("zenoh configuration: {e}");
+    let z = |e: zenoh::Error| anyhow!("zenoh configuration: {}", zen(e));
     let mut c = match &o.zenoh_config {
         Some(p) => zenoh::Config::from_file(p)
-            .map_err(|e| anyhow!("zenoh configuration {}: {e}", p.display()))?,
+            .map_err(|e| anyhow!("zenoh configuration {}: {}", p.display(), zen(e)))?,
         None => {
             let mut c = zenoh::Config::default();
             c.insert_json5("mode", "\"peer\"").map_err(z)?;
@@ -116,6 +116,11 @@ pub fn zenoh_config(o: &Options) -> anyhow::Result<zenoh::Config> {
             .map_err(z)?;
     }
     Ok(c)
+}
+
+/// A zenoh error as a user should read it: without zenoh's source paths.
+fn zen(e: impl std::fmt::Display) -> String {
+    topoq_proto::plain_zenoh_error(&e.to_string())
 }
 
 /// Zenoh's own parse error names its source file and line; a user who
@@ -205,7 +210,7 @@ async fn refuse_claimed_brains(session: &Session, registry: &Registry) -> anyhow
             .target(zenoh::query::QueryTarget::All)
             .timeout(CLAIM_PROBE_TIMEOUT)
             .await
-            .map_err(|e| anyhow!("zenoh: {e}"))?;
+            .map_err(|e| anyhow!("zenoh: {}", zen(e)))?;
         // Drained to the end before refusing: closing the session with
         // the query still open at a router trips zenoh's router.
         let mut claimed = None;
@@ -242,6 +247,8 @@ pub struct Daemon {
     tasks: Vec<JoinHandle<()>>,
     http: Option<(oneshot::Sender<()>, JoinHandle<()>)>,
     persister: Option<(Arc<Persister>, std::thread::JoinHandle<()>)>,
+    /// Held until the daemon is dropped, after its final checkpoint.
+    _state_lock: Option<std::fs::File>,
 }
 
 /// Starts everything; returns once all declarations are made. A start that
@@ -251,6 +258,7 @@ pub async fn start(o: Options) -> anyhow::Result<Daemon> {
     let made = o.state_dir.clone().filter(|d| !d.exists());
     let started = start_inner(o).await;
     if let (Err(_), Some(d)) = (&started, made) {
+        let _ = std::fs::remove_file(d.join(persist::LOCK_FILE));
         let _ = std::fs::remove_dir(d); // fails, as it should, unless empty
     }
     started
@@ -289,11 +297,12 @@ async fn start_inner(o: Options) -> anyhow::Result<Daemon> {
     // Before the brains: a bad endpoint or zenoh file is caught before any
     // state is read.
     let zconfig = zenoh_config(&o)?;
+    let state_lock = o.state_dir.as_deref().map(persist::lock_dir).transpose()?;
     let registry = Arc::new(load_brains(&o)?);
     let metrics = Arc::new(Metrics::default());
     let session = zenoh::open(zconfig)
         .await
-        .map_err(|e| anyhow!("cannot open the zenoh session: {e}"))?;
+        .map_err(|e| anyhow!("cannot open the zenoh session: {}", zen(e)))?;
     // Only a daemon that joins a network can meet another owner at start;
     // one that only listens is met by those that connect to it later.
     if !o.connect.is_empty() || o.zenoh_config.is_some() || o.multicast {
@@ -312,7 +321,7 @@ async fn start_inner(o: Options) -> anyhow::Result<Daemon> {
         .declare_subscriber(keyexpr::learners_wildcard())
         .history(true)
         .await
-        .map_err(|e| anyhow!("zenoh: {e}"))?;
+        .map_err(|e| anyhow!("zenoh: {}", zen(e)))?;
     let p = presence.clone();
     tasks.push(tokio::spawn(async move {
         while let Ok(s) = learners.recv_async().await {
@@ -335,7 +344,7 @@ async fn start_inner(o: Options) -> anyhow::Result<Daemon> {
         .liveliness()
         .declare_token(keyexpr::learner_token(&lid))
         .await
-        .map_err(|e| anyhow!("zenoh: {e}"))?;
+        .map_err(|e| anyhow!("zenoh: {}", zen(e)))?;
     tasks.push(tokio::spawn(async move {
         // Holds the learner token for the daemon's lifetime; aborted at shutdown.
         let _token = token;
@@ -354,7 +363,7 @@ async fn start_inner(o: Options) -> anyhow::Result<Daemon> {
     let q = session
         .declare_queryable(keyexpr::learner_token(&lid))
         .await
-        .map_err(|e| anyhow!("zenoh: {e}"))?;
+        .map_err(|e| anyhow!("zenoh: {}", zen(e)))?;
     tasks.push(tokio::spawn(async move {
         while let Ok(query) = q.recv_async().await {
             let reply = query
@@ -423,6 +432,7 @@ async fn start_inner(o: Options) -> anyhow::Result<Daemon> {
         tasks,
         http,
         persister,
+        _state_lock: state_lock,
     })
 }
 
@@ -637,7 +647,35 @@ mod tests {
             ..Options::default()
         };
         let e = start(o).await.err().expect("refused");
-        assert!(format!("{e:#}").contains("zenoh session"), "{e:#}");
+        let e = format!("{e:#}");
+        assert!(e.contains("zenoh session"), "{e}");
+        assert!(!e.contains(".rs:"), "zenoh's source location leaked: {e}");
         assert!(!state.exists(), "a failed start left {}", state.display());
+    }
+
+    /// Two daemons on one state directory would overwrite each other's
+    /// checkpoints: the second is refused until the first has shut down.
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn a_state_directory_serves_one_daemon_at_a_time() {
+        let dir = tempfile::tempdir().unwrap();
+        let on = |port: u16| Options {
+            listen: vec![format!("tcp/127.0.0.1:{port}")],
+            state_dir: Some(dir.path().to_owned()),
+            ..Options::default()
+        };
+        let free = || {
+            let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+            l.local_addr().unwrap().port()
+        };
+        let first = start(on(free())).await.unwrap();
+        let e = start(on(free())).await.err().expect("refused");
+        assert!(
+            format!("{e:#}").contains("is in use by another topoq-server"),
+            "{e:#}"
+        );
+        first.shutdown().await.unwrap();
+        // The first one's checkpoint is there, and the directory is free.
+        assert!(persist::path_of(dir.path(), &BrainId::default_brain()).exists());
+        start(on(free())).await.unwrap().shutdown().await.unwrap();
     }
 }

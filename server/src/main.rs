@@ -31,7 +31,8 @@ struct Args {
     /// Turn zenoh multicast scouting on (off by default).
     #[arg(long)]
     multicast_scouting: bool,
-    /// HTTP bind address.
+    /// HTTP bind address: an IP and a port (a host name such as localhost
+    /// is not resolved).
     #[arg(long, default_value = "127.0.0.1:8080")]
     http: SocketAddr,
     /// Disable HTTP.
@@ -45,7 +46,7 @@ struct Args {
     #[arg(long = "brain")]
     brains: Vec<BrainSpec>,
     /// Bearer token for POST checkpoint/reset; those are off without it.
-    #[arg(long, env = "TOPOQ_HTTP_TOKEN")]
+    #[arg(long, env = "TOPOQ_HTTP_TOKEN", hide_env_values = true)]
     http_token: Option<String>,
     /// Most agents per brain.
     #[arg(long, default_value_t = topoq_proto::limits::DEFAULT_MAX_AGENTS_PER_BRAIN)]

@@ -48,6 +48,35 @@ pub fn save(dir: &Path, brain: &BrainId, bytes: &[u8]) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The file whose lock marks a state directory as owned.
+pub const LOCK_FILE: &str = ".lock";
+
+/// Takes the state directory (created if missing) for this process: two
+/// daemons on one directory would each serve its brains and overwrite each
+/// other's checkpoints. The lock is the OS's (flock), so it goes with the
+/// process, even on kill -9; the file stays and means nothing by itself.
+pub fn lock_dir(dir: &Path) -> anyhow::Result<File> {
+    fs::create_dir_all(dir).with_context(|| format!("creating state dir {}", dir.display()))?;
+    let path = dir.join(LOCK_FILE);
+    let f = File::options()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(&path)
+        .with_context(|| format!("opening {}", path.display()))?;
+    match f.try_lock() {
+        Ok(()) => Ok(f),
+        Err(fs::TryLockError::WouldBlock) => Err(anyhow!(
+            "state directory {} is in use by another topoq-server: give each daemon its own \
+             --state-dir",
+            dir.display()
+        )),
+        Err(fs::TryLockError::Error(e)) => {
+            Err(anyhow!(e).context(format!("locking {}", path.display())))
+        }
+    }
+}
+
 /// Every brain file in `dir` (created if missing), loaded. Any file that
 /// does not load is an error naming it: the caller must not start.
 /// A file saved before the episodes were kept has none: an empty record.

@@ -263,13 +263,22 @@ mod tests {
         big_reward.reward = Some(-1e308);
         let mut no_reward = ok.clone();
         no_reward.reward = None;
-        for (bad, code) in [
-            (big, ErrorCode::NonFinite),
-            (big_reward, ErrorCode::NonFinite),
-            (no_reward, ErrorCode::Malformed),
+        for (bad, code, says) in [
+            (
+                big,
+                ErrorCode::NonFinite,
+                "sensor 0 is 2e9: sensor values must be finite",
+            ),
+            (
+                big_reward,
+                ErrorCode::NonFinite,
+                "the reward is -1e308: it must be finite",
+            ),
+            (no_reward, ErrorCode::Malformed, "reward"),
         ] {
             let e = step(&mut l, &mut sess, false, &bad).unwrap_err();
             assert_eq!(e.code, code, "{bad:?}: {}", e.message);
+            assert!(e.message.contains(says), "{}", e.message);
         }
         let mut retry_zero = StepRequest::start(4, s(0.1));
         let mut s4 = AgentSession::default();

@@ -42,7 +42,7 @@ impl Ctx {
 }
 
 fn zerr(e: zenoh::Error) -> anyhow::Error {
-    anyhow::anyhow!("zenoh: {e}")
+    anyhow::anyhow!("zenoh: {}", topoq_proto::plain_zenoh_error(&e.to_string()))
 }
 
 async fn reply_error(query: &Query, metrics: &Metrics, e: ProtoError) {

@@ -39,6 +39,18 @@ pub enum Start {
     C,
 }
 
+impl Start {
+    /// As the flags and the other outputs spell it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Start::Random => "random",
+            Start::A => "A",
+            Start::B => "B",
+            Start::C => "C",
+        }
+    }
+}
+
 impl std::str::FromStr for Start {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, Self::Err> {

@@ -64,6 +64,18 @@ fn reproduce_refuses_a_method_given_twice() {
     assert!(!out.exists(), "nothing is written");
 }
 
+/// No worker threads at all is not a way to run: refused, not quietly one.
+#[test]
+fn zero_jobs_are_refused() {
+    for cmd in ["reproduce", "teach", "share"] {
+        let out = scratch(&format!("jobs0-{cmd}"));
+        let o = topoq_sim(&[cmd, "--trials", "1", "--jobs", "0"], Some(&out));
+        let err = refused(&o);
+        assert!(err.contains("'0' for '--jobs"), "{cmd}: {err}");
+        assert!(!out.exists(), "nothing is written");
+    }
+}
+
 #[test]
 fn render_refuses_a_scale_outside_1_to_16() {
     let dir = scratch("scale");
@@ -75,8 +87,14 @@ fn render_refuses_a_scale_outside_1_to_16() {
         assert!(err.contains("1..=16"), "--scale {scale}: {err}");
         assert!(!png.exists(), "--scale {scale} wrote the picture");
     }
-    succeeded(&topoq_sim(&["render", "--scale", "16"], Some(&png)));
+    let text = succeeded(&topoq_sim(
+        &["render", "--scale", "16", "--start", "RANDOM"],
+        Some(&png),
+    ));
     assert!(png.exists());
+    // The start as the flags spell it, whatever case was typed.
+    let v: serde_json::Value = serde_json::from_str(text.lines().next().unwrap()).unwrap();
+    assert_eq!(v["start"], "random", "{text}");
     let _ = std::fs::remove_dir_all(dir);
 }
 
@@ -166,7 +184,10 @@ fn train_takes_method_and_seed_from_the_config_file_unless_the_flags_say() {
     assert!(with(&["--config", cfg]).contains("method discrete, seed 5, 2 trials"));
     let flags = with(&["--config", cfg, "--method", "random", "--seed", "2"]);
     assert!(flags.contains("method random, seed 2, 2 trials"), "{flags}");
-    assert!(with(&[]).contains("method nfq, seed 0, 2 trials"));
+    let plain = with(&[]);
+    assert!(plain.contains("method nfq, seed 0, 2 trials"), "{plain}");
+    // The summary's learning row counts the trials there were.
+    assert!(plain.contains("| last 2 trials (learn)"), "{plain}");
     let _ = std::fs::remove_dir_all(dir);
 }
 

@@ -99,6 +99,7 @@ enum Cmd {
         /// The receiving agent's decisions the suggestion lives for (>= 1).
         #[arg(long, default_value_t = 1, value_parser = ttl_steps)]
         ttl: u32,
+        /// Who suggests: the message's `source` field.
         #[arg(long, default_value = "topoq-cli")]
         source: String,
     },
@@ -113,6 +114,8 @@ enum Cmd {
     /// duplicated and wrong replies, one named figure per line. The steps
     /// learn unless --greedy: point it at a scratch brain.
     Bench {
+        /// Agents stepping at once, each with its own session (a daemon
+        /// takes up to its --max-agents per brain, 1024 by default).
         #[arg(long, default_value_t = 1, value_parser = agent_count)]
         agents: usize,
         /// Steps in all, spread evenly over the agents.
@@ -279,7 +282,10 @@ async fn open(cli: &Cli) -> Result<Client, Failure> {
         let ep = cli.connect.as_deref().unwrap_or(DEFAULT_ENDPOINT);
         return Ok(Client::connect(ep).await?);
     };
-    let bad = |e: &dyn std::fmt::Display| Failure::Other(format!("{}: {e}", file.display()));
+    let bad = |e: &dyn std::fmt::Display| {
+        let e = topoq_proto::plain_zenoh_error(&e.to_string());
+        Failure::Other(format!("{}: {e}", file.display()))
+    };
     let mut config = zenoh::Config::from_file(file).map_err(|e| bad(&e))?;
     if let Some(ep) = &cli.connect {
         topoq_client::check_endpoint(ep)?;

@@ -47,7 +47,13 @@ pub fn choose(
             let top = values[greedy];
             // The best weighs 1 even when tau underflows to 0, where
             // (top - top) / tau would be NaN and poison the draw.
-            let weight = |v: f64| if v == top { 1.0 } else { ((v - top) / tau).exp() };
+            let weight = |v: f64| {
+                if v == top {
+                    1.0
+                } else {
+                    ((v - top) / tau).exp()
+                }
+            };
             let total: f64 = values.iter().map(|&v| weight(v)).sum();
             let mut draw = rng.random::<f64>() * total;
             let mut pick = values.len() - 1;

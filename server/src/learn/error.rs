@@ -26,8 +26,9 @@ impl ConfigError {
 pub enum StepError {
     #[error("expected {expected} sensor values, got {got}")]
     BadDimension { expected: usize, got: usize },
-    #[error("{what} is not a finite number")]
-    NonFinite { what: &'static str },
+    /// A value out of bounds, named with its index where it has one.
+    #[error("{what}")]
+    NonFinite { what: String },
     #[error("expected {expected} suggestion coordinates, got {got}")]
     BadSuggestionDimension { expected: usize, got: usize },
     #[error("invalid suggestion: {0}")]

@@ -235,15 +235,19 @@ fn check_sensors(x: &[f64], dim: usize) -> Result<(), StepError> {
             got: x.len(),
         });
     }
-    if !x
+    match x
         .iter()
-        .all(|v| v.is_finite() && v.abs() <= MAX_INPUT_MAGNITUDE)
+        .position(|v| !(v.is_finite() && v.abs() <= MAX_INPUT_MAGNITUDE))
     {
-        return Err(StepError::NonFinite {
-            what: "a sensor value (or it exceeds 1e9)",
-        });
+        Some(i) => Err(StepError::NonFinite {
+            what: format!(
+                "sensor {i} is {:e}: sensor values must be finite and within \
+                 +-{MAX_INPUT_MAGNITUDE:e}",
+                x[i]
+            ),
+        }),
+        None => Ok(()),
     }
-    Ok(())
 }
 
 fn check_reward(r: f64) -> Result<(), StepError> {
@@ -251,7 +255,9 @@ fn check_reward(r: f64) -> Result<(), StepError> {
         Ok(())
     } else {
         Err(StepError::NonFinite {
-            what: "the reward (or it exceeds 1e9)",
+            what: format!(
+                "the reward is {r:e}: it must be finite and within +-{MAX_INPUT_MAGNITUDE:e}"
+            ),
         })
     }
 }

@@ -48,12 +48,12 @@ impl Suggestion {
         }
         if !self.center.iter().all(|v| v.is_finite()) {
             return Err(StepError::NonFinite {
-                what: "suggestion centre",
+                what: "the suggestion's centre is not a finite number".into(),
             });
         }
         if !self.width.iter().all(|v| v.is_finite()) || !self.gain.is_finite() {
             return Err(StepError::NonFinite {
-                what: "suggestion width or gain",
+                what: "the suggestion's width or gain is not a finite number".into(),
             });
         }
         if self.width.iter().any(|w| *w <= 0.0) {

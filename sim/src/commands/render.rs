@@ -14,6 +14,7 @@ pub struct RenderArgs {
     /// Start: random, A, B or C.
     #[arg(long, default_value = "A")]
     pub start: Start,
+    /// Seed of the episode: the station's place, the noise, the gain.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Camera PNG to write.
@@ -76,7 +77,7 @@ pub fn run(args: RenderArgs) -> anyhow::Result<()> {
     println!(
         "{}",
         serde_json::json!({
-            "start": format!("{:?}", args.start),
+            "start": args.start.name(),
             "seed": args.seed,
             "fits": fits,
             "observation": obs.0,

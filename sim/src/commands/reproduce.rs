@@ -28,6 +28,7 @@ pub struct ReproduceArgs {
     /// else 0].
     #[arg(long)]
     pub seed: Option<u64>,
+    /// Folder for the outputs (created if missing).
     #[arg(long, default_value = "results")]
     pub out: PathBuf,
     /// Experiment configuration (JSON: `{"learner": {...}, "sim": {...}}`);
@@ -43,7 +44,7 @@ pub struct ReproduceArgs {
     pub eval_episodes: u32,
     /// Worker threads (default: the number of cores; with --remote four
     /// per core, since a remote run mostly waits for its round trips).
-    #[arg(long)]
+    #[arg(long, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
     pub jobs: Option<usize>,
     /// Run against a running topoq-server daemon at this zenoh endpoint
     /// instead of embedded learners (a build with `--features remote`).

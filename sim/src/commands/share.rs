@@ -38,6 +38,7 @@ pub struct ShareArgs {
     /// else 0].
     #[arg(long)]
     pub seed: Option<u64>,
+    /// Folder for the outputs (created if missing).
     #[arg(long, default_value = "results")]
     pub out: PathBuf,
     /// Experiment configuration (JSON: `{"learner": {...}, "sim": {...}}`);
@@ -46,7 +47,7 @@ pub struct ShareArgs {
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Worker threads (default: the number of cores).
-    #[arg(long)]
+    #[arg(long, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
     pub jobs: Option<usize>,
     /// `one`: the robots share one arena; `separate`: each has its own copy.
     #[arg(long, value_enum, default_value_t = ArenaArg::One)]

@@ -212,6 +212,7 @@ fn trajectories_png<P: Policy + ?Sized>(
 fn print_summary(method: Method, q: &QLearnConfig, r: &RunResult, out: &std::path::Path) {
     let n = r.trials.len();
     let last = &r.trials[n.saturating_sub(50)..];
+    let label = format!("last {} trials (learn)", last.len());
     let rate = last.iter().filter(|e| e.docked).count() as f64 / last.len().max(1) as f64;
     let row = |name: &str, e: &Evaluation| {
         println!(
@@ -227,7 +228,7 @@ fn print_summary(method: Method, q: &QLearnConfig, r: &RunResult, out: &std::pat
     println!("| what                   | success | steps |");
     println!("|------------------------|---------|-------|");
     println!(
-        "| last 50 trials (learn) | {:>7.2} | {:>5.1} |",
+        "| {label:<22} | {:>7.2} | {:>5.1} |",
         rate,
         last.iter().map(|e| e.steps as f64).sum::<f64>() / last.len().max(1) as f64
     );
