@@ -309,7 +309,8 @@ async fn refusals_are_printed_as_one_error_line() {
     assert_eq!(out.status.code(), Some(1));
     assert_eq!(
         stderr(&out),
-        "error: server refused: unknown_brain: no brain named \"nosuch\" is served here\n"
+        "error: server refused: unknown_brain: no brain named \"nosuch\" is served here \
+         (this daemon serves default)\n"
     );
     let out = topoq(&ep, &["step", "--agent", "a", "--sensors", "0,0,0"]).await;
     assert_eq!(out.status.code(), Some(1));

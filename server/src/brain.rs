@@ -845,6 +845,26 @@ impl Registry {
     pub fn contains(&self, id: &str) -> bool {
         self.brains.contains_key(id)
     }
+
+    /// The first `at_most` brain names, for a message: `a, b and 3 more`.
+    pub fn names(&self, at_most: usize) -> String {
+        let mut names: Vec<&str> = self
+            .brains
+            .keys()
+            .take(at_most)
+            .map(|b| b.as_str())
+            .collect();
+        let more = self.brains.len().saturating_sub(at_most);
+        let more = format!("{more} more");
+        if self.brains.len() > at_most {
+            names.push(&more);
+        }
+        match names.split_last() {
+            None => "no brain".into(),
+            Some((last, [])) => (*last).into(),
+            Some((last, rest)) => format!("{} and {last}", rest.join(", ")),
+        }
+    }
 }
 
 #[cfg(test)]
@@ -869,6 +889,23 @@ mod tests {
         assert_eq!(b.drop_idle(Instant::now() + idle * 2, idle), 1);
         assert_eq!(b.agents(), 0);
         b.step(&AgentId::new("b").unwrap(), &req).unwrap();
+    }
+
+    #[test]
+    fn brain_names_for_a_message() {
+        let limits = Limits::default();
+        let mut reg = Registry::new(limits);
+        assert_eq!(reg.names(2), "no brain");
+        for name in ["c", "a", "b", "d"] {
+            let l = AnyLearner::new(LearnerConfig::default()).unwrap();
+            reg.insert(Brain::new(BrainId::new(name).unwrap(), l, &limits))
+                .unwrap();
+            if name == "c" {
+                assert_eq!(reg.names(2), "c");
+            }
+        }
+        assert_eq!(reg.names(4), "a, b, c and d");
+        assert_eq!(reg.names(2), "a, b and 2 more");
     }
 
     /// Episode counts from an edited state file, however large, give sane

@@ -271,7 +271,11 @@ pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Vec<JoinHandle
                         if !c.registry.contains(brain) {
                             let e = ProtoError::new(
                                 ErrorCode::UnknownBrain,
-                                format!("no brain named {brain:?} is served here"),
+                                format!(
+                                    "no brain named {brain:?} is served here (this daemon \
+                                     serves {})",
+                                    c.registry.names(8)
+                                ),
                             );
                             reply_error(&query, &c.metrics, e).await;
                         }
