@@ -441,8 +441,16 @@ async function refresh() {
 
   if (S.info.method !== "random") {
     if (S.neuron === null) selectNeuronQuiet(S.winner ?? 0);
-    S.projection = await api(`/brains/${b}/projection`);
-    drawStateMap(S.projection);
+    try {
+      S.projection = await api(`/brains/${b}/projection`);
+      drawStateMap(S.projection);
+    } catch (e) {
+      // A brain with too many sensors is not projected (409): say why, and
+      // draw the Q-maps and the field all the same.
+      S.projection = null;
+      clear($("statemap"));
+      $("proj-note").textContent = e.message;
+    }
     await drawQmap();
     if (S.tick % 5 === 0) await drawHistory();
     await drawField();

@@ -18,7 +18,7 @@ use crate::dashboard::Presence;
 use crate::learn::config::LearnerConfig;
 use crate::learn::learner::AnyLearner;
 use crate::metrics::Metrics;
-use crate::persist::{self, Persister};
+use crate::persist::{self, Persister, StateLock};
 use crate::{http, zenoh_io};
 
 /// `--brain NAME[=CONFIG_FILE]`: a brain and the JSON `LearnerConfig` it
@@ -210,7 +210,7 @@ async fn refuse_claimed_brains(session: &Session, registry: &Registry) -> anyhow
             .target(zenoh::query::QueryTarget::All)
             .timeout(CLAIM_PROBE_TIMEOUT)
             .await
-            .map_err(|e| anyhow!("zenoh: {}", zen(e)))?;
+            .map_err(zenoh_io::zerr)?;
         // Drained to the end before refusing: closing the session with
         // the query still open at a router trips zenoh's router.
         let mut claimed = None;
@@ -248,23 +248,26 @@ pub struct Daemon {
     http: Option<(oneshot::Sender<()>, JoinHandle<()>)>,
     persister: Option<(Arc<Persister>, std::thread::JoinHandle<()>)>,
     /// Held until the daemon is dropped, after its final checkpoint.
-    _state_lock: Option<std::fs::File>,
+    _state_lock: Option<StateLock>,
 }
 
-/// Starts everything; returns once all declarations are made. A start that
-/// fails removes the state directory again if it made it and it is still
-/// empty, so a mistyped flag leaves nothing behind.
+/// Starts everything; returns once all declarations are made. The flags
+/// are checked before the state directory is touched; a start that fails
+/// after it was taken gives it back ([`StateLock::give_back`]).
 pub async fn start(o: Options) -> anyhow::Result<Daemon> {
-    let made = o.state_dir.clone().filter(|d| !d.exists());
-    let started = start_inner(o).await;
-    if let (Err(_), Some(d)) = (&started, made) {
-        let _ = std::fs::remove_file(d.join(persist::LOCK_FILE));
-        let _ = std::fs::remove_dir(d); // fails, as it should, unless empty
+    let zconfig = check_options(&o)?;
+    let mut lock = o.state_dir.as_deref().map(StateLock::take).transpose()?;
+    let started = start_with(o, zconfig, &mut lock).await;
+    if started.is_err() {
+        if let Some(lock) = lock {
+            lock.give_back();
+        }
     }
     started
 }
 
-async fn start_inner(o: Options) -> anyhow::Result<Daemon> {
+/// What can be refused from the options alone; the zenoh configuration.
+fn check_options(o: &Options) -> anyhow::Result<zenoh::Config> {
     // An empty token (`TOPOQ_HTTP_TOKEN=` left set) would pass the guard
     // below and then refuse every request that could present it.
     if o.http_token.as_deref().is_some_and(|t| t.trim().is_empty()) {
@@ -294,12 +297,28 @@ async fn start_inner(o: Options) -> anyhow::Result<Daemon> {
             bail!("HTTP on {addr} is not loopback: give --http-token (SPEC section 8)");
         }
     }
-    // Before the brains: a bad endpoint or zenoh file is caught before any
-    // state is read.
-    let zconfig = zenoh_config(&o)?;
-    let state_lock = o.state_dir.as_deref().map(persist::lock_dir).transpose()?;
+    zenoh_config(o)
+}
+
+/// The start once the state directory is ours: `lock` moves into the
+/// daemon when it is up, and stays with the caller if anything fails.
+/// Everything that can fail comes before the saver thread and the tasks
+/// that would outlive a failed start.
+async fn start_with(
+    o: Options,
+    zconfig: zenoh::Config,
+    lock: &mut Option<StateLock>,
+) -> anyhow::Result<Daemon> {
     let registry = Arc::new(load_brains(&o)?);
     let metrics = Arc::new(Metrics::default());
+    let listener = match o.http {
+        Some(addr) => Some(
+            tokio::net::TcpListener::bind(addr)
+                .await
+                .with_context(|| format!("cannot bind HTTP on {addr}"))?,
+        ),
+        None => None,
+    };
     let session = zenoh::open(zconfig)
         .await
         .map_err(|e| anyhow!("cannot open the zenoh session: {}", zen(e)))?;
@@ -321,7 +340,7 @@ async fn start_inner(o: Options) -> anyhow::Result<Daemon> {
         .declare_subscriber(keyexpr::learners_wildcard())
         .history(true)
         .await
-        .map_err(|e| anyhow!("zenoh: {}", zen(e)))?;
+        .map_err(zenoh_io::zerr)?;
     let p = presence.clone();
     tasks.push(tokio::spawn(async move {
         while let Ok(s) = learners.recv_async().await {
@@ -344,7 +363,7 @@ async fn start_inner(o: Options) -> anyhow::Result<Daemon> {
         .liveliness()
         .declare_token(keyexpr::learner_token(&lid))
         .await
-        .map_err(|e| anyhow!("zenoh: {}", zen(e)))?;
+        .map_err(zenoh_io::zerr)?;
     tasks.push(tokio::spawn(async move {
         // Holds the learner token for the daemon's lifetime; aborted at shutdown.
         let _token = token;
@@ -363,7 +382,7 @@ async fn start_inner(o: Options) -> anyhow::Result<Daemon> {
     let q = session
         .declare_queryable(keyexpr::learner_token(&lid))
         .await
-        .map_err(|e| anyhow!("zenoh: {}", zen(e)))?;
+        .map_err(zenoh_io::zerr)?;
     tasks.push(tokio::spawn(async move {
         while let Ok(query) = q.recv_async().await {
             let reply = query
@@ -398,11 +417,9 @@ async fn start_inner(o: Options) -> anyhow::Result<Daemon> {
     });
 
     let (mut http_addr, mut http) = (None, None);
-    if let Some(addr) = o.http {
-        let listener = tokio::net::TcpListener::bind(addr)
-            .await
-            .with_context(|| format!("cannot bind HTTP on {addr}"))?;
-        http_addr = Some(listener.local_addr()?);
+    if let Some(listener) = listener {
+        let addr = listener.local_addr()?;
+        http_addr = Some(addr);
         let app = http::router(http::AppState {
             registry: registry.clone(),
             metrics: metrics.clone(),
@@ -421,7 +438,7 @@ async fn start_inner(o: Options) -> anyhow::Result<Daemon> {
                 tracing::error!("HTTP server: {e}");
             }
         });
-        tracing::info!("HTTP on http://{}", http_addr.unwrap_or(addr));
+        tracing::info!("HTTP on http://{addr}");
         http = Some((tx, task));
     }
     Ok(Daemon {
@@ -432,7 +449,7 @@ async fn start_inner(o: Options) -> anyhow::Result<Daemon> {
         tasks,
         http,
         persister,
-        _state_lock: state_lock,
+        _state_lock: lock.take(),
     })
 }
 
@@ -477,7 +494,7 @@ impl Daemon {
         self.session
             .close()
             .await
-            .map_err(|e| anyhow!("closing zenoh: {e}"))?;
+            .map_err(|e| anyhow!("closing zenoh: {}", zen(e)))?;
         saved
     }
 }
@@ -673,6 +690,10 @@ mod tests {
             format!("{e:#}").contains("is in use by another topoq-server"),
             "{e:#}"
         );
+        // The refused start gave back nothing it did not hold: the first
+        // daemon's lock is still there, and still refuses.
+        assert!(dir.path().join(persist::LOCK_FILE).exists());
+        assert!(start(on(free())).await.is_err());
         first.shutdown().await.unwrap();
         // The first one's checkpoint is there, and the directory is free.
         assert!(persist::path_of(dir.path(), &BrainId::default_brain()).exists());

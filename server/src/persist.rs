@@ -14,7 +14,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use anyhow::{anyhow, Context};
+use anyhow::{anyhow, bail, Context};
 use topoq_proto::BrainId;
 
 use crate::brain::{Brain, Registry, ServiceRecord};
@@ -51,30 +51,84 @@ pub fn save(dir: &Path, brain: &BrainId, bytes: &[u8]) -> anyhow::Result<()> {
 /// The file whose lock marks a state directory as owned.
 pub const LOCK_FILE: &str = ".lock";
 
-/// Takes the state directory (created if missing) for this process: two
-/// daemons on one directory would each serve its brains and overwrite each
-/// other's checkpoints. The lock is the OS's (flock), so it goes with the
-/// process, even on kill -9; the file stays and means nothing by itself.
-pub fn lock_dir(dir: &Path) -> anyhow::Result<File> {
-    fs::create_dir_all(dir).with_context(|| format!("creating state dir {}", dir.display()))?;
-    let path = dir.join(LOCK_FILE);
-    let f = File::options()
-        .create(true)
-        .truncate(false)
-        .write(true)
-        .open(&path)
-        .with_context(|| format!("opening {}", path.display()))?;
-    match f.try_lock() {
-        Ok(()) => Ok(f),
-        Err(fs::TryLockError::WouldBlock) => Err(anyhow!(
-            "state directory {} is in use by another topoq-server: give each daemon its own \
-             --state-dir",
-            dir.display()
-        )),
-        Err(fs::TryLockError::Error(e)) => {
-            Err(anyhow!(e).context(format!("locking {}", path.display())))
+/// A state directory taken for this process: two daemons on one directory
+/// would each serve its brains and overwrite each other's checkpoints. The
+/// lock is the OS's (flock on [`LOCK_FILE`]), so it goes with the process,
+/// even on kill -9; the file stays and means nothing by itself.
+#[derive(Debug)]
+pub struct StateLock {
+    file: File,
+    dir: PathBuf,
+    /// Whether this process created the directory.
+    made: bool,
+}
+
+impl StateLock {
+    /// Takes `dir`, creating it if missing; refused while another process
+    /// holds it.
+    pub fn take(dir: &Path) -> anyhow::Result<StateLock> {
+        let made = !dir.exists();
+        fs::create_dir_all(dir).with_context(|| format!("creating state dir {}", dir.display()))?;
+        let path = dir.join(LOCK_FILE);
+        let file = File::options()
+            .create(true)
+            .truncate(false)
+            .write(true)
+            .open(&path)
+            .with_context(|| format!("opening {}", path.display()))?;
+        match file.try_lock() {
+            Ok(()) => {}
+            Err(fs::TryLockError::WouldBlock) => bail!(
+                "state directory {} is in use by another topoq-server: give each daemon its \
+                 own --state-dir",
+                dir.display()
+            ),
+            Err(fs::TryLockError::Error(e)) => {
+                return Err(anyhow!(e).context(format!("locking {}", path.display())))
+            }
         }
+        // A start that failed may have removed the file we opened before we
+        // locked it: then our lock guards nothing, and the path is free for
+        // a third daemon.
+        if !same_file(&file, &path) {
+            bail!(
+                "state directory {} changed while this daemon started: start it again",
+                dir.display()
+            );
+        }
+        Ok(StateLock {
+            file,
+            dir: dir.to_owned(),
+            made,
+        })
     }
+
+    /// For a start that failed: if this process made the directory, it is
+    /// removed again, with its lock file, so a mistyped flag leaves nothing
+    /// behind. Both go while the lock is still held, so no other daemon
+    /// can have taken the directory in between. A directory that holds
+    /// anything else stays.
+    pub fn give_back(self) {
+        if self.made {
+            let _ = fs::remove_file(self.dir.join(LOCK_FILE));
+            let _ = fs::remove_dir(&self.dir);
+        }
+        drop(self.file);
+    }
+}
+
+#[cfg(unix)]
+fn same_file(file: &File, path: &Path) -> bool {
+    use std::os::unix::fs::MetadataExt;
+    match (file.metadata(), fs::metadata(path)) {
+        (Ok(a), Ok(b)) => a.dev() == b.dev() && a.ino() == b.ino(),
+        _ => false,
+    }
+}
+
+#[cfg(not(unix))]
+fn same_file(_: &File, path: &Path) -> bool {
+    path.exists()
 }
 
 /// Every brain file in `dir` (created if missing), loaded. Any file that

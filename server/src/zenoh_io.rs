@@ -41,7 +41,8 @@ impl Ctx {
     }
 }
 
-fn zerr(e: zenoh::Error) -> anyhow::Error {
+/// A zenoh failure, without zenoh's source paths.
+pub(crate) fn zerr(e: zenoh::Error) -> anyhow::Error {
     anyhow::anyhow!("zenoh: {}", topoq_proto::plain_zenoh_error(&e.to_string()))
 }
 

@@ -646,7 +646,7 @@ fn corrupt_or_foreign_documents_are_refused() {
         ),
         (
             "method",
-            builds,
+            "the stored learner is nfq but its configuration says method random",
             Box::new(|v| v["learner"]["nfq"]["config"]["method"] = "random".into()),
         ),
     ];

@@ -724,13 +724,13 @@ pub const MAX_FIELD_CELLS: usize = 1 << 20;
 /// (neurons x cells) may have: 32 MiB each. A snapshot serves every
 /// Q-value as JSON to anyone who asks for `/maps`, about 20 bytes each, and
 /// building it takes several times that; 2^22 keeps one request near a
-/// few hundred MB at worst. The defaults use 2^10 and 2^16.
+/// few hundred MB at worst. The docking defaults have 1,024 and 56,448.
 pub const MAX_MAP_VALUES: usize = 1 << 22;
 
 /// The most values a field's padded buffers and kernel rows may take
-/// ([`super::field::footprint`]): 128 MiB. A million cells in up to five
-/// axes fit at the default kernel radius; twenty axes of two cells (also a
-/// million cells) would need billions.
+/// ([`super::field::footprint`]): 128 MiB. 16^5 cells fit at the default
+/// kernel radius; twenty axes of two cells (about as many cells) would
+/// need billions.
 pub const MAX_FIELD_FOOTPRINT: usize = 1 << 24;
 
 impl LearnerConfig {
@@ -1034,8 +1034,11 @@ mod tests {
         let e = c.validate().unwrap_err();
         assert_eq!(e.field, "state_map.neurons");
         assert!(e.to_string().contains("Q-values"), "{e}");
+        // Two neurons: the limit exactly, then one entry over it.
         let mut c = small(1, 3, Method::Nfq);
-        c.sensor_dim = MAX_MAP_VALUES;
+        c.sensor_dim = MAX_MAP_VALUES / 2;
+        c.validate().unwrap();
+        c.sensor_dim += 1;
         let e = c.validate().unwrap_err();
         assert_eq!(e.field, "sensor_dim");
     }

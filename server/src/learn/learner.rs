@@ -589,18 +589,25 @@ impl AnyLearner {
         })
     }
 
+    /// The method this learner runs (a loaded document's configuration
+    /// must say the same).
+    pub fn method(&self) -> Method {
+        match self {
+            AnyLearner::Nfq(_) => Method::Nfq,
+            AnyLearner::Discrete(_) => Method::Discrete,
+            AnyLearner::Random(_) => Method::Random,
+        }
+    }
+
     /// Whether the parts a document stores beside its configuration (the
-    /// learner itself, the state map's size, weights and schedule, the
-    /// action space, the discrete exploration) are the ones that
-    /// configuration builds. An edited `method` would otherwise serve one
-    /// learner and report, validate and reset as another.
+    /// state map's size, weights and schedule, the action space, the
+    /// discrete exploration) are the ones that configuration builds.
     pub fn fits_config(&self) -> bool {
-        let (method, fits) = match self {
-            AnyLearner::Nfq(l) => (Method::Nfq, l.fits_config()),
-            AnyLearner::Discrete(l) => (Method::Discrete, l.fits_config()),
-            AnyLearner::Random(l) => (Method::Random, l.space == ActionSpace::new(&l.config.axes)),
-        };
-        fits && method == self.config().method
+        match self {
+            AnyLearner::Nfq(l) => l.fits_config(),
+            AnyLearner::Discrete(l) => l.fits_config(),
+            AnyLearner::Random(l) => l.space == ActionSpace::new(&l.config.axes),
+        }
     }
 
     fn inner(&self) -> &dyn Learner {

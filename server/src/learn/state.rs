@@ -101,6 +101,15 @@ pub fn from_document_with<S: DeserializeOwned>(
     let Document { learner, service } = doc;
     let cfg = learner.config();
     cfg.validate()?;
+    // An edited method would serve one learner and report, validate and
+    // reset as another.
+    if learner.method() != cfg.method {
+        return Err(StateError::Invalid(format!(
+            "the stored learner is {} but its configuration says method {}",
+            learner.method().as_str(),
+            cfg.method.as_str()
+        )));
+    }
     if !learner.fits_config() {
         return Err(StateError::Invalid(
             "the stored state map or action space is not the one its configuration builds".into(),

@@ -11,6 +11,7 @@ pub mod train;
 use std::path::{Path, PathBuf};
 
 use crate::experiment::ExperimentConfig;
+use topoq_server::learn::config::{LearnerConfig, Method};
 
 /// Where an experiment's learner lives: embedded (the default) or a brain
 /// of a running daemon.
@@ -47,7 +48,9 @@ pub fn update_rule(q: &topoq_server::learn::config::QLearnConfig) -> String {
 
 /// Loads an experiment configuration file (JSON: `{"learner": {...},
 /// "sim": {...}}`, both partial), or the defaults. Both halves are
-/// validated here, so a bad file fails before any work starts.
+/// validated here, so a bad file fails before any work starts; the learner
+/// half as each method, since the flags may run any of them with it (and
+/// nf-Q's limits are its own: the field's padding).
 pub fn load_experiment_config(path: Option<&Path>) -> anyhow::Result<ExperimentConfig> {
     let cfg = match path {
         None => ExperimentConfig::default(),
@@ -57,7 +60,13 @@ pub fn load_experiment_config(path: Option<&Path>) -> anyhow::Result<ExperimentC
             serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?
         }
     };
-    cfg.learner.validate()?;
+    for method in [Method::Nfq, Method::Discrete, Method::Random] {
+        LearnerConfig {
+            method,
+            ..cfg.learner.clone()
+        }
+        .validate()?;
+    }
     cfg.sim.validate()?;
     Ok(cfg)
 }
@@ -72,6 +81,11 @@ pub fn out_dir(dir: &Path) -> anyhow::Result<PathBuf> {
 /// What a `--remote` flag gets from a build without the `remote` feature.
 pub fn no_remote() -> anyhow::Error {
     anyhow::anyhow!("this build has no remote mode: build with --features remote")
+}
+
+/// `--jobs`: at least one worker (0 would be quietly run as one).
+pub fn jobs_parser() -> clap::builder::RangedU64ValueParser<usize> {
+    clap::builder::RangedU64ValueParser::new().range(1..)
 }
 
 /// The cores this process may use (1 if that cannot be told).

@@ -47,7 +47,7 @@ pub struct ShareArgs {
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Worker threads (default: the number of cores).
-    #[arg(long, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
+    #[arg(long, value_parser = super::jobs_parser())]
     pub jobs: Option<usize>,
     /// `one`: the robots share one arena; `separate`: each has its own copy.
     #[arg(long, value_enum, default_value_t = ArenaArg::One)]
