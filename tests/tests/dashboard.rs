@@ -22,6 +22,7 @@ use common::{brain_file, dock_daemon, free_port, http, runtime, t};
 use futures_util::{SinkExt, StreamExt};
 use serde_json::{json, Value};
 use tokio_tungstenite::tungstenite::Message;
+use topoq_server::learn::config::LearnerConfig;
 use topoq_sim::experiment::{train_policy, ExperimentConfig};
 use topoq_sim::remote::Remote;
 
@@ -275,13 +276,66 @@ fn sensors(i: usize) -> Vec<f64> {
     (0..8).map(|k| ((i * 3 + k) % 10) as f64 / 10.0).collect()
 }
 
-#[test]
-fn the_dashboard_draws_what_the_api_serves() {
-    let Some(bin) = chromium() else {
+/// Chromium, or `None` after saying why the test is skipped (a failure
+/// instead where `TOPOQ_REQUIRE_CHROMIUM=1`).
+fn chromium_or_skip() -> Option<PathBuf> {
+    let bin = chromium();
+    if bin.is_none() {
         if std::env::var("TOPOQ_REQUIRE_CHROMIUM").as_deref() == Ok("1") {
             panic!("TOPOQ_REQUIRE_CHROMIUM=1 but no chromium on PATH (apt-get install chromium)");
         }
         eprintln!("skipped: no chromium on PATH (set TOPOQ_REQUIRE_CHROMIUM=1 to fail instead)");
+    }
+    bin
+}
+
+/// A brain with more sensors than the projection takes: the page says so
+/// in the state map's note and still draws its Q-maps (a refused
+/// projection used to stop the whole refresh).
+#[test]
+fn a_brain_too_wide_to_project_still_gets_its_q_maps() {
+    let Some(bin) = chromium_or_skip() else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let mut lcfg = LearnerConfig {
+        sensor_dim: 300,
+        ..LearnerConfig::default()
+    };
+    lcfg.state_map.scale.clear();
+    lcfg.state_map.neurons = 4;
+    let config = brain_file(dir.path(), &lcfg);
+    let rt = runtime();
+    let ep = format!("tcp/127.0.0.1:{}", free_port());
+    let d = dock_daemon(&rt, &ep, None, &config);
+    let addr = d.http_addr.unwrap();
+    rt.block_on(async {
+        let browser = launch(&bin);
+        let mut cdp = Cdp::connect(&browser.ws_url).await;
+        cdp.open(&format!("http://{addr}/?brain=dock&interval=300"))
+            .await;
+        cdp.wait_for(&format!(
+            "Number(document.body.dataset.updates) >= 1 && {} === '0' && {} === '441'",
+            data("#qmap", "neuron"),
+            data("#qmap", "n")
+        ))
+        .await;
+        let note = cdp
+            .eval("document.getElementById('proj-note').textContent")
+            .await;
+        assert!(
+            note.as_str().is_some_and(|n| n.contains("at most 256")),
+            "{note}"
+        );
+        drop(cdp);
+        drop(browser);
+        t(d.shutdown()).await.unwrap();
+    });
+}
+
+#[test]
+fn the_dashboard_draws_what_the_api_serves() {
+    let Some(bin) = chromium_or_skip() else {
         return;
     };
 
