@@ -912,11 +912,7 @@ mod tests {
     /// statistics rather than an overflow.
     #[test]
     fn huge_episode_counts_from_a_file_do_not_overflow() {
-        let b = Brain::new(
-            BrainId::default_brain(),
-            AnyLearner::new(LearnerConfig::default()).unwrap(),
-            &Limits::default(),
-        );
+        let b = brain(LearnMethod::Nfq);
         let record = ServiceRecord {
             episodes: EpisodeLog {
                 dropped: u64::MAX,
@@ -962,11 +958,7 @@ mod tests {
     /// session, so a bad one is refused rather than counted as applied.
     #[test]
     fn a_bad_suggestion_for_all_is_refused_with_no_agents_there() {
-        let b = Brain::new(
-            BrainId::default_brain(),
-            AnyLearner::new(LearnerConfig::default()).unwrap(),
-            &Limits::default(),
-        );
+        let b = brain(LearnMethod::Nfq);
         let s = |gain, width| Suggestion {
             v: Version,
             source: "t".into(),

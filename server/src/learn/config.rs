@@ -790,13 +790,13 @@ impl LearnerConfig {
         if sm.neurons == 0 {
             return Err(ConfigError::new("state_map.neurons", "must be at least 1"));
         }
-        if sm.neurons.saturating_mul(self.sensor_dim) > MAX_MAP_VALUES {
+        let entries = sm.neurons.saturating_mul(self.sensor_dim);
+        if entries > MAX_MAP_VALUES {
             return Err(ConfigError::new(
                 "sensor_dim",
                 format!(
-                    "neurons x sensor_dim is {}, more than {MAX_MAP_VALUES} (2^22) reference \
-                     vector entries",
-                    sm.neurons.saturating_mul(self.sensor_dim)
+                    "neurons x sensor_dim is {entries}, more than {MAX_MAP_VALUES} (2^22) \
+                     reference vector entries"
                 ),
             ));
         }

@@ -557,7 +557,7 @@ impl PaddedGrid {
     fn new(space: &ActionSpace, reach: &[usize]) -> Self {
         let d = space.dims();
         let shape: Vec<usize> = space.shape().collect();
-        let (strides, start, len) = padded_layout(&shape, reach);
+        let (strides, start, total) = padded_layout(&shape, reach);
         // The blocks run over the cells of axes 0..d-2; the last of those
         // axes is spanned by each block, so only the axes before it index
         // the blocks.
@@ -587,7 +587,7 @@ impl PaddedGrid {
             reach: reach.to_vec(),
             blocks,
             block_len,
-            total: start + len + start,
+            total,
             rows,
             row_len,
         }
@@ -708,10 +708,11 @@ fn reaches(kernel_radius: usize, shape: impl Iterator<Item = usize>) -> Vec<usiz
 }
 
 /// The padded box of [`PaddedGrid`]: its strides (the last axis
-/// contiguous), the zeros before it for the farthest read of any pass (the
-/// outermost axis's, unless that axis is too short to reach as far as an
-/// inner one), and its length. Saturating, so that [`footprint`] can size
-/// any configuration before it is built.
+/// contiguous), the zeros before (and after) it for the farthest read of
+/// any pass (the outermost axis's, unless that axis is too short to reach
+/// as far as an inner one), and a buffer's whole length, zeros included.
+/// Saturating, so that [`footprint`] can size any configuration before it
+/// is built.
 fn padded_layout(cells: &[usize], reach: &[usize]) -> (Vec<usize>, usize, usize) {
     let d = cells.len();
     let mut strides = vec![1usize; d];
@@ -725,7 +726,7 @@ fn padded_layout(cells: &[usize], reach: &[usize]) -> (Vec<usize>, usize, usize)
         .max()
         .unwrap_or(0);
     let len = cells.first().map_or(0, |c| c.saturating_mul(strides[0]));
-    (strides, start, len)
+    (strides, start, start.saturating_mul(2).saturating_add(len))
 }
 
 /// How many values a field of `shape` holds beyond its cells: the three
@@ -738,8 +739,7 @@ pub fn footprint(kernel_radius: usize, shape: &[usize]) -> usize {
         return 0;
     }
     let reach = reaches(kernel_radius, shape.iter().copied());
-    let (_, start, len) = padded_layout(shape, &reach);
-    let total = start.saturating_mul(2).saturating_add(len);
+    let (_, _, total) = padded_layout(shape, &reach);
     let outer = shape.len().saturating_sub(1);
     let rows = reach[..outer].iter().fold(1usize, |n, q| {
         n.saturating_mul(q.saturating_mul(2).saturating_add(1))
