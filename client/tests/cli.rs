@@ -555,14 +555,18 @@ async fn an_ok_reply_wins_over_another_daemons_unknown_brain() {
     let info: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(info["brain"], "default");
 
-    // The Python example, when python3 has the zenoh package.
-    let python = Command::new("python3")
+    // The Python example: with the interpreter TOPOQ_PYTHON names (as
+    // `.ci/run` sets, from a venv with eclipse-zenoh), which must then
+    // import zenoh; otherwise with python3 where it has the package.
+    let required = std::env::var_os("TOPOQ_PYTHON");
+    let python = required.clone().unwrap_or_else(|| "python3".into());
+    let imports = Command::new(&python)
         .args(["-c", "import zenoh"])
         .output()
         .is_ok_and(|o| o.status.success());
-    if python {
+    if imports {
         let script = concat!(env!("CARGO_MANIFEST_DIR"), "/examples/python/episode.py");
-        let mut cmd = Command::new("python3");
+        let mut cmd = Command::new(&python);
         cmd.arg(script).arg(&eb);
         let run = tokio::task::spawn_blocking(move || cmd.output().unwrap());
         let out = tokio::time::timeout(HANG, run).await.unwrap().unwrap();
@@ -572,10 +576,10 @@ async fn an_ok_reply_wins_over_another_daemons_unknown_brain() {
         assert!(text.contains("seq 10: done"), "{text}");
     } else {
         assert!(
-            std::env::var_os("TOPOQ_REQUIRE_PYTHON_ZENOH").is_none(),
-            "python3 cannot import zenoh"
+            required.is_none(),
+            "TOPOQ_PYTHON={python:?} cannot import zenoh"
         );
-        eprintln!("skipped the Python example: python3 cannot import zenoh");
+        eprintln!("skipped the Python example: python3 cannot import zenoh (TOPOQ_PYTHON unset)");
     }
     b.shutdown().await.unwrap();
     a.shutdown().await.unwrap();

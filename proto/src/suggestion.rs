@@ -38,8 +38,9 @@ impl Width {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Suggestion {
     pub v: Version,
-    /// Who suggests: an agent id or any name. Free text, only used to
-    /// attribute and replace suggestions, never as a key segment.
+    /// Who suggests: an agent id or any name. Free text, never a key
+    /// segment. The daemon does not use it: suggestions add up, several
+    /// from one source included, until each one's ttl runs out.
     pub source: String,
     /// The suggested action, in axis units.
     pub center: Vec<f64>,

@@ -357,10 +357,10 @@ impl Brain {
             method: method(l.config()),
             sensor_dim: l.config().sensor_dim,
             axes: axes(l),
-            // A growing map's current size, not its configured maximum.
-            neurons: l
-                .state_map()
-                .map_or(l.config().state_map.neurons, |sm| sm.neurons()),
+            // A growing map's current size, not its configured maximum;
+            // none for random actions, which have no state map (as their
+            // snapshot lists no neurons).
+            neurons: l.state_map().map_or(0, |sm| sm.neurons()),
             learner_steps: c.learner_steps,
             episodes: c.episodes,
         }
@@ -493,7 +493,9 @@ impl Brain {
         st.recent.clear();
         st.dropped = 0;
         st.watched.clear();
-        self.dirty.store(true, Ordering::Release);
+        // Due at once, like an ended episode: a crash soon after a reset
+        // must not bring the old maps back.
+        self.mark_dirty();
         Ok(())
     }
 
@@ -1031,7 +1033,10 @@ mod tests {
         assert_eq!(b.drop_idle(Instant::now() + idle * 2, idle), 0);
         // b's hold went, or the limit of one would refuse a's.
         b.suggest(&SuggestTarget::Agent(a.clone()), &s).unwrap();
+        b.checkpoint_document();
+        assert!(!b.episode_ended_since_save());
         b.reset().unwrap();
+        assert!(b.episode_ended_since_save(), "a reset is saved soon");
         let fresh = b.step(&a, &StepRequest::start(3, vec![0.5; 8])).unwrap();
         assert!(!fresh.reply.suggested, "a reset drops holds");
     }
@@ -1043,6 +1048,19 @@ mod tests {
         };
         let l = AnyLearner::new(cfg).unwrap();
         Brain::new(BrainId::default_brain(), l, &Limits::default())
+    }
+
+    #[test]
+    fn info_counts_the_neurons_the_snapshot_lists() {
+        for method in [LearnMethod::Nfq, LearnMethod::Discrete, LearnMethod::Random] {
+            let b = brain(method);
+            assert_eq!(
+                b.info().neurons,
+                b.snapshot().unwrap().neurons.len(),
+                "{method:?}"
+            );
+        }
+        assert_eq!(brain(LearnMethod::Random).info().neurons, 0);
     }
 
     #[test]

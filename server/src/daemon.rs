@@ -379,14 +379,16 @@ async fn start_with(
         brains,
     };
     let about = topoq_proto::encode(&about).map_err(|e| anyhow!("{e}"))?;
+    let key = keyexpr::learner_token(&lid);
     let q = session
-        .declare_queryable(keyexpr::learner_token(&lid))
+        .declare_queryable(&key)
         .await
         .map_err(zenoh_io::zerr)?;
     tasks.push(tokio::spawn(async move {
         while let Ok(query) = q.recv_async().await {
+            // On its own key, so that a `learners/*` query tells who answered.
             let reply = query
-                .reply(query.key_expr().clone(), about.clone())
+                .reply(&key, about.clone())
                 .encoding(zenoh::bytes::Encoding::APPLICATION_JSON)
                 .await;
             if let Err(e) = reply {

@@ -59,9 +59,11 @@ async fn reply_error(query: &Query, metrics: &Metrics, e: ProtoError) {
     }
 }
 
-async fn reply_ok(query: &Query, body: Vec<u8>) {
+/// Replies on `key`, the concrete key of what answers: a wildcard query
+/// (`topoq/v1/*/info`) then tells by its replies' keys who answered.
+async fn reply_ok(query: &Query, key: &str, body: Vec<u8>) {
     if let Err(err) = query
-        .reply(query.key_expr().clone(), body)
+        .reply(key, body)
         .encoding(Encoding::APPLICATION_JSON)
         .await
     {
@@ -130,7 +132,8 @@ async fn handle_step(session: &Session, ctx: &Ctx, brain: &Brain, query: Query) 
                 Ok(b) => b,
                 Err(e) => return reply_error(&query, &ctx.metrics, e).await,
             };
-            reply_ok(&query, body).await;
+            let key = query.key_expr().to_string();
+            reply_ok(&query, &key, body).await;
             // Dropping the query sends its final message now, so a client
             // that waits for the end of the query is not held up by the
             // ActionEvent below.
@@ -210,12 +213,12 @@ pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Vec<JoinHandle
             .complete(true)
             .await
             .map_err(zerr)?;
-        let (c, b) = (ctx.clone(), brain.clone());
+        let (c, b, key) = (ctx.clone(), brain.clone(), keyexpr::maps(&id));
         tasks.push(tokio::spawn(async move {
             while let Ok(query) = q.recv_async().await {
                 match guarded("the maps snapshot", || b.snapshot()).and_then(|s| codec::encode(&s))
                 {
-                    Ok(body) => reply_ok(&query, body).await,
+                    Ok(body) => reply_ok(&query, &key, body).await,
                     Err(e) => reply_error(&query, &c.metrics, e).await,
                 }
             }
@@ -226,11 +229,11 @@ pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Vec<JoinHandle
             .complete(true)
             .await
             .map_err(zerr)?;
-        let (c, b) = (ctx.clone(), brain.clone());
+        let (c, b, key) = (ctx.clone(), brain.clone(), keyexpr::info(&id));
         tasks.push(tokio::spawn(async move {
             while let Ok(query) = q.recv_async().await {
                 match codec::encode(&b.info()) {
-                    Ok(body) => reply_ok(&query, body).await,
+                    Ok(body) => reply_ok(&query, &key, body).await,
                     Err(e) => reply_error(&query, &c.metrics, e).await,
                 }
             }
@@ -283,8 +286,10 @@ pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Vec<JoinHandle
                     }
                     // Wildcard queries name no single brain: not ours to
                     // refuse. A concrete key with a bad brain name is, or
-                    // the client would hear nothing at all.
-                    Err(e) if !key.contains(['*', '$']) => {
+                    // the client would hear nothing at all; one with a bad
+                    // agent name under a brain served here is that brain's
+                    // queryable's to refuse, once.
+                    Err(e) if !key.contains(['*', '$']) && !served_segment(&c, key) => {
                         reply_error(&query, &c.metrics, ProtoError::from(e)).await
                     }
                     Err(_) => {}
@@ -293,6 +298,15 @@ pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Vec<JoinHandle
         }));
     }
     Ok(tasks)
+}
+
+/// Whether `key`'s brain segment (`topoq/v1/<brain>/...`) names a brain
+/// this daemon serves.
+fn served_segment(ctx: &Ctx, key: &str) -> bool {
+    key.strip_prefix(keyexpr::PREFIX)
+        .and_then(|rest| rest.strip_prefix('/'))
+        .and_then(|rest| rest.split('/').next())
+        .is_some_and(|brain| ctx.registry.contains(brain))
 }
 
 #[cfg(test)]

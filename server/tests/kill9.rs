@@ -1,10 +1,11 @@
 //! The real binary: train over zenoh, `kill -9`, restart. Every episode
 //! that ended more than a second before the kill must be back (SPEC.md
-//! section 7), with the maps of the last checkpoint.
+//! section 7), with the maps of the last checkpoint, even when the kill
+//! lands while a checkpoint is being written.
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-use topoq_client::{Client, Done};
+use topoq_client::{Agent, Client, Done};
 use topoq_server::learn::learner::Learner;
 
 mod common;
@@ -24,6 +25,21 @@ async fn ready(c: &Client) -> topoq_client::Info {
     .await
 }
 
+fn sensors(i: usize) -> Vec<f64> {
+    (0..8).map(|k| ((i + k) % 7) as f64 / 7.0).collect()
+}
+
+/// One docking-like episode of nine steps.
+async fn episode(agent: &mut Agent) {
+    t(agent.step(&sensors(0), None)).await.unwrap();
+    for i in 1..8 {
+        t(agent.step(&sensors(i), Some(-0.05))).await.unwrap();
+    }
+    t(agent.end(&sensors(8), 1.0, Done::Terminated))
+        .await
+        .unwrap();
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn kill_9_keeps_every_episode_older_than_a_second() {
     let dir = tempfile::tempdir().unwrap();
@@ -33,37 +49,30 @@ async fn kill_9_keeps_every_episode_older_than_a_second() {
     ready(&c).await;
     let mut agent = t(c.brain("default").unwrap().agent("r")).await.unwrap();
 
-    let sensors = |i: usize| -> Vec<f64> { (0..8).map(|k| ((i + k) % 7) as f64 / 7.0).collect() };
-    let mut ended = Vec::new();
-    let start = Instant::now();
-    // Train for a while (the duration only sets how much is trained).
-    while start.elapsed() < Duration::from_secs(3) {
-        t(agent.step(&sensors(0), None)).await.unwrap();
-        for i in 1..8 {
-            t(agent.step(&sensors(i), Some(-0.05))).await.unwrap();
-        }
-        t(agent.end(&sensors(8), 1.0, Done::Terminated))
-            .await
-            .unwrap();
-        ended.push(Instant::now());
+    // A fixed number of episodes that all end well over a second before
+    // the kill, so every one of them must come back (1.5 s: SPEC.md's
+    // second, with room for a loaded machine).
+    const OLD: u64 = 25;
+    for _ in 0..OLD {
+        episode(&mut agent).await;
     }
-    let killed = Instant::now();
+    tokio::time::sleep(Duration::from_millis(1500)).await;
+    // Then more, right up to the kill, so that it can land mid-save.
+    for _ in 0..10 {
+        episode(&mut agent).await;
+    }
     child.kill().unwrap(); // SIGKILL
     child.wait().unwrap();
     drop(agent);
 
     let file = std::fs::read(dir.path().join("default.brain.json")).expect("a checkpoint exists");
     let saved = topoq_server::learn::state::from_document(&file).unwrap();
-    let must_have = ended
-        .iter()
-        .filter(|e| killed.duration_since(**e) > Duration::from_secs(1))
-        .count() as u64;
 
     let mut child = spawn(&ep, dir.path(), &["--no-http"]);
     let info = ready(&c).await;
     assert!(
-        info.episodes >= must_have,
-        "{} episodes back, {must_have} ended more than 1 s before the kill",
+        info.episodes >= OLD,
+        "{} episodes back, {OLD} ended more than 1 s before the kill",
         info.episodes
     );
     assert_eq!(info.episodes, saved.counters().episodes);

@@ -106,6 +106,23 @@ async fn two_peer_daemons_serve_their_brains_and_a_brain_has_one_owner() {
     assert_eq!(brains, [["alpha".to_owned()], ["beta".to_owned()]], "{p:?}");
     let ids: Vec<&String> = serving.iter().map(|(l, _)| l).collect();
     assert_eq!(ids, p.learners.iter().collect::<Vec<_>>());
+    // Each reply to the wildcard query is on its learner's own key.
+    let replies = t(c.session().get("topoq/v1/learners/*")).await.unwrap();
+    let mut keys = Vec::new();
+    while let Ok(r) = t(replies.recv_async()).await {
+        let s = r.result().expect("a LearnerInfo");
+        let info: topoq_proto::LearnerInfo =
+            serde_json::from_slice(&s.payload().to_bytes()).unwrap();
+        assert_eq!(
+            s.key_expr().as_str(),
+            format!("topoq/v1/learners/{}", info.learner)
+        );
+        keys.push(info.learner.to_string());
+    }
+    keys.sort();
+    let mut want: Vec<String> = p.learners.iter().map(|l| l.to_string()).collect();
+    want.sort();
+    assert_eq!(keys, want);
 
     // A third daemon that claims alpha is refused, and alpha is untouched.
     let err = start(Some(ep()), Some(&ea), "alpha", ZenohMode::Peer)

@@ -207,6 +207,19 @@ async fn bad_inputs_get_their_code_and_change_nothing() {
     raw(&c, key, enc(&StepRequest::next(1, 2, sensors(2), 0.0)))
         .await
         .unwrap();
+    // A bad agent name under a served brain is refused once, by the
+    // brain's queryable alone (not again by the daemon's catch-all).
+    let all = every_reply(&c, "topoq/v1/default/step/bad.name").await;
+    assert_eq!(all.len(), 1, "{all:?}");
+    assert!(all[0].1.is_err(), "{all:?}");
+    // A wildcard query's replies name who answered.
+    for pattern in ["topoq/v1/*/info", "topoq/v1/*/maps"] {
+        let all = every_reply(&c, pattern).await;
+        let keys: Vec<&str> = all.iter().map(|(k, _)| k.as_str()).collect();
+        let want = pattern.replace('*', "default");
+        assert_eq!(keys, [want.as_str()], "{pattern}");
+        assert!(all[0].1.is_ok(), "{pattern}");
+    }
     // The typed client surfaces codes too.
     let err = t(c.brain("nobrain").unwrap().info()).await.unwrap_err();
     assert_eq!(err.code(), Some(ErrorCode::UnknownBrain), "{err}");
@@ -220,6 +233,21 @@ async fn bad_inputs_get_their_code_and_change_nothing() {
 
     t(c.close()).await.unwrap();
     t(d.shutdown()).await.unwrap();
+}
+
+/// Every reply to an empty query on `key`: its key, and OK or error.
+async fn every_reply(c: &topoq_client::Client, key: &str) -> Vec<(String, Result<(), ()>)> {
+    let replies = t(c.session().get(key).timeout(Duration::from_secs(2)))
+        .await
+        .unwrap();
+    let mut all = Vec::new();
+    while let Ok(r) = t(replies.recv_async()).await {
+        match r.result() {
+            Ok(s) => all.push((s.key_expr().to_string(), Ok(()))),
+            Err(_) => all.push((String::new(), Err(()))),
+        }
+    }
+    all
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
