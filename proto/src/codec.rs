@@ -36,12 +36,7 @@ fn bounded(mut s: String) -> String {
 /// way one can be sent); `malformed` for everything else, including a
 /// wrong `"v"`.
 pub fn decode<T: DeserializeOwned>(bytes: &[u8], max_len: usize) -> Result<T, ProtoError> {
-    if bytes.len() > max_len {
-        return Err(ProtoError::new(
-            ErrorCode::TooLarge,
-            format!("payload is {} bytes; the limit is {max_len}", bytes.len()),
-        ));
-    }
+    check_len(bytes.len(), max_len)?;
     serde_json::from_slice(bytes).map_err(|e| {
         let msg = bounded(e.to_string());
         // serde_json reports an f64 overflow as "number out of range" (a
@@ -52,6 +47,19 @@ pub fn decode<T: DeserializeOwned>(bytes: &[u8], max_len: usize) -> Result<T, Pr
             ProtoError::malformed(msg)
         }
     })
+}
+
+/// `too_large` for a payload of `len` bytes over `max_len`: what
+/// [`decode`] checks first, for a caller that can refuse a payload before
+/// copying it out of the transport.
+pub fn check_len(len: usize, max_len: usize) -> Result<(), ProtoError> {
+    if len > max_len {
+        return Err(ProtoError::new(
+            ErrorCode::TooLarge,
+            format!("payload is {len} bytes; the limit is {max_len}"),
+        ));
+    }
+    Ok(())
 }
 
 /// Decodes a step request; see [`decode`] for the codes. Follow with

@@ -7,8 +7,9 @@
 use std::time::Duration;
 
 /// Largest message accepted, in bytes (64 KiB): far above any real step
-/// (8 sensors) or snapshot request, small enough that a flood of them
-/// cannot exhaust memory.
+/// (8 sensors) or snapshot request. A larger payload is refused before
+/// the daemon copies it; zenoh's own bound on what it reassembles is its
+/// `transport.link.rx.max_message_size` (1 GiB unless configured).
 pub const DEFAULT_MAX_PAYLOAD_BYTES: usize = 64 * 1024;
 /// Agents one brain keeps sessions for.
 pub const DEFAULT_MAX_AGENTS_PER_BRAIN: usize = 1024;

@@ -208,6 +208,8 @@ async fn refuse_claimed_brains(session: &Session, registry: &Registry) -> anyhow
         let replies = session
             .get(&key)
             .target(zenoh::query::QueryTarget::All)
+            // Every brain's answer, not one per key.
+            .consolidation(zenoh::query::ConsolidationMode::None)
             .timeout(CLAIM_PROBE_TIMEOUT)
             .await
             .map_err(zenoh_io::zerr)?;
@@ -338,6 +340,7 @@ async fn start_with(
     let learners = session
         .liveliness()
         .declare_subscriber(keyexpr::learners_wildcard())
+        .with(zenoh::handlers::RingChannel::new(zenoh_io::QUEUE))
         .history(true)
         .await
         .map_err(zenoh_io::zerr)?;
@@ -382,6 +385,7 @@ async fn start_with(
     let key = keyexpr::learner_token(&lid);
     let q = session
         .declare_queryable(&key)
+        .with(zenoh::handlers::RingChannel::new(zenoh_io::QUEUE))
         .await
         .map_err(zenoh_io::zerr)?;
     tasks.push(tokio::spawn(async move {
@@ -504,22 +508,25 @@ impl Daemon {
 /// How long shutdown waits for open HTTP connections to finish.
 pub const HTTP_GRACE: Duration = Duration::from_secs(5);
 
-/// Resolves on SIGINT or SIGTERM.
+/// Resolves on SIGINT, SIGTERM or SIGHUP (the terminal that started the
+/// daemon closed: without a handler that would end it with no final
+/// checkpoint).
 pub async fn shutdown_signal() {
     let ctrl_c = tokio::signal::ctrl_c();
     #[cfg(unix)]
     {
-        let mut term =
-            match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
-                Ok(s) => s,
-                Err(_) => {
-                    let _ = ctrl_c.await;
-                    return;
-                }
-            };
+        use tokio::signal::unix::{signal, SignalKind};
+        let (Ok(mut term), Ok(mut hup)) = (
+            signal(SignalKind::terminate()),
+            signal(SignalKind::hangup()),
+        ) else {
+            let _ = ctrl_c.await;
+            return;
+        };
         tokio::select! {
             _ = ctrl_c => {},
             _ = term.recv() => {},
+            _ = hup.recv() => {},
         }
     }
     #[cfg(not(unix))]

@@ -117,5 +117,13 @@ async fn main() -> anyhow::Result<()> {
     tracing::info!("ready");
     daemon::shutdown_signal().await;
     tracing::info!("shutting down: final checkpoint");
+    // A second signal while the shutdown waits (for stalled HTTP clients,
+    // or a slow disk) ends the process at once. The brain files stay as
+    // they were: a save is a rename, never a partial overwrite.
+    tokio::spawn(async {
+        daemon::shutdown_signal().await;
+        eprintln!("topoq-server: second signal: exiting without the final checkpoint");
+        std::process::exit(130);
+    });
     d.shutdown().await
 }

@@ -36,9 +36,12 @@ pub fn save(dir: &Path, brain: &BrainId, bytes: &[u8]) -> anyhow::Result<()> {
     let path = path_of(dir, brain);
     let tmp = dir.join(format!(".{brain}{SUFFIX}.tmp"));
     let mut f = File::create(&tmp).with_context(|| format!("creating {}", tmp.display()))?;
-    f.write_all(bytes)
-        .and_then(|_| f.sync_all())
-        .with_context(|| format!("writing {}", tmp.display()))?;
+    if let Err(e) = f.write_all(bytes).and_then(|_| f.sync_all()) {
+        // A partial file would only take more of a disk that is likely full.
+        drop(f);
+        let _ = fs::remove_file(&tmp);
+        return Err(e).with_context(|| format!("writing {}", tmp.display()));
+    }
     drop(f);
     fs::rename(&tmp, &path).with_context(|| format!("renaming to {}", path.display()))?;
     // The rename is durable only once the directory entry is.
@@ -175,6 +178,16 @@ pub const PERIODIC: Duration = Duration::from_secs(30);
 /// How often the saver thread looks at the brains.
 pub const TICK: Duration = Duration::from_millis(50);
 
+/// The wait before the next save of a brain whose last `failures` saves in
+/// a row failed: [`MIN_INTERVAL`], doubled per failure up to [`PERIODIC`],
+/// so a full disk gets an error line (and a rebuilt document) every 30 s
+/// per brain, not every 0.8 s.
+pub fn retry_after(failures: u32) -> Duration {
+    MIN_INTERVAL
+        .checked_mul(1 << failures.min(16))
+        .map_or(PERIODIC, |d| d.min(PERIODIC))
+}
+
 /// Saves brains to the state directory: on demand, from a background
 /// thread after episodes end (at most every [`MIN_INTERVAL`], so an
 /// episode that ended more than a second ago is on disk) and every
@@ -236,16 +249,23 @@ impl Persister {
     pub fn spawn(self: &Arc<Self>) -> std::thread::JoinHandle<()> {
         let me = self.clone();
         std::thread::spawn(move || {
-            let mut last: HashMap<BrainId, Instant> = HashMap::new();
+            // Per brain: when it was last written (or tried), and how
+            // many tries in a row failed.
+            let mut last: HashMap<BrainId, (Instant, u32)> = HashMap::new();
             while !me.stop.load(Ordering::Acquire) {
                 std::thread::sleep(TICK);
                 for b in me.registry.brains() {
-                    let since = last.get(&b.id).map_or(Duration::MAX, |t| t.elapsed());
-                    let due = (b.episode_ended_since_save() && since >= MIN_INTERVAL)
+                    let (since, failures) = last
+                        .get(&b.id)
+                        .map_or((Duration::MAX, 0), |(t, f)| (t.elapsed(), *f));
+                    let due = (b.episode_ended_since_save() && since >= retry_after(failures))
                         || (b.is_dirty() && since >= PERIODIC);
                     if due {
-                        let _ = me.save(b);
-                        last.insert(b.id.clone(), Instant::now());
+                        let failures = match me.save(b) {
+                            Ok(_) => 0,
+                            Err(_) => failures.saturating_add(1),
+                        };
+                        last.insert(b.id.clone(), (Instant::now(), failures));
                     }
                 }
             }
@@ -263,6 +283,35 @@ mod tests {
     use crate::learn::config::LearnerConfig;
     use crate::learn::learner::Learner;
     use crate::learn::state::to_document;
+
+    #[test]
+    fn failed_saves_back_off_to_the_periodic_save() {
+        assert_eq!(retry_after(0), MIN_INTERVAL);
+        assert_eq!(retry_after(1), 2 * MIN_INTERVAL);
+        assert_eq!(retry_after(5), 32 * MIN_INTERVAL);
+        assert_eq!(retry_after(6), PERIODIC);
+        assert_eq!(retry_after(u32::MAX), PERIODIC);
+    }
+
+    /// A write that fails (here: the temporary file is a link to
+    /// /dev/full, a disk with no space) leaves no partial file behind and
+    /// the brain's file as it was.
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn a_failed_write_leaves_no_temporary_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let id = BrainId::new("b1").unwrap();
+        save(dir.path(), &id, b"old").unwrap();
+        let tmp = dir.path().join(".b1.brain.json.tmp");
+        std::os::unix::fs::symlink("/dev/full", &tmp).unwrap();
+        let e = save(dir.path(), &id, b"new").unwrap_err();
+        assert!(format!("{e:#}").contains("writing"), "{e:#}");
+        assert!(
+            fs::symlink_metadata(&tmp).is_err(),
+            "the temporary file stayed"
+        );
+        assert_eq!(fs::read(path_of(dir.path(), &id)).unwrap(), b"old");
+    }
 
     #[test]
     fn save_load_and_refuse_corrupt() {

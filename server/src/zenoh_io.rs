@@ -14,6 +14,7 @@ use std::time::{Duration, Instant};
 use tokio::task::JoinHandle;
 use topoq_proto::{codec, keyexpr, ActionEvent, ErrorCode, ErrorReply, Key, ProtoError};
 use zenoh::bytes::Encoding;
+use zenoh::handlers::RingChannel;
 use zenoh::query::Query;
 use zenoh::sample::{Sample, SampleKind};
 use zenoh::Session;
@@ -85,17 +86,21 @@ fn guarded<T>(what: &str, f: impl FnOnce() -> Result<T, ProtoError>) -> Result<T
     })
 }
 
-fn payload(query: &Query) -> Vec<u8> {
-    query
-        .payload()
-        .map(|p| p.to_bytes().into_owned())
-        .unwrap_or_default()
+/// The query's payload, refused as `too_large` before it is copied (a
+/// peer can send zenoh messages far over our limit).
+fn payload(query: &Query, limit: usize) -> Result<Vec<u8>, ProtoError> {
+    let Some(p) = query.payload() else {
+        return Ok(Vec::new());
+    };
+    codec::check_len(p.len(), limit)?;
+    Ok(p.to_bytes().into_owned())
 }
 
 fn handle_suggestion(ctx: &Ctx, brain: &Brain, sample: &Sample) {
     let limit = ctx.registry.limits.max_payload_bytes;
     let res = (|| {
         let (_, target) = keyexpr::parse_suggest(sample.key_expr().as_str())?;
+        codec::check_len(sample.payload().len(), limit)?;
         let s = codec::decode_suggestion(&sample.payload().to_bytes(), limit)?;
         guarded("the suggestion", || brain.suggest(&target, &s))
     })();
@@ -121,7 +126,7 @@ async fn handle_step(session: &Session, ctx: &Ctx, brain: &Brain, query: Query) 
     let limit = ctx.registry.limits.max_payload_bytes;
     let res = (|| {
         let (_, agent) = keyexpr::parse_step(query.key_expr().as_str())?;
-        let bytes = payload(&query);
+        let bytes = payload(&query, limit)?;
         let req = codec::decode_step_request(&bytes, limit)?;
         let out = guarded("the step", || brain.step(&agent, &req))?;
         Ok::<_, ProtoError>((agent, out))
@@ -162,15 +167,25 @@ async fn handle_step(session: &Session, ctx: &Ctx, brain: &Brain, query: Query) 
     }
 }
 
+/// How many queries or samples wait for one handler. zenoh's own channel
+/// blocks its receiving threads when full, so a flood on one brain's key
+/// (thousands of `maps` queries) stalled every brain; a ring drops the
+/// oldest waiting query instead (its asker sees no reply, as on a lost
+/// message), and the receiving threads never wait for us.
+pub(crate) const QUEUE: usize = 256;
+
 /// Declares everything for every brain and spawns the serving tasks.
 pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Vec<JoinHandle<()>>> {
     let mut tasks = Vec::new();
+    // Every agent may have a step waiting (and a retry of it).
+    let step_queue = QUEUE + 2 * ctx.registry.limits.max_agents_per_brain;
     for brain in ctx.registry.brains() {
         let id = brain.id.clone();
 
         let q = session
             .declare_queryable(keyexpr::step_wildcard(&id))
             .complete(true)
+            .with(RingChannel::new(step_queue))
             .await
             .map_err(zerr)?;
         // Suggestions are served by the step task. zenoh's receiving
@@ -182,6 +197,7 @@ pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Vec<JoinHandle
         // another session acts on whichever step follows its arrival.
         let sub = session
             .declare_subscriber(keyexpr::suggest_wildcard(&id))
+            .with(RingChannel::new(QUEUE))
             .await
             .map_err(zerr)?;
         let (s, c, b) = (session.clone(), ctx.clone(), brain.clone());
@@ -194,7 +210,7 @@ pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Vec<JoinHandle
                     },
                     query = q.recv_async() => match query {
                         Ok(query) => {
-                            for _ in 0..sub.len() {
+                            for _ in 0..QUEUE {
                                 match sub.try_recv() {
                                     Ok(Some(sample)) => handle_suggestion(&c, &b, &sample),
                                     _ => break,
@@ -211,6 +227,7 @@ pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Vec<JoinHandle
         let q = session
             .declare_queryable(keyexpr::maps(&id))
             .complete(true)
+            .with(RingChannel::new(QUEUE))
             .await
             .map_err(zerr)?;
         let (c, b, key) = (ctx.clone(), brain.clone(), keyexpr::maps(&id));
@@ -227,6 +244,7 @@ pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Vec<JoinHandle
         let q = session
             .declare_queryable(keyexpr::info(&id))
             .complete(true)
+            .with(RingChannel::new(QUEUE))
             .await
             .map_err(zerr)?;
         let (c, b, key) = (ctx.clone(), brain.clone(), keyexpr::info(&id));
@@ -242,6 +260,7 @@ pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Vec<JoinHandle
         let live = session
             .liveliness()
             .declare_subscriber(keyexpr::agents_wildcard(&id))
+            .with(RingChannel::new(QUEUE))
             .await
             .map_err(zerr)?;
         let b = brain.clone();
@@ -263,6 +282,7 @@ pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Vec<JoinHandle
     for pattern in ["*/step/*", "*/maps", "*/info"] {
         let q = session
             .declare_queryable(format!("{}/{pattern}", keyexpr::PREFIX))
+            .with(RingChannel::new(QUEUE))
             .await
             .map_err(zerr)?;
         let c = ctx.clone();

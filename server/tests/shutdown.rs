@@ -1,7 +1,8 @@
 //! The real binary under SIGTERM while an HTTP client has sent half a
 //! request and stalls: graceful HTTP shutdown would wait for that
 //! connection for ever, so the daemon must cut it after its grace period
-//! and still write the final checkpoint of what was learned.
+//! and still write the final checkpoint of what was learned. A second
+//! signal during that wait ends it at once; SIGHUP shuts down like SIGTERM.
 
 use std::io::Write;
 use std::process::{Child, Command};
@@ -29,12 +30,21 @@ fn wait_bounded(child: &mut Child) -> std::process::ExitStatus {
     }
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
-async fn sigterm_with_a_stalled_http_client_still_checkpoints_and_exits() {
-    let dir = tempfile::tempdir().unwrap();
+/// Sends `sig` (`TERM`, `HUP`) to the child.
+fn signal(child: &Child, sig: &str) {
+    let pid = child.id().to_string();
+    let sent = Command::new("kill")
+        .args([format!("-{sig}"), pid])
+        .status()
+        .unwrap();
+    assert!(sent.success());
+}
+
+/// A daemon with 9 learning steps of one unfinished episode, which only
+/// the final checkpoint can save.
+async fn trained(dir: &std::path::Path, extra: &[&str]) -> (Child, Client, topoq_client::Agent) {
     let ep = format!("tcp/127.0.0.1:{}", free_port());
-    let http = format!("127.0.0.1:{}", free_port());
-    let mut child = spawn(&ep, dir.path(), &["--http", &http]);
+    let child = spawn(&ep, dir, extra);
     let c = t(Client::connect(&ep)).await.unwrap();
     let b = c.brain("default").unwrap();
     t(async {
@@ -43,31 +53,72 @@ async fn sigterm_with_a_stalled_http_client_still_checkpoints_and_exits() {
         }
     })
     .await;
-    // Learning steps in one unfinished episode: no episode end makes the
-    // saver write them, so only the final checkpoint can.
     let mut agent = t(b.agent("r")).await.unwrap();
     let x = |i: usize| -> Vec<f64> { (0..8).map(|k| ((i + k) % 5) as f64 / 5.0).collect() };
     t(agent.step(&x(0), None)).await.unwrap();
     for i in 1..10 {
         t(agent.step(&x(i), Some(0.1))).await.unwrap();
     }
-    let steps = t(b.info()).await.unwrap().learner_steps;
-    assert_eq!(steps, 9);
+    assert_eq!(t(b.info()).await.unwrap().learner_steps, 9);
+    (child, c, agent)
+}
 
+fn saved_steps(dir: &std::path::Path) -> u64 {
+    let file = std::fs::read(dir.join("default.brain.json")).expect("a final checkpoint");
+    let saved = topoq_server::learn::state::from_document(&file).unwrap();
+    saved.counters().learner_steps
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn sighup_checkpoints_and_exits() {
+    let dir = tempfile::tempdir().unwrap();
+    let (mut child, c, agent) = trained(dir.path(), &["--no-http"]).await;
+    signal(&child, "HUP");
+    let status = wait_bounded(&mut child);
+    assert!(status.success(), "exit status {status}");
+    assert_eq!(saved_steps(dir.path()), 9);
+    drop(agent);
+    t(c.close()).await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn a_second_signal_during_the_http_grace_exits_at_once() {
+    use std::os::unix::process::ExitStatusExt;
+    let dir = tempfile::tempdir().unwrap();
+    let http = format!("127.0.0.1:{}", free_port());
+    let (mut child, c, agent) = trained(dir.path(), &["--http", &http]).await;
+    // A stalled request holds the shutdown in its 5 s grace.
     let mut stalled = std::net::TcpStream::connect(&http).unwrap();
     stalled.write_all(b"GET /brains HTTP/1.1\r\n").unwrap();
     std::thread::sleep(Duration::from_millis(300));
+    signal(&child, "TERM");
+    std::thread::sleep(Duration::from_millis(500));
+    signal(&child, "TERM");
+    let status = wait_bounded(&mut child);
+    assert_eq!(
+        status.code(),
+        Some(130),
+        "exit status {status} ({:?})",
+        status.signal()
+    );
+    drop(stalled);
+    drop(agent);
+    t(c.close()).await.unwrap();
+}
 
-    let pid = child.id().to_string();
-    let killed = Command::new("kill").args(["-TERM", &pid]).status().unwrap();
-    assert!(killed.success());
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn sigterm_with_a_stalled_http_client_still_checkpoints_and_exits() {
+    let dir = tempfile::tempdir().unwrap();
+    let http = format!("127.0.0.1:{}", free_port());
+    let (mut child, c, agent) = trained(dir.path(), &["--http", &http]).await;
+    let mut stalled = std::net::TcpStream::connect(&http).unwrap();
+    stalled.write_all(b"GET /brains HTTP/1.1\r\n").unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    signal(&child, "TERM");
     let status = wait_bounded(&mut child);
     assert!(status.success(), "exit status {status}");
     drop(stalled);
-
-    let file = std::fs::read(dir.path().join("default.brain.json")).expect("a final checkpoint");
-    let saved = topoq_server::learn::state::from_document(&file).unwrap();
-    assert_eq!(saved.counters().learner_steps, steps);
+    assert_eq!(saved_steps(dir.path()), 9);
     drop(agent);
     t(c.close()).await.unwrap();
 }

@@ -27,13 +27,13 @@ fn ep() -> String {
 async fn start(
     listen: Option<String>,
     connect: Option<&str>,
-    brain: &str,
+    brains: &[&str],
     mode: ZenohMode,
 ) -> anyhow::Result<Daemon> {
     t(daemon::start(Options {
         listen: listen.into_iter().collect(),
         connect: connect.into_iter().map(str::to_owned).collect(),
-        brains: vec![spec(brain)],
+        brains: brains.iter().map(|b| spec(b)).collect(),
         mode: Some(mode),
         ..Options::default()
     }))
@@ -70,10 +70,10 @@ async fn episode(b: &Brain, agent: &str) {
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn two_peer_daemons_serve_their_brains_and_a_brain_has_one_owner() {
     let (ea, eb) = (ep(), ep());
-    let a = start(Some(ea.clone()), None, "alpha", ZenohMode::Peer)
+    let a = start(Some(ea.clone()), None, &["alpha", "gamma"], ZenohMode::Peer)
         .await
         .unwrap();
-    let b = start(Some(eb.clone()), Some(&ea), "beta", ZenohMode::Peer)
+    let b = start(Some(eb.clone()), Some(&ea), &["beta"], ZenohMode::Peer)
         .await
         .unwrap();
 
@@ -103,7 +103,14 @@ async fn two_peer_daemons_serve_their_brains_and_a_brain_has_one_owner() {
         .collect();
     let mut brains: Vec<&[String]> = serving.iter().map(|(_, b)| b.as_slice()).collect();
     brains.sort();
-    assert_eq!(brains, [["alpha".to_owned()], ["beta".to_owned()]], "{p:?}");
+    assert_eq!(
+        brains,
+        [
+            vec!["alpha".to_owned(), "gamma".to_owned()],
+            vec!["beta".to_owned()]
+        ],
+        "{p:?}"
+    );
     let ids: Vec<&String> = serving.iter().map(|(l, _)| l).collect();
     assert_eq!(ids, p.learners.iter().collect::<Vec<_>>());
     // Each reply to the wildcard query is on its learner's own key.
@@ -125,7 +132,7 @@ async fn two_peer_daemons_serve_their_brains_and_a_brain_has_one_owner() {
     assert_eq!(keys, want);
 
     // A third daemon that claims alpha is refused, and alpha is untouched.
-    let err = start(Some(ep()), Some(&ea), "alpha", ZenohMode::Peer)
+    let err = start(Some(ep()), Some(&ea), &["alpha"], ZenohMode::Peer)
         .await
         .err()
         .expect("a second owner of alpha is refused");
@@ -137,6 +144,16 @@ async fn two_peer_daemons_serve_their_brains_and_a_brain_has_one_owner() {
     assert_eq!(
         t(c.brain("alpha").unwrap().info()).await.unwrap().episodes,
         1
+    );
+    // So is one that claims the owner's second brain (its answer to the
+    // probe is not consolidated away behind alpha's).
+    let err = start(Some(ep()), Some(&ea), &["gamma"], ZenohMode::Peer)
+        .await
+        .err()
+        .expect("a second owner of gamma is refused");
+    assert!(
+        format!("{err:#}").contains("brain gamma is already served"),
+        "{err:#}"
     );
 
     t(c.close()).await.unwrap();
@@ -150,14 +167,14 @@ async fn a_router_joins_daemons_and_robots_in_client_mode() {
     // also routes"; zenohd plays the same part): it serves its own brain
     // and routes for the daemons and the robot, which all run as clients.
     let er = ep();
-    let router = start(Some(er.clone()), None, "hub", ZenohMode::Router)
+    let router = start(Some(er.clone()), None, &["hub"], ZenohMode::Router)
         .await
         .unwrap();
 
-    let one = start(None, Some(&er), "left", ZenohMode::Client)
+    let one = start(None, Some(&er), &["left"], ZenohMode::Client)
         .await
         .unwrap();
-    let two = start(None, Some(&er), "right", ZenohMode::Client)
+    let two = start(None, Some(&er), &["right"], ZenohMode::Client)
         .await
         .unwrap();
 
@@ -178,7 +195,7 @@ async fn a_router_joins_daemons_and_robots_in_client_mode() {
     assert_eq!(router.registry.get("hub").unwrap().info().episodes, 1);
     assert_eq!(t(c.presence("left")).await.unwrap().learners.len(), 3);
 
-    let err = start(None, Some(&er), "right", ZenohMode::Client)
+    let err = start(None, Some(&er), &["right"], ZenohMode::Client)
         .await
         .err()
         .expect("a second owner of right is refused through the router");
