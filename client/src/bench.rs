@@ -133,6 +133,9 @@ async fn ask(
         .payload(body.to_vec())
         .encoding(Encoding::APPLICATION_JSON)
         .target(QueryTarget::BestMatching)
+        // Every reply: zenoh's default consolidation keeps one per key,
+        // which would hide exactly the duplicates this counts.
+        .consolidation(zenoh::query::ConsolidationMode::None)
         .timeout(timeout)
         .await
         .map_err(zerr)?;

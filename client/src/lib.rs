@@ -324,6 +324,9 @@ async fn query_once(
     let mut get = session
         .get(key)
         .target(QueryTarget::BestMatching)
+        // Each reply as it comes: zenoh's default (latest per key) holds
+        // every reply back until all queryables have finished.
+        .consolidation(zenoh::query::ConsolidationMode::None)
         .timeout(timeout);
     if let Some(p) = payload {
         get = get.payload(p).encoding(Encoding::APPLICATION_JSON);

@@ -54,6 +54,9 @@ fn greedy(l: &mut AnyLearner, x: &[f64]) -> Decision {
 fn nfq_finds_the_paying_region_within_a_few_hundred_steps() {
     for seed in [1, 2, 3] {
         let mut l = AnyLearner::new(toy_config(Method::Nfq, seed)).unwrap();
+        // Untrained, the greedy choice does not pay: what follows is learned.
+        let before = greedy(&mut l, &[0.3, 0.7]);
+        assert!(!pays(&before.action), "seed {seed}: pays untrained");
         train_bandit(&mut l, 300);
         let d = greedy(&mut l, &[0.3, 0.7]);
         assert!(d.settled);
@@ -64,6 +67,8 @@ fn nfq_finds_the_paying_region_within_a_few_hundred_steps() {
 #[test]
 fn discrete_baseline_learns_the_toy_task_too() {
     let mut l = AnyLearner::new(toy_config(Method::Discrete, 4)).unwrap();
+    let before = greedy(&mut l, &[0.3, 0.7]);
+    assert!(!pays(&before.action), "pays untrained: {:?}", before.action);
     train_bandit(&mut l, 300);
     let d = greedy(&mut l, &[0.3, 0.7]);
     assert!(pays(&d.action), "greedy action {:?}", d.action);

@@ -135,6 +135,17 @@ fn fit_reward_agrees_with_geometric_truth_under_random_policy() {
     assert!(rate >= 0.95, "agreement {rate}");
     // Random actions dock rarely, but sometimes.
     assert!((fit_docked as f64 / n as f64) < 0.15, "{fit_docked}");
+    // Agreement is mostly on episodes that did not dock; a fit reward that
+    // never docked would still agree about 96 % of the time. So the
+    // dockings themselves must agree too (71 of 72 geometric dockings and
+    // 71 of 78 fit dockings with this seed).
+    assert!(geo_docked >= 20, "{geo_docked} geometric dockings");
+    let recall = both as f64 / geo_docked as f64;
+    let precision = both as f64 / fit_docked as f64;
+    assert!(
+        recall >= 0.9 && precision >= 0.85,
+        "recall {recall}, precision {precision}"
+    );
 }
 
 #[test]

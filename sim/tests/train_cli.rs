@@ -55,8 +55,10 @@ fn a_short_train_run_writes_its_files_and_beats_random() {
     // nf-Q explores until T has decayed (halving every 40 trials), so the
     // comparison is over trials 151-200, when it acts on what it learned.
     let rate = |t: &[(u32, bool)]| t[150..].iter().filter(|e| e.1).count() as f64 / 50.0;
+    // With this seed nf-Q docks 14 of those 50 and random actions none; a
+    // single lucky docking must not pass for learning.
     assert!(
-        rate(&nfq) > rate(&random),
+        rate(&nfq) >= 0.2 && rate(&nfq) >= rate(&random) + 0.15,
         "nfq {} vs random {} in the last 50 trials",
         rate(&nfq),
         rate(&random)

@@ -65,3 +65,107 @@ async fn many_agents_get_every_reply_once_and_greedy_changes_nothing() {
     t(c.close()).await.unwrap();
     t(d.shutdown()).await.unwrap();
 }
+
+/// A misbehaving learner, which the real daemon cannot be made into: it
+/// answers every third step twice, every fifth also once with a wrong seq,
+/// and lets the first ask of seq 7 go unanswered. The bench must count
+/// exactly that, and still finish every step.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn the_bench_counts_duplicated_wrong_and_lost_replies() {
+    use std::collections::HashSet;
+    use std::time::Duration;
+    use topoq_proto::{codec, Axis, Info, Method, StepReply, StepRequest};
+
+    // The fake is a zenoh peer of its own that the bench connects to (with
+    // a daemon on the network its catch-all would answer `fake` too).
+    let ep = common::free_endpoint();
+    let mut cfg = zenoh::Config::default();
+    cfg.insert_json5("listen/endpoints", &format!("[\"{ep}\"]"))
+        .unwrap();
+    cfg.insert_json5("scouting/multicast/enabled", "false")
+        .unwrap();
+    let s = t(zenoh::open(cfg)).await.unwrap();
+    let info = Info {
+        v: topoq_proto::Version,
+        brain: topoq_proto::BrainId::new("fake").unwrap(),
+        method: Method::Random,
+        sensor_dim: 2,
+        axes: vec![Axis {
+            name: "x".into(),
+            unit: String::new(),
+            min: 0.0,
+            max: 1.0,
+            cells: 3,
+        }],
+        neurons: 0,
+        learner_steps: 0,
+        episodes: 0,
+    };
+    let info_q = t(s.declare_queryable("topoq/v1/fake/info").complete(true))
+        .await
+        .unwrap();
+    let step_q = t(s.declare_queryable("topoq/v1/fake/step/*").complete(true))
+        .await
+        .unwrap();
+    let serve_info = tokio::spawn(async move {
+        while let Ok(q) = info_q.recv_async().await {
+            let body = codec::encode(&info).unwrap();
+            q.reply("topoq/v1/fake/info", body).await.unwrap();
+        }
+    });
+    let serve_steps = tokio::spawn(async move {
+        let mut asked = HashSet::new();
+        while let Ok(q) = step_q.recv_async().await {
+            let bytes = q.payload().unwrap().to_bytes().into_owned();
+            let req: StepRequest = codec::decode(&bytes, 1 << 16).unwrap();
+            if req.seq == 7 && asked.insert((req.episode, req.seq)) {
+                continue; // lost: dropping the query ends it unanswered
+            }
+            let reply = |seq| StepReply {
+                v: topoq_proto::Version,
+                episode: req.episode,
+                seq,
+                action: req.done.is_none().then(|| vec![0.5]),
+                cell: req.done.is_none().then(|| vec![1]),
+                q: 0.0,
+                explored: false,
+                settled: true,
+                iterations: 1,
+                learner_steps: 0,
+                suggested: false,
+            };
+            let key = q.key_expr().clone();
+            let send = |r: StepReply| q.reply(key.clone(), codec::encode(&r).unwrap());
+            send(reply(req.seq)).await.unwrap();
+            if req.seq.is_multiple_of(3) {
+                send(reply(req.seq)).await.unwrap();
+            }
+            if req.seq.is_multiple_of(5) {
+                send(reply(req.seq + 100)).await.unwrap();
+            }
+        }
+    });
+
+    let c = client(&ep).await;
+    let o = BenchOptions {
+        agents: 1,
+        steps: 20,
+        episode_len: 20,
+        timeout: Duration::from_millis(500),
+        ..BenchOptions::default()
+    };
+    let r = t(bench::run(&c.brain("fake").unwrap(), &o)).await.unwrap();
+    // seq 0..19: multiples of 3 (7 of them) duplicated, of 5 (4) wrong.
+    assert_eq!(r.steps, 20, "{}", r.lines());
+    assert_eq!(
+        (r.duplicated, r.wrong, r.lost, r.errors),
+        (7, 4, 1, 0),
+        "{}",
+        r.lines()
+    );
+
+    serve_info.abort();
+    serve_steps.abort();
+    t(c.close()).await.unwrap();
+    t(s.close()).await.unwrap();
+}

@@ -55,7 +55,8 @@ async fn learning_episodes_retry_and_action_events() {
     let info = t(brain.info()).await.unwrap();
     assert_eq!(info.episodes, 3);
     assert_eq!(info.sensor_dim, 8);
-    assert!(info.learner_steps > 0, "{info:?}");
+    // Every request after an episode's first learns once: 10 an episode.
+    assert_eq!(info.learner_steps, 30, "{info:?}");
 
     // Greedy steps learn nothing.
     let before = info.learner_steps;
@@ -96,9 +97,20 @@ async fn learning_episodes_retry_and_action_events() {
         assert!(ev.agent == "robot-1" || ev.agent == "robot-2");
         n += 1;
     }
-    tokio::time::sleep(Duration::from_millis(300)).await;
-    assert!(
-        events.try_recv().unwrap().is_none(),
+    // A fresh step as a marker: one publisher's events arrive in order, so
+    // an event for the retry would come before it.
+    raw(
+        &c,
+        key,
+        codec::encode(&StepRequest::next(5, 2, sensors(3), 0.0)).unwrap(),
+    )
+    .await
+    .unwrap();
+    let s = t(events.recv_async()).await.unwrap();
+    let ev: topoq_client::ActionEvent = serde_json::from_slice(&s.payload().to_bytes()).unwrap();
+    assert_eq!(
+        (ev.agent.as_str(), ev.episode, ev.seq),
+        ("robot-2", 5, 2),
         "no event for the retry"
     );
 
