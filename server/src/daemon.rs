@@ -62,6 +62,8 @@ pub struct Options {
     /// `router` (the daemon routes for robots and other daemons too).
     /// `None` keeps the configuration file's mode, or peer.
     pub mode: Option<ZenohMode>,
+    /// HTTP connections at once, and how long one may stay silent.
+    pub http_conns: crate::http_conn::ConnLimits,
 }
 
 /// The zenoh role of the daemon's session.
@@ -434,7 +436,9 @@ async fn start_with(
             presence: presence.clone(),
         });
         let (tx, rx) = oneshot::channel::<()>();
+        let conns = o.http_conns;
         let task = tokio::spawn(async move {
+            let listener = crate::http_conn::Bounded::new(listener, conns);
             let r = axum::serve(listener, app)
                 .with_graceful_shutdown(async {
                     let _ = rx.await;

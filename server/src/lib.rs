@@ -11,10 +11,11 @@
 //! - [`persist`]: versioned brain files, atomic writes, the saver thread.
 //! - [`zenoh_io`]: queryables, subscribers and publications over zenoh.
 //! - [`http`]: the axum router (SPEC.md section 6).
+//! - [`http_conn`]: the HTTP listener's connection cap and idle timeout.
 //! - [`dashboard`]: the live web page and its JSON views.
 //! - [`daemon`]: start-up, wiring and graceful shutdown.
 //!
-//! The last four need the `service` feature (on by default).
+//! The last five need the `service` feature (on by default).
 pub mod brain;
 #[cfg(feature = "service")]
 pub mod daemon;
@@ -22,6 +23,8 @@ pub mod daemon;
 pub mod dashboard;
 #[cfg(feature = "service")]
 pub mod http;
+#[cfg(feature = "service")]
+pub mod http_conn;
 pub mod learn;
 pub mod log_limit;
 pub mod metrics;

@@ -101,6 +101,7 @@ async fn main() -> anyhow::Result<()> {
             max_suggestion_ttl: a.max_suggestion_ttl,
             idle_timeout: std::time::Duration::from_secs(a.idle_timeout),
         },
+        http_conns: Default::default(),
     };
     let d = match daemon::start(opts).await {
         Ok(d) => d,

@@ -1,0 +1,264 @@
+//! The HTTP listener's bounds on its clients. axum's `serve` keeps a
+//! connection for as long as the client holds it, sending nothing
+//! included, and accepts as many as arrive: a few hundred idle sockets then
+//! take the process's file descriptors, and the next checkpoint fails
+//! with "Too many open files". So the listener takes a connection only
+//! while it has a free slot (the rest wait in the kernel's backlog), and a
+//! connection that moves no byte either way for [`ConnLimits::idle`] is
+//! closed.
+
+use std::future::Future;
+use std::io;
+use std::net::SocketAddr;
+use std::pin::Pin;
+use std::sync::Arc;
+use std::task::{Context, Poll};
+use std::time::Duration;
+
+use tokio::io::{AsyncRead, AsyncWrite, ReadBuf};
+use tokio::net::{TcpListener, TcpStream};
+use tokio::sync::{OwnedSemaphorePermit, Semaphore};
+use tokio::time::{Instant, Sleep};
+
+/// HTTP connections served at once.
+pub const MAX_CONNECTIONS: usize = 256;
+/// A connection with no traffic for this long is closed (a keep-alive
+/// client between requests included).
+pub const IDLE: Duration = Duration::from_secs(30);
+
+/// How many connections at once, and how long one may stay silent.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ConnLimits {
+    pub max: usize,
+    pub idle: Duration,
+}
+
+impl Default for ConnLimits {
+    fn default() -> Self {
+        ConnLimits {
+            max: MAX_CONNECTIONS,
+            idle: IDLE,
+        }
+    }
+}
+
+/// A TCP listener that accepts only while a slot is free.
+pub struct Bounded {
+    inner: TcpListener,
+    slots: Arc<Semaphore>,
+    idle: Duration,
+}
+
+impl Bounded {
+    pub fn new(inner: TcpListener, limits: ConnLimits) -> Bounded {
+        Bounded {
+            inner,
+            slots: Arc::new(Semaphore::new(limits.max.max(1))),
+            idle: limits.idle,
+        }
+    }
+}
+
+impl axum::serve::Listener for Bounded {
+    type Io = Guarded;
+    type Addr = SocketAddr;
+
+    async fn accept(&mut self) -> (Guarded, SocketAddr) {
+        let slot = match self.slots.clone().acquire_owned().await {
+            Ok(slot) => slot,
+            // The semaphore lives as long as the listener and is never
+            // closed.
+            Err(_) => unreachable!("the HTTP connection semaphore was closed"),
+        };
+        let (io, addr) = axum::serve::Listener::accept(&mut self.inner).await;
+        (Guarded::new(io, slot, self.idle), addr)
+    }
+
+    fn local_addr(&self) -> io::Result<SocketAddr> {
+        self.inner.local_addr()
+    }
+}
+
+/// One accepted connection: its slot goes back when it is dropped, and a
+/// read or write waiting longer than the idle time since the last byte
+/// moved fails with `TimedOut`, which ends the connection.
+pub struct Guarded {
+    io: TcpStream,
+    idle: Duration,
+    deadline: Pin<Box<Sleep>>,
+    _slot: OwnedSemaphorePermit,
+}
+
+impl Guarded {
+    fn new(io: TcpStream, slot: OwnedSemaphorePermit, idle: Duration) -> Guarded {
+        Guarded {
+            io,
+            idle,
+            deadline: Box::pin(tokio::time::sleep(idle)),
+            _slot: slot,
+        }
+    }
+
+    /// Bytes moved: the idle clock starts again.
+    fn moved(&mut self) {
+        let next = Instant::now() + self.idle;
+        self.deadline.as_mut().reset(next);
+    }
+
+    /// For an operation that is waiting: its result once the connection
+    /// has been silent too long, else still pending.
+    fn waiting<T>(&mut self, cx: &mut Context<'_>) -> Poll<io::Result<T>> {
+        match self.deadline.as_mut().poll(cx) {
+            Poll::Ready(()) => Poll::Ready(Err(io::Error::new(
+                io::ErrorKind::TimedOut,
+                "HTTP connection idle",
+            ))),
+            Poll::Pending => Poll::Pending,
+        }
+    }
+}
+
+impl AsyncRead for Guarded {
+    fn poll_read(
+        self: Pin<&mut Self>,
+        cx: &mut Context<'_>,
+        buf: &mut ReadBuf<'_>,
+    ) -> Poll<io::Result<()>> {
+        let me = self.get_mut();
+        match Pin::new(&mut me.io).poll_read(cx, buf) {
+            Poll::Ready(r) => {
+                me.moved();
+                Poll::Ready(r)
+            }
+            Poll::Pending => me.waiting(cx),
+        }
+    }
+}
+
+impl AsyncWrite for Guarded {
+    fn poll_write(
+        self: Pin<&mut Self>,
+        cx: &mut Context<'_>,
+        buf: &[u8],
+    ) -> Poll<io::Result<usize>> {
+        let me = self.get_mut();
+        match Pin::new(&mut me.io).poll_write(cx, buf) {
+            Poll::Ready(r) => {
+                me.moved();
+                Poll::Ready(r)
+            }
+            Poll::Pending => me.waiting(cx),
+        }
+    }
+
+    fn poll_flush(self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<io::Result<()>> {
+        Pin::new(&mut self.get_mut().io).poll_flush(cx)
+    }
+
+    fn poll_shutdown(self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<io::Result<()>> {
+        Pin::new(&mut self.get_mut().io).poll_shutdown(cx)
+    }
+
+    fn poll_write_vectored(
+        self: Pin<&mut Self>,
+        cx: &mut Context<'_>,
+        bufs: &[io::IoSlice<'_>],
+    ) -> Poll<io::Result<usize>> {
+        let me = self.get_mut();
+        match Pin::new(&mut me.io).poll_write_vectored(cx, bufs) {
+            Poll::Ready(r) => {
+                me.moved();
+                Poll::Ready(r)
+            }
+            Poll::Pending => me.waiting(cx),
+        }
+    }
+
+    fn is_write_vectored(&self) -> bool {
+        self.io.is_write_vectored()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use axum::routing::get;
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+
+    /// Bound on any wait here: far above the idle times used, so only a
+    /// hang fails it.
+    const HANG: Duration = Duration::from_secs(30);
+
+    async fn serve(limits: ConnLimits) -> SocketAddr {
+        let l = TcpListener::bind("127.0.0.1:0").await.unwrap();
+        let addr = l.local_addr().unwrap();
+        let app = axum::Router::new().route("/health", get(|| async { "ok" }));
+        tokio::spawn(async move { axum::serve(Bounded::new(l, limits), app).await });
+        addr
+    }
+
+    async fn get_health(s: &mut TcpStream) -> String {
+        s.write_all(b"GET /health HTTP/1.1\r\nhost: x\r\nconnection: close\r\n\r\n")
+            .await
+            .unwrap();
+        let mut out = String::new();
+        tokio::time::timeout(HANG, s.read_to_string(&mut out))
+            .await
+            .expect("an answer")
+            .unwrap();
+        out
+    }
+
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn a_silent_connection_is_closed() {
+        let idle = Duration::from_millis(300);
+        let addr = serve(ConnLimits { max: 4, idle }).await;
+        // Half a request, then silence.
+        let mut s = TcpStream::connect(addr).await.unwrap();
+        s.write_all(b"GET /health HTTP/1.1\r\n").await.unwrap();
+        let mut buf = [0u8; 64];
+        let n = tokio::time::timeout(HANG, s.read(&mut buf))
+            .await
+            .expect("the server closes it");
+        assert!(matches!(n, Ok(0) | Err(_)), "{n:?}");
+        // The server still answers others.
+        let mut s = TcpStream::connect(addr).await.unwrap();
+        assert!(get_health(&mut s).await.ends_with("ok"));
+    }
+
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn connections_beyond_the_cap_wait_for_a_slot() {
+        let idle = Duration::from_secs(600);
+        let addr = serve(ConnLimits { max: 2, idle }).await;
+        let mut held: Vec<TcpStream> = Vec::new();
+        for _ in 0..2 {
+            let mut s = TcpStream::connect(addr).await.unwrap();
+            s.write_all(b"GET /health HTTP/1.1\r\nhost: x\r\n\r\n")
+                .await
+                .unwrap();
+            // Answered, and kept alive: the slot stays taken.
+            let mut buf = [0u8; 256];
+            let n = tokio::time::timeout(HANG, s.read(&mut buf))
+                .await
+                .unwrap()
+                .unwrap();
+            assert!(n > 0);
+            held.push(s);
+        }
+        let mut third = TcpStream::connect(addr).await.unwrap();
+        third
+            .write_all(b"GET /health HTTP/1.1\r\nhost: x\r\nconnection: close\r\n\r\n")
+            .await
+            .unwrap();
+        let mut buf = [0u8; 256];
+        let early = tokio::time::timeout(Duration::from_millis(500), third.read(&mut buf)).await;
+        assert!(early.is_err(), "answered with every slot taken: {early:?}");
+        drop(held.pop());
+        let mut out = String::new();
+        tokio::time::timeout(HANG, third.read_to_string(&mut out))
+            .await
+            .expect("answered once a slot is free")
+            .unwrap();
+        assert!(out.ends_with("ok"), "{out}");
+    }
+}
