@@ -262,6 +262,52 @@ async fn every_reply(c: &topoq_client::Client, key: &str) -> Vec<(String, Result
     all
 }
 
+/// A snapshot reduced to its counters and a hash of the bits of every
+/// prototype and Q-value, neuron by neuron.
+fn fingerprint(steps: u64, episodes: u64, values: Vec<f64>) -> (u64, u64, u64) {
+    use std::hash::{Hash, Hasher};
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    for v in values {
+        v.to_bits().hash(&mut h);
+    }
+    (steps, episodes, h.finish())
+}
+
+/// The writer's episodes below, in an embedded learner: the fingerprint
+/// of every state between two of its calls.
+fn replay_writer() -> std::collections::HashSet<(u64, u64, u64)> {
+    use topoq_server::learn::config::LearnerConfig;
+    use topoq_server::learn::learner::{AgentState, AnyLearner, Learner, Mode as Learn};
+    use topoq_server::learn::qlearn::End;
+    let mut l = AnyLearner::new(LearnerConfig::default()).unwrap();
+    let mut agent = AgentState::default();
+    let mut states = std::collections::HashSet::new();
+    let mut record = |l: &AnyLearner| {
+        let (sm, q) = (l.state_map().unwrap(), l.q_maps().unwrap());
+        let mut values = Vec::new();
+        for n in 0..sm.neurons() {
+            values.extend(sm.prototype(n));
+            values.extend(q.q_map(n));
+        }
+        let c = l.counters();
+        states.insert(fingerprint(c.learner_steps, c.episodes, values));
+    };
+    record(&l);
+    for e in 0..6 {
+        l.step(&mut agent, &sensors(e), None, Learn::Learn).unwrap();
+        record(&l);
+        for i in 1..15 {
+            l.step(&mut agent, &sensors(i + e), Some(0.1), Learn::Learn)
+                .unwrap();
+            record(&l);
+        }
+        l.end(&mut agent, &sensors(0), 1.0, End::Terminated)
+            .unwrap();
+        record(&l);
+    }
+    states
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn http_endpoints_and_consistent_snapshots_under_a_writer() {
     let dir = tempfile::tempdir().unwrap();
@@ -288,6 +334,7 @@ async fn http_endpoints_and_consistent_snapshots_under_a_writer() {
         a.close().await.unwrap();
     });
     let mut last = 0;
+    let mut shown = Vec::new();
     for _ in 0..8 {
         let (st, body) = http(addr, "GET", "/maps", None).await;
         assert_eq!(st, 200);
@@ -295,13 +342,29 @@ async fn http_endpoints_and_consistent_snapshots_under_a_writer() {
         assert!(s.learner_steps >= last);
         last = s.learner_steps;
         assert_eq!(s.neurons.len(), neurons());
+        let mut values = Vec::new();
         for n in &s.neurons {
             let q = n.q_flat(&s.cells()).unwrap();
             assert_eq!(q.len(), 21 * 21);
             assert!(q.iter().all(|x| x.is_finite()));
+            values.extend(&n.prototype);
+            values.extend(q);
         }
+        shown.push(fingerprint(s.learner_steps, s.episodes, values));
     }
     t(writer).await.unwrap();
+    // Each snapshot is one the learner passed through between two steps:
+    // the same steps replayed in an embedded learner (same seed, so the
+    // same exploration) give every state it could show.
+    let states = replay_writer();
+    for (i, f) in shown.iter().enumerate() {
+        assert!(
+            states.contains(f),
+            "snapshot {i} (learner_steps {}, episodes {}) is no state the learner passed through",
+            f.0,
+            f.1
+        );
+    }
 
     let (st, body) = http(addr, "GET", "/health", None).await;
     assert_eq!((st, body.as_slice()), (200, &br#"{"status":"ok"}"#[..]));
