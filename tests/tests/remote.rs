@@ -13,7 +13,8 @@ use common::{brain_file, dock_daemon, free_port, runtime, serving, t};
 use topoq_proto::BrainId;
 use topoq_server::daemon::BrainSpec;
 use topoq_server::learn::config::{LearnerConfig, Method};
-use topoq_sim::experiment::{train_policy, train_run, ExperimentConfig};
+use topoq_server::learn::learner::Learner;
+use topoq_sim::experiment::{train_policy, train_run, ExperimentConfig, Policy};
 use topoq_sim::remote::Remote;
 
 const SEED: u64 = 11;
@@ -35,6 +36,7 @@ fn remote_train_gives_the_embedded_numbers() {
 
     let mut remote = Remote::connect(&ep, "dock", "sim-1", &lcfg).expect("brain accepted");
     let remote_run = train_policy(&mut remote, &cfg.sim, SEED, TRIALS, EVAL, |_, _| {}).unwrap();
+    let remote_t = Policy::temperature(&remote);
     remote.close().unwrap();
 
     let key = |r: &topoq_sim::experiment::RunResult| {
@@ -58,8 +60,15 @@ fn remote_train_gives_the_embedded_numbers() {
         [&embedded.random, &embedded.a, &embedded.b, &embedded.c],
         "greedy evaluations"
     );
-    // Everything else too, the computed temperature included.
+    // Everything else too. The reply carries no temperature, so the trials'
+    // T column is computed on this side from the schedule: it must be the
+    // one the daemon's learner has reached.
     assert_eq!(remote_run, embedded);
+    let doc = d.registry.get("dock").unwrap().document();
+    let daemon_t = topoq_server::learn::state::from_document(&doc)
+        .unwrap()
+        .temperature();
+    assert_eq!(remote_t, daemon_t);
 
     let info = d.registry.get("dock").unwrap().info();
     assert_eq!(info.episodes, (TRIALS + 4 * EVAL) as u64);
