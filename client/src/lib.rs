@@ -407,9 +407,11 @@ impl Brain {
     /// magnitudes, its ttl limit), logs a refusal and counts it in
     /// `topoq_suggestions_rejected_total`. Once this returns, the daemon
     /// applies the suggestion before any step sent after it over this
-    /// client's session (it is put with congestion control `Block`, never
-    /// dropped), and holds one for an agent without a session for that
-    /// agent's first step.
+    /// client's session (it is put with congestion control `Block`, so the
+    /// link does not drop it), and holds one for an agent without a
+    /// session for that agent's first step. The daemon queues at most 256
+    /// suggestions per brain between two steps; beyond that, under a
+    /// flood, it drops the oldest.
     pub async fn suggest(&self, agent: Option<&str>, s: &Suggestion) -> Result<()> {
         check_suggestion(s)?;
         let target = match agent {

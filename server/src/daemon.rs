@@ -342,7 +342,10 @@ async fn start_with(
     let learners = session
         .liveliness()
         .declare_subscriber(keyexpr::learners_wildcard())
-        .with(zenoh::handlers::RingChannel::new(zenoh_io::QUEUE))
+        // Room for every learner present to come and go at once.
+        .with(zenoh::handlers::RingChannel::new(
+            2 * crate::dashboard::MAX_LEARNERS + zenoh_io::QUEUE,
+        ))
         .history(true)
         .await
         .map_err(zenoh_io::zerr)?;
@@ -514,28 +517,78 @@ pub const HTTP_GRACE: Duration = Duration::from_secs(5);
 
 /// Resolves on SIGINT, SIGTERM or SIGHUP (the terminal that started the
 /// daemon closed: without a handler that would end it with no final
-/// checkpoint).
+/// checkpoint). A SIGHUP that the process inherited as ignored (`nohup`,
+/// a supervisor) stays ignored: such a daemon is meant to outlive its
+/// terminal.
 pub async fn shutdown_signal() {
     let ctrl_c = tokio::signal::ctrl_c();
     #[cfg(unix)]
     {
         use tokio::signal::unix::{signal, SignalKind};
-        let (Ok(mut term), Ok(mut hup)) = (
-            signal(SignalKind::terminate()),
-            signal(SignalKind::hangup()),
-        ) else {
+        let Ok(mut term) = signal(SignalKind::terminate()) else {
             let _ = ctrl_c.await;
             return;
+        };
+        let mut hup = if hangup_ignored() {
+            None
+        } else {
+            signal(SignalKind::hangup()).ok()
+        };
+        let hangup = async {
+            match hup.as_mut() {
+                Some(h) => {
+                    h.recv().await;
+                }
+                None => std::future::pending::<()>().await,
+            }
         };
         tokio::select! {
             _ = ctrl_c => {},
             _ = term.recv() => {},
-            _ = hup.recv() => {},
+            _ = hangup => {},
         }
     }
     #[cfg(not(unix))]
     {
         let _ = ctrl_c.await;
+    }
+}
+
+/// Whether SIGHUP is ignored in this process right now.
+#[cfg(unix)]
+fn hangup_ignored() -> bool {
+    // SAFETY: with a null new action, sigaction only reads the current
+    // disposition into `old`, a plain struct that zeroes are valid for.
+    unsafe {
+        let mut old: libc::sigaction = std::mem::zeroed();
+        libc::sigaction(libc::SIGHUP, std::ptr::null(), &mut old) == 0
+            && old.sa_sigaction == libc::SIG_IGN
+    }
+}
+
+/// Raises the soft limit on open files to the hard one (at most 65,536)
+/// and returns the limit in force. The usual soft default, 1024 (256 on
+/// some systems), is few for a daemon with HTTP clients, robots' zenoh
+/// links and checkpoint files at once.
+#[cfg(unix)]
+pub fn raise_open_files_limit() -> Option<u64> {
+    // SAFETY: getrlimit and setrlimit read and write a plain struct.
+    unsafe {
+        let mut r: libc::rlimit = std::mem::zeroed();
+        if libc::getrlimit(libc::RLIMIT_NOFILE, &mut r) != 0 {
+            return None;
+        }
+        let want = r.rlim_max.min(65_536);
+        if r.rlim_cur < want {
+            let raised = libc::rlimit {
+                rlim_cur: want,
+                rlim_max: r.rlim_max,
+            };
+            if libc::setrlimit(libc::RLIMIT_NOFILE, &raised) == 0 {
+                r.rlim_cur = want;
+            }
+        }
+        Some(r.rlim_cur as u64)
     }
 }
 

@@ -101,7 +101,7 @@ async fn main() -> anyhow::Result<()> {
             max_suggestion_ttl: a.max_suggestion_ttl,
             idle_timeout: std::time::Duration::from_secs(a.idle_timeout),
         },
-        http_conns: Default::default(),
+        http_conns: http_conns(),
     };
     let d = match daemon::start(opts).await {
         Ok(d) => d,
@@ -120,11 +120,30 @@ async fn main() -> anyhow::Result<()> {
     tracing::info!("shutting down: final checkpoint");
     // A second signal while the shutdown waits (for stalled HTTP clients,
     // or a slow disk) ends the process at once. The brain files stay as
-    // they were: a save is a rename, never a partial overwrite.
+    // they were: a save is a rename, never a partial overwrite. (No
+    // eprintln: after a hangup stderr may be gone, and its panic would
+    // stop the exit.)
     tokio::spawn(async {
         daemon::shutdown_signal().await;
-        eprintln!("topoq-server: second signal: exiting without the final checkpoint");
+        use std::io::Write;
+        let _ = writeln!(
+            std::io::stderr(),
+            "topoq-server: second signal: exiting without the final checkpoint"
+        );
         std::process::exit(130);
     });
     d.shutdown().await
+}
+
+/// The HTTP connection cap: 256, or a quarter of the open-files limit
+/// where that is lower, so that idle HTTP clients leave descriptors for
+/// robots' zenoh links and checkpoint files.
+fn http_conns() -> topoq_server::http_conn::ConnLimits {
+    let mut limits = topoq_server::http_conn::ConnLimits::default();
+    #[cfg(unix)]
+    if let Some(files) = daemon::raise_open_files_limit() {
+        let quarter = usize::try_from(files / 4).unwrap_or(usize::MAX);
+        limits.max = limits.max.min(quarter).max(8);
+    }
+    limits
 }

@@ -178,8 +178,9 @@ pub const PERIODIC: Duration = Duration::from_secs(30);
 /// How often the saver thread looks at the brains.
 pub const TICK: Duration = Duration::from_millis(50);
 
-/// The wait before the next save of a brain whose last `failures` saves in
-/// a row failed: [`MIN_INTERVAL`], doubled per failure up to [`PERIODIC`],
+/// The wait before the next save of a brain whose last `failures + 1`
+/// saves in a row failed: [`MIN_INTERVAL`], doubled per further failure
+/// up to [`PERIODIC`],
 /// so a full disk gets an error line (and a rebuilt document) every 30 s
 /// per brain, not every 0.8 s.
 pub fn retry_after(failures: u32) -> Duration {
@@ -258,7 +259,8 @@ impl Persister {
                     let (since, failures) = last
                         .get(&b.id)
                         .map_or((Duration::MAX, 0), |(t, f)| (t.elapsed(), *f));
-                    let due = (b.episode_ended_since_save() && since >= retry_after(failures))
+                    let wait = retry_after(failures.saturating_sub(1));
+                    let due = (b.episode_ended_since_save() && since >= wait)
                         || (b.is_dirty() && since >= PERIODIC);
                     if due {
                         let failures = match me.save(b) {

@@ -173,12 +173,22 @@ async fn handle_step(session: &Session, ctx: &Ctx, brain: &Brain, query: Query) 
 /// oldest waiting query instead (its asker sees no reply, as on a lost
 /// message), and the receiving threads never wait for us.
 pub(crate) const QUEUE: usize = 256;
+/// The largest step queue (or agents' liveliness queue) of one brain:
+/// every agent of 4096 with a step and a retry waiting.
+const MAX_STEP_QUEUE: usize = 8448;
 
 /// Declares everything for every brain and spawns the serving tasks.
 pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Vec<JoinHandle<()>>> {
     let mut tasks = Vec::new();
-    // Every agent may have a step waiting (and a retry of it).
-    let step_queue = QUEUE + 2 * ctx.registry.limits.max_agents_per_brain;
+    // Every agent may have a step waiting (and a retry of it), up to a
+    // bound: the ring is allocated up front.
+    let step_queue = ctx
+        .registry
+        .limits
+        .max_agents_per_brain
+        .saturating_mul(2)
+        .saturating_add(QUEUE)
+        .min(MAX_STEP_QUEUE);
     for brain in ctx.registry.brains() {
         let id = brain.id.clone();
 
@@ -260,7 +270,9 @@ pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Vec<JoinHandle
         let live = session
             .liveliness()
             .declare_subscriber(keyexpr::agents_wildcard(&id))
-            .with(RingChannel::new(QUEUE))
+            // Every agent may leave at once; a lost delete would leave its
+            // session until the idle timeout.
+            .with(RingChannel::new(step_queue))
             .await
             .map_err(zerr)?;
         let b = brain.clone();

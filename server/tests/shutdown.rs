@@ -81,6 +81,45 @@ async fn sighup_checkpoints_and_exits() {
     t(c.close()).await.unwrap();
 }
 
+/// Under `nohup` (SIGHUP inherited as ignored) a hangup must not stop the
+/// daemon: it is meant to outlive its terminal.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn an_inherited_ignored_sighup_stays_ignored() {
+    use std::os::unix::process::CommandExt;
+    let dir = tempfile::tempdir().unwrap();
+    let ep = format!("tcp/127.0.0.1:{}", free_port());
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_topoq-server"));
+    cmd.args(["--listen", &ep, "--no-http", "--state-dir"])
+        .arg(dir.path())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null());
+    // SAFETY: signal() is async-signal-safe, as pre_exec requires.
+    unsafe {
+        cmd.pre_exec(|| {
+            libc::signal(libc::SIGHUP, libc::SIG_IGN);
+            Ok(())
+        });
+    }
+    let mut child = cmd.spawn().unwrap();
+    let c = t(Client::connect(&ep)).await.unwrap();
+    let b = c.brain("default").unwrap();
+    t(async {
+        while b.info().await.is_err() {
+            tokio::time::sleep(Duration::from_millis(200)).await;
+        }
+    })
+    .await;
+    signal(&child, "HUP");
+    // A shutdown without HTTP takes milliseconds; a second is far more.
+    std::thread::sleep(Duration::from_secs(1));
+    assert!(child.try_wait().unwrap().is_none(), "the hangup stopped it");
+    assert!(t(b.info()).await.is_ok());
+    signal(&child, "TERM");
+    let status = wait_bounded(&mut child);
+    assert!(status.success(), "exit status {status}");
+    t(c.close()).await.unwrap();
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn a_second_signal_during_the_http_grace_exits_at_once() {
     use std::os::unix::process::ExitStatusExt;

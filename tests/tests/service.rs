@@ -574,3 +574,26 @@ async fn two_agents_share_a_brain_and_suggestions_are_validated() {
     t(c.close()).await.unwrap();
     t(d.shutdown()).await.unwrap();
 }
+
+/// The per-brain queues are sized from the agent limit, and allocated up
+/// front: a huge limit (or usize::MAX) must still start a daemon that
+/// serves, not abort on the allocation or overflow.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn a_huge_agent_limit_still_starts() {
+    for max_agents_per_brain in [100_000_000, usize::MAX] {
+        let (d, ep) = daemon(Setup {
+            limits: Limits {
+                max_agents_per_brain,
+                ..Limits::default()
+            },
+            ..Setup::default()
+        })
+        .await;
+        let c = client(&ep).await;
+        let mut agent = t(c.brain("default").unwrap().agent("r")).await.unwrap();
+        assert!(t(agent.step(&sensors(0), None)).await.is_ok());
+        t(agent.close()).await.unwrap();
+        t(c.close()).await.unwrap();
+        t(d.shutdown()).await.unwrap();
+    }
+}
