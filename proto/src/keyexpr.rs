@@ -111,13 +111,21 @@ pub fn shown(key: &str) -> String {
     }
 }
 
+/// What follows `topoq/v1/` in `key`.
+fn after_prefix(key: &str) -> Option<&str> {
+    key.strip_prefix(PREFIX).and_then(|r| r.strip_prefix('/'))
+}
+
+/// The segment after the prefix, unchecked: the brain of a brain's key
+/// (or `learners`), even where the rest of the key does not parse.
+pub fn brain_segment(key: &str) -> Option<&str> {
+    after_prefix(key).and_then(|rest| rest.split('/').next())
+}
+
 impl Key {
     /// Parses a concrete key (no wildcards).
     pub fn parse(key: &str) -> Result<Key, KeyError> {
-        let rest = key
-            .strip_prefix(PREFIX)
-            .and_then(|r| r.strip_prefix('/'))
-            .ok_or_else(|| KeyError::Prefix { key: shown(key) })?;
+        let rest = after_prefix(key).ok_or_else(|| KeyError::Prefix { key: shown(key) })?;
         let id_err = |source| KeyError::Id {
             key: shown(key),
             source,
@@ -324,6 +332,16 @@ pub fn parse_learner_token(key: &str) -> Result<Id, KeyError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_brain_segment_is_read_even_where_the_key_does_not_parse() {
+        let bad_agent = "topoq/v1/default/step/bad.name";
+        assert!(Key::parse(bad_agent).is_err());
+        assert_eq!(brain_segment(bad_agent), Some("default"));
+        assert_eq!(brain_segment("topoq/v1/b"), Some("b"));
+        assert_eq!(brain_segment("topoq/v2/b/info"), None);
+        assert_eq!(brain_segment("topoq/v1"), None);
+    }
 
     fn b(s: &str) -> BrainId {
         BrainId::new(s).unwrap()

@@ -99,15 +99,15 @@ impl Guarded {
         }
     }
 
-    /// Bytes moved: the idle clock starts again.
-    fn moved(&mut self) {
-        let next = Instant::now() + self.idle;
-        self.deadline.as_mut().reset(next);
-    }
-
-    /// For an operation that is waiting: its result once the connection
-    /// has been silent too long, else still pending.
-    fn waiting<T>(&mut self, cx: &mut Context<'_>) -> Poll<io::Result<T>> {
+    /// An operation's poll, watched: a finished one restarts the idle
+    /// clock; a waiting one fails once the connection has been silent too
+    /// long.
+    fn watch<T>(&mut self, cx: &mut Context<'_>, poll: Poll<io::Result<T>>) -> Poll<io::Result<T>> {
+        if poll.is_ready() {
+            let next = Instant::now() + self.idle;
+            self.deadline.as_mut().reset(next);
+            return poll;
+        }
         match self.deadline.as_mut().poll(cx) {
             Poll::Ready(()) => Poll::Ready(Err(io::Error::new(
                 io::ErrorKind::TimedOut,
@@ -125,13 +125,8 @@ impl AsyncRead for Guarded {
         buf: &mut ReadBuf<'_>,
     ) -> Poll<io::Result<()>> {
         let me = self.get_mut();
-        match Pin::new(&mut me.io).poll_read(cx, buf) {
-            Poll::Ready(r) => {
-                me.moved();
-                Poll::Ready(r)
-            }
-            Poll::Pending => me.waiting(cx),
-        }
+        let poll = Pin::new(&mut me.io).poll_read(cx, buf);
+        me.watch(cx, poll)
     }
 }
 
@@ -142,13 +137,8 @@ impl AsyncWrite for Guarded {
         buf: &[u8],
     ) -> Poll<io::Result<usize>> {
         let me = self.get_mut();
-        match Pin::new(&mut me.io).poll_write(cx, buf) {
-            Poll::Ready(r) => {
-                me.moved();
-                Poll::Ready(r)
-            }
-            Poll::Pending => me.waiting(cx),
-        }
+        let poll = Pin::new(&mut me.io).poll_write(cx, buf);
+        me.watch(cx, poll)
     }
 
     fn poll_flush(self: Pin<&mut Self>, cx: &mut Context<'_>) -> Poll<io::Result<()>> {
@@ -165,13 +155,8 @@ impl AsyncWrite for Guarded {
         bufs: &[io::IoSlice<'_>],
     ) -> Poll<io::Result<usize>> {
         let me = self.get_mut();
-        match Pin::new(&mut me.io).poll_write_vectored(cx, bufs) {
-            Poll::Ready(r) => {
-                me.moved();
-                Poll::Ready(r)
-            }
-            Poll::Pending => me.waiting(cx),
-        }
+        let poll = Pin::new(&mut me.io).poll_write_vectored(cx, bufs);
+        me.watch(cx, poll)
     }
 
     fn is_write_vectored(&self) -> bool {

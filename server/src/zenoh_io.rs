@@ -321,7 +321,11 @@ pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Vec<JoinHandle
                     // the client would hear nothing at all; one with a bad
                     // agent name under a brain served here is that brain's
                     // queryable's to refuse, once.
-                    Err(e) if !key.contains(['*', '$']) && !served_segment(&c, key) => {
+                    Err(e)
+                        if !key.contains(['*', '$'])
+                            && !keyexpr::brain_segment(key)
+                                .is_some_and(|b| c.registry.contains(b)) =>
+                    {
                         reply_error(&query, &c.metrics, ProtoError::from(e)).await
                     }
                     Err(_) => {}
@@ -330,15 +334,6 @@ pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Vec<JoinHandle
         }));
     }
     Ok(tasks)
-}
-
-/// Whether `key`'s brain segment (`topoq/v1/<brain>/...`) names a brain
-/// this daemon serves.
-fn served_segment(ctx: &Ctx, key: &str) -> bool {
-    key.strip_prefix(keyexpr::PREFIX)
-        .and_then(|rest| rest.strip_prefix('/'))
-        .and_then(|rest| rest.split('/').next())
-        .is_some_and(|brain| ctx.registry.contains(brain))
 }
 
 #[cfg(test)]
