@@ -9,21 +9,7 @@ use topoq_client::{Agent, Client, Done};
 use topoq_server::learn::learner::Learner;
 
 mod common;
-use common::{free_port, spawn, t};
-
-/// Waits until the daemon answers `info` (it is starting up).
-async fn ready(c: &Client) -> topoq_client::Info {
-    let b = c.brain("default").unwrap();
-    t(async {
-        loop {
-            if let Ok(i) = b.info().await {
-                return i;
-            }
-            tokio::time::sleep(Duration::from_millis(200)).await;
-        }
-    })
-    .await
-}
+use common::{free_port, ready, spawn, t};
 
 fn sensors(i: usize) -> Vec<f64> {
     (0..8).map(|k| ((i + k) % 7) as f64 / 7.0).collect()

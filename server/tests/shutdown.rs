@@ -12,7 +12,7 @@ use topoq_client::Client;
 use topoq_server::learn::learner::Learner;
 
 mod common;
-use common::{free_port, spawn, t, HANG};
+use common::{command, free_port, ready, spawn, t, HANG};
 
 /// Waits for the child to exit, failing (and killing it) after [`HANG`].
 fn wait_bounded(child: &mut Child) -> std::process::ExitStatus {
@@ -46,13 +46,8 @@ async fn trained(dir: &std::path::Path, extra: &[&str]) -> (Child, Client, topoq
     let ep = format!("tcp/127.0.0.1:{}", free_port());
     let child = spawn(&ep, dir, extra);
     let c = t(Client::connect(&ep)).await.unwrap();
+    ready(&c).await;
     let b = c.brain("default").unwrap();
-    t(async {
-        while b.info().await.is_err() {
-            tokio::time::sleep(Duration::from_millis(200)).await;
-        }
-    })
-    .await;
     let mut agent = t(b.agent("r")).await.unwrap();
     let x = |i: usize| -> Vec<f64> { (0..8).map(|k| ((i + k) % 5) as f64 / 5.0).collect() };
     t(agent.step(&x(0), None)).await.unwrap();
@@ -61,6 +56,15 @@ async fn trained(dir: &std::path::Path, extra: &[&str]) -> (Child, Client, topoq
     }
     assert_eq!(t(b.info()).await.unwrap().learner_steps, 9);
     (child, c, agent)
+}
+
+/// Half an HTTP request, then silence: graceful shutdown would wait for
+/// it for ever.
+fn stall(http: &str) -> std::net::TcpStream {
+    let mut stalled = std::net::TcpStream::connect(http).unwrap();
+    stalled.write_all(b"GET /brains HTTP/1.1\r\n").unwrap();
+    std::thread::sleep(Duration::from_millis(300));
+    stalled
 }
 
 fn saved_steps(dir: &std::path::Path) -> u64 {
@@ -88,11 +92,7 @@ async fn an_inherited_ignored_sighup_stays_ignored() {
     use std::os::unix::process::CommandExt;
     let dir = tempfile::tempdir().unwrap();
     let ep = format!("tcp/127.0.0.1:{}", free_port());
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_topoq-server"));
-    cmd.args(["--listen", &ep, "--no-http", "--state-dir"])
-        .arg(dir.path())
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::null());
+    let mut cmd = command(&ep, dir.path(), &["--no-http"]);
     // SAFETY: signal() is async-signal-safe, as pre_exec requires.
     unsafe {
         cmd.pre_exec(|| {
@@ -102,18 +102,12 @@ async fn an_inherited_ignored_sighup_stays_ignored() {
     }
     let mut child = cmd.spawn().unwrap();
     let c = t(Client::connect(&ep)).await.unwrap();
-    let b = c.brain("default").unwrap();
-    t(async {
-        while b.info().await.is_err() {
-            tokio::time::sleep(Duration::from_millis(200)).await;
-        }
-    })
-    .await;
+    ready(&c).await;
     signal(&child, "HUP");
     // A shutdown without HTTP takes milliseconds; a second is far more.
     std::thread::sleep(Duration::from_secs(1));
     assert!(child.try_wait().unwrap().is_none(), "the hangup stopped it");
-    assert!(t(b.info()).await.is_ok());
+    assert!(t(c.brain("default").unwrap().info()).await.is_ok());
     signal(&child, "TERM");
     let status = wait_bounded(&mut child);
     assert!(status.success(), "exit status {status}");
@@ -127,9 +121,7 @@ async fn a_second_signal_during_the_http_grace_exits_at_once() {
     let http = format!("127.0.0.1:{}", free_port());
     let (mut child, c, agent) = trained(dir.path(), &["--http", &http]).await;
     // A stalled request holds the shutdown in its 5 s grace.
-    let mut stalled = std::net::TcpStream::connect(&http).unwrap();
-    stalled.write_all(b"GET /brains HTTP/1.1\r\n").unwrap();
-    std::thread::sleep(Duration::from_millis(300));
+    let stalled = stall(&http);
     signal(&child, "TERM");
     std::thread::sleep(Duration::from_millis(500));
     signal(&child, "TERM");
@@ -150,9 +142,7 @@ async fn sigterm_with_a_stalled_http_client_still_checkpoints_and_exits() {
     let dir = tempfile::tempdir().unwrap();
     let http = format!("127.0.0.1:{}", free_port());
     let (mut child, c, agent) = trained(dir.path(), &["--http", &http]).await;
-    let mut stalled = std::net::TcpStream::connect(&http).unwrap();
-    stalled.write_all(b"GET /brains HTTP/1.1\r\n").unwrap();
-    std::thread::sleep(Duration::from_millis(300));
+    let stalled = stall(&http);
     signal(&child, "TERM");
     let status = wait_bounded(&mut child);
     assert!(status.success(), "exit status {status}");
