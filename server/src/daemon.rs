@@ -17,7 +17,7 @@ use crate::brain::{Brain, Registry};
 use crate::dashboard::Presence;
 use crate::learn::config::LearnerConfig;
 use crate::learn::learner::AnyLearner;
-use crate::metrics::Metrics;
+use crate::metrics::{Metrics, Queue};
 use crate::persist::{self, Persister, StateLock};
 use crate::{http, zenoh_io};
 
@@ -335,7 +335,7 @@ async fn start_with(
         }
     }
     let ctx = zenoh_io::Ctx::new(registry.clone(), metrics.clone());
-    let mut tasks = zenoh_io::serve(&session, ctx).await?;
+    let mut tasks = zenoh_io::serve(&session, ctx.clone()).await?;
     let presence = Arc::new(Presence::default());
     // Declared before our own token, with history: the set then holds
     // every learner already up, this one included.
@@ -343,15 +343,17 @@ async fn start_with(
         .liveliness()
         .declare_subscriber(keyexpr::learners_wildcard())
         // Room for every learner present to come and go at once.
-        .with(zenoh::handlers::RingChannel::new(
+        .with(ctx.ring(
             2 * crate::dashboard::MAX_LEARNERS + zenoh_io::QUEUE,
+            Queue::Learners,
+            None,
         ))
         .history(true)
         .await
         .map_err(zenoh_io::zerr)?;
     let p = presence.clone();
     tasks.push(tokio::spawn(async move {
-        while let Ok(s) = learners.recv_async().await {
+        while let Some(s) = learners.recv_async().await {
             let key = s.key_expr().as_str();
             let id = key.rsplit('/').next().unwrap_or(key);
             match s.kind() {
@@ -390,11 +392,11 @@ async fn start_with(
     let key = keyexpr::learner_token(&lid);
     let q = session
         .declare_queryable(&key)
-        .with(zenoh::handlers::RingChannel::new(zenoh_io::QUEUE))
+        .with(ctx.ring(zenoh_io::QUEUE, Queue::Learners, None))
         .await
         .map_err(zenoh_io::zerr)?;
     tasks.push(tokio::spawn(async move {
-        while let Ok(query) = q.recv_async().await {
+        while let Some(query) = q.recv_async().await {
             // On its own key, so that a `learners/*` query tells who answered.
             let reply = query
                 .reply(&key, about.clone())

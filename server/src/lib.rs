@@ -10,12 +10,13 @@
 //! - [`log_limit`]: one log line per interval for peer-caused events.
 //! - [`persist`]: versioned brain files, atomic writes, the saver thread.
 //! - [`zenoh_io`]: queryables, subscribers and publications over zenoh.
+//! - [`ring`]: the queues between zenoh and the brains, counting drops.
 //! - [`http`]: the axum router (SPEC.md section 6).
 //! - [`http_conn`]: the HTTP listener's connection cap and idle timeout.
 //! - [`dashboard`]: the live web page and its JSON views.
 //! - [`daemon`]: start-up, wiring and graceful shutdown.
 //!
-//! The last five need the `service` feature (on by default).
+//! The last six need the `service` feature (on by default).
 pub mod brain;
 #[cfg(feature = "service")]
 pub mod daemon;
@@ -29,6 +30,8 @@ pub mod learn;
 pub mod log_limit;
 pub mod metrics;
 pub mod persist;
+#[cfg(feature = "service")]
+pub mod ring;
 pub mod session;
 #[cfg(feature = "service")]
 pub mod zenoh_io;

@@ -28,6 +28,46 @@ pub struct Metrics {
     latency_sum_ns: AtomicU64,
     saves: AtomicU64,
     save_errors: AtomicU64,
+    dropped: [AtomicU64; Queue::ALL.len()],
+}
+
+/// The queues between zenoh and the brains' tasks (see `ring.rs`), named
+/// for the counter of what each dropped.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Queue {
+    Step,
+    Suggest,
+    Maps,
+    Info,
+    Agents,
+    /// The daemon-wide queryables that refuse brains served elsewhere.
+    UnknownBrain,
+    /// Other learners' tokens and the queries for this learner's brains.
+    Learners,
+}
+
+impl Queue {
+    pub const ALL: [Queue; 7] = [
+        Queue::Step,
+        Queue::Suggest,
+        Queue::Maps,
+        Queue::Info,
+        Queue::Agents,
+        Queue::UnknownBrain,
+        Queue::Learners,
+    ];
+
+    pub fn label(self) -> &'static str {
+        match self {
+            Queue::Step => "step",
+            Queue::Suggest => "suggest",
+            Queue::Maps => "maps",
+            Queue::Info => "info",
+            Queue::Agents => "agents",
+            Queue::UnknownBrain => "unknown_brain",
+            Queue::Learners => "learners",
+        }
+    }
 }
 
 fn code_index(c: ErrorCode) -> usize {
@@ -88,6 +128,16 @@ impl Metrics {
         }
     }
 
+    /// A message that waited in `queue` was dropped unanswered: the queue
+    /// was full.
+    pub fn dropped(&self, queue: Queue) {
+        self.dropped[queue as usize].fetch_add(1, Relaxed);
+    }
+
+    pub fn dropped_from(&self, queue: Queue) -> u64 {
+        self.dropped[queue as usize].load(Relaxed)
+    }
+
     /// The Prometheus text exposition format.
     pub fn render(&self, registry: &Registry) -> String {
         let mut o = String::new();
@@ -140,6 +190,19 @@ impl Metrics {
         );
         for c in ErrorCode::ALL {
             let _ = writeln!(o, "topoq_errors_total{{code=\"{c}\"}} {}", self.errors(c));
+        }
+        let _ = writeln!(
+            o,
+            "# HELP topoq_dropped_total Requests and messages dropped unanswered because their \
+             queue was full (the oldest waiting one goes).\n# TYPE topoq_dropped_total counter"
+        );
+        for q in Queue::ALL {
+            let _ = writeln!(
+                o,
+                "topoq_dropped_total{{queue=\"{}\"}} {}",
+                q.label(),
+                self.dropped_from(q)
+            );
         }
         let _ = writeln!(o, "# HELP topoq_step_latency_seconds Time to answer a step, in the daemon.\n# TYPE topoq_step_latency_seconds histogram");
         for (b, le) in self.latency_buckets.iter().zip(LATENCY_BUCKETS) {

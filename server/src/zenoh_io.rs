@@ -14,14 +14,14 @@ use std::time::{Duration, Instant};
 use tokio::task::JoinHandle;
 use topoq_proto::{codec, keyexpr, ActionEvent, ErrorCode, ErrorReply, Key, ProtoError};
 use zenoh::bytes::Encoding;
-use zenoh::handlers::RingChannel;
 use zenoh::query::Query;
 use zenoh::sample::{Sample, SampleKind};
 use zenoh::Session;
 
 use crate::brain::{Brain, Registry};
 use crate::log_limit::LogLimit;
-use crate::metrics::Metrics;
+use crate::metrics::{Metrics, Queue};
+use crate::ring::DropOldest;
 
 /// What the zenoh tasks share.
 #[derive(Clone)]
@@ -30,6 +30,8 @@ pub struct Ctx {
     pub metrics: Arc<Metrics>,
     /// Refused suggestions are logged at most once a second.
     pub refused_suggestions: Arc<LogLimit>,
+    /// So are messages dropped from a full queue.
+    pub dropped: Arc<LogLimit>,
 }
 
 impl Ctx {
@@ -38,7 +40,28 @@ impl Ctx {
             registry,
             metrics,
             refused_suggestions: Arc::new(LogLimit::new(Duration::from_secs(1))),
+            dropped: Arc::new(LogLimit::new(Duration::from_secs(1))),
         }
+    }
+
+    /// A queue of `capacity` for `queue` (of brain `brain`, if one) that
+    /// counts what it drops in `/metrics` and says so in the log.
+    pub(crate) fn ring(&self, capacity: usize, queue: Queue, brain: Option<&str>) -> DropOldest {
+        let (metrics, log) = (self.metrics.clone(), self.dropped.clone());
+        let brain = brain.unwrap_or("*").to_owned();
+        DropOldest::new(capacity, move || {
+            metrics.dropped(queue);
+            if let Some(suppressed) = log.admit(Instant::now()) {
+                // `suppressed`: drops since the last line, not logged.
+                tracing::warn!(
+                    %brain,
+                    queue = queue.label(),
+                    suppressed,
+                    "queue full: the oldest waiting message was dropped unanswered \
+                     (counted in topoq_dropped_total)"
+                );
+            }
+        })
     }
 }
 
@@ -170,8 +193,9 @@ async fn handle_step(session: &Session, ctx: &Ctx, brain: &Brain, query: Query) 
 /// How many queries or samples wait for one handler. zenoh's own channel
 /// blocks its receiving threads when full, so a flood on one brain's key
 /// (thousands of `maps` queries) stalled every brain; a ring drops the
-/// oldest waiting query instead (its asker sees no reply, as on a lost
-/// message), and the receiving threads never wait for us.
+/// oldest waiting query instead (its asker sees the query end with no
+/// reply, and `/metrics` counts it), and the receiving threads never wait
+/// for us.
 pub(crate) const QUEUE: usize = 256;
 /// The largest step queue (or agents' liveliness queue) of one brain:
 /// every agent of 4096 with a step and a retry waiting.
@@ -195,7 +219,7 @@ pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Vec<JoinHandle
         let q = session
             .declare_queryable(keyexpr::step_wildcard(&id))
             .complete(true)
-            .with(RingChannel::new(step_queue))
+            .with(ctx.ring(step_queue, Queue::Step, Some(id.as_str())))
             .await
             .map_err(zerr)?;
         // Suggestions are served by the step task. zenoh's receiving
@@ -207,7 +231,7 @@ pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Vec<JoinHandle
         // another session acts on whichever step follows its arrival.
         let sub = session
             .declare_subscriber(keyexpr::suggest_wildcard(&id))
-            .with(RingChannel::new(QUEUE))
+            .with(ctx.ring(QUEUE, Queue::Suggest, Some(id.as_str())))
             .await
             .map_err(zerr)?;
         let (s, c, b) = (session.clone(), ctx.clone(), brain.clone());
@@ -215,20 +239,20 @@ pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Vec<JoinHandle
             loop {
                 tokio::select! {
                     sample = sub.recv_async() => match sample {
-                        Ok(sample) => handle_suggestion(&c, &b, &sample),
-                        Err(_) => break,
+                        Some(sample) => handle_suggestion(&c, &b, &sample),
+                        None => break,
                     },
                     query = q.recv_async() => match query {
-                        Ok(query) => {
+                        Some(query) => {
                             for _ in 0..QUEUE {
                                 match sub.try_recv() {
-                                    Ok(Some(sample)) => handle_suggestion(&c, &b, &sample),
-                                    _ => break,
+                                    Some(sample) => handle_suggestion(&c, &b, &sample),
+                                    None => break,
                                 }
                             }
                             handle_step(&s, &c, &b, query).await
                         }
-                        Err(_) => break,
+                        None => break,
                     },
                 }
             }
@@ -237,12 +261,12 @@ pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Vec<JoinHandle
         let q = session
             .declare_queryable(keyexpr::maps(&id))
             .complete(true)
-            .with(RingChannel::new(QUEUE))
+            .with(ctx.ring(QUEUE, Queue::Maps, Some(id.as_str())))
             .await
             .map_err(zerr)?;
         let (c, b, key) = (ctx.clone(), brain.clone(), keyexpr::maps(&id));
         tasks.push(tokio::spawn(async move {
-            while let Ok(query) = q.recv_async().await {
+            while let Some(query) = q.recv_async().await {
                 match guarded("the maps snapshot", || b.snapshot()).and_then(|s| codec::encode(&s))
                 {
                     Ok(body) => reply_ok(&query, &key, body).await,
@@ -254,12 +278,12 @@ pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Vec<JoinHandle
         let q = session
             .declare_queryable(keyexpr::info(&id))
             .complete(true)
-            .with(RingChannel::new(QUEUE))
+            .with(ctx.ring(QUEUE, Queue::Info, Some(id.as_str())))
             .await
             .map_err(zerr)?;
         let (c, b, key) = (ctx.clone(), brain.clone(), keyexpr::info(&id));
         tasks.push(tokio::spawn(async move {
-            while let Ok(query) = q.recv_async().await {
+            while let Some(query) = q.recv_async().await {
                 match codec::encode(&b.info()) {
                     Ok(body) => reply_ok(&query, &key, body).await,
                     Err(e) => reply_error(&query, &c.metrics, e).await,
@@ -272,12 +296,12 @@ pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Vec<JoinHandle
             .declare_subscriber(keyexpr::agents_wildcard(&id))
             // Every agent may leave at once; a lost delete would leave its
             // session until the idle timeout.
-            .with(RingChannel::new(step_queue))
+            .with(ctx.ring(step_queue, Queue::Agents, Some(id.as_str())))
             .await
             .map_err(zerr)?;
         let b = brain.clone();
         tasks.push(tokio::spawn(async move {
-            while let Ok(sample) = live.recv_async().await {
+            while let Some(sample) = live.recv_async().await {
                 if sample.kind() != SampleKind::Delete {
                     continue;
                 }
@@ -294,12 +318,12 @@ pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Vec<JoinHandle
     for pattern in ["*/step/*", "*/maps", "*/info"] {
         let q = session
             .declare_queryable(format!("{}/{pattern}", keyexpr::PREFIX))
-            .with(RingChannel::new(QUEUE))
+            .with(ctx.ring(QUEUE, Queue::UnknownBrain, None))
             .await
             .map_err(zerr)?;
         let c = ctx.clone();
         tasks.push(tokio::spawn(async move {
-            while let Ok(query) = q.recv_async().await {
+            while let Some(query) = q.recv_async().await {
                 let key = query.key_expr().as_str();
                 match Key::parse(key) {
                     Ok(k) => {

@@ -597,3 +597,87 @@ async fn a_huge_agent_limit_still_starts() {
         t(d.shutdown()).await.unwrap();
     }
 }
+
+/// A flood of `maps` queries overfills the brain's queue (256): every
+/// query is then either answered or dropped and counted, in the daemon's
+/// counter and in `/metrics`, and a dropped query ends at once with no
+/// reply rather than at its timeout. A brain of two neurons keeps the
+/// answered snapshots small.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn a_flooded_queue_counts_every_query_it_drops() {
+    use topoq_server::daemon::{self, BrainSpec, Options};
+    use topoq_server::learn::config::{LearnerConfig, StateMapConfig};
+    use topoq_server::metrics::Queue;
+    use zenoh::query::ConsolidationMode;
+
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = LearnerConfig {
+        state_map: StateMapConfig {
+            neurons: 2,
+            ..LearnerConfig::default().state_map
+        },
+        ..LearnerConfig::default()
+    };
+    let ep = common::free_endpoint();
+    let d = t(daemon::start(Options {
+        listen: vec![ep.clone()],
+        http: Some("127.0.0.1:0".parse().unwrap()),
+        state_dir: Some(dir.path().join("state")),
+        brains: vec![BrainSpec {
+            name: topoq_proto::BrainId::new("tiny").unwrap(),
+            config: Some(common::brain_file(dir.path(), &cfg)),
+        }],
+        ..Options::default()
+    }))
+    .await
+    .expect("daemon starts");
+    let c = client(&ep).await;
+
+    const FLOOD: u64 = 2000;
+    let mut pending = Vec::new();
+    for _ in 0..FLOOD {
+        // Far past `t`'s bound: a dropped query left open would trip it.
+        let replies = c
+            .session()
+            .get("topoq/v1/tiny/maps")
+            .consolidation(ConsolidationMode::None)
+            .timeout(3 * common::HANG);
+        pending.push(t(replies).await.unwrap());
+    }
+    let (mut answered, mut refused) = (0u64, 0u64);
+    for replies in pending {
+        while let Ok(r) = t(replies.recv_async()).await {
+            match r.result() {
+                Ok(s) => {
+                    let snap: Snapshot = serde_json::from_slice(&s.payload().to_bytes()).unwrap();
+                    assert_eq!(snap.neurons.len(), 2);
+                    answered += 1;
+                }
+                Err(_) => refused += 1,
+            }
+        }
+    }
+    let dropped = d.metrics.dropped_from(Queue::Maps);
+    assert_eq!(refused, 0);
+    assert_eq!(
+        answered + dropped,
+        FLOOD,
+        "{answered} answered, {dropped} counted as dropped"
+    );
+    let (status, body) = http(d.http_addr.unwrap(), "GET", "/metrics", None).await;
+    assert_eq!(status, 200);
+    let text = String::from_utf8(body).unwrap();
+    assert!(
+        text.contains(&format!(
+            "topoq_dropped_total{{queue=\"maps\"}} {dropped}\n"
+        )),
+        "{text}"
+    );
+    assert!(
+        text.contains("topoq_dropped_total{queue=\"step\"} 0\n"),
+        "{text}"
+    );
+    eprintln!("{FLOOD} maps queries: {answered} answered, {dropped} dropped");
+    t(c.close()).await.unwrap();
+    t(d.shutdown()).await.unwrap();
+}
