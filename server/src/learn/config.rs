@@ -423,7 +423,8 @@ pub struct FieldConfig {
     pub theta_d: f64,
     pub k_min: u32,
     pub k_max: u32,
-    /// The Gaussian part of the kernel is truncated at this radius (cells).
+    /// The Gaussian part of the kernel is truncated at this many cells on
+    /// each axis (a square or cube of taps: the passes are separable).
     pub kernel_radius: usize,
 }
 

@@ -60,9 +60,9 @@ pub fn add_gaussian_blob(
     }
 }
 
-/// The part of eq. (5) applied before the field sees y^smm: min-max scaling
-/// to [0, 1] (ours; it keeps the field constants independent of the scale
-/// of Q). A flat map becomes all zeros rather than 0/0.
+/// What eq. (5) is given as y^smm: min-max scaling to [0, 1] (SPEC.md's
+/// choice, not the paper's; it keeps the field constants independent of
+/// the scale of Q). A flat map becomes all zeros rather than 0/0.
 pub fn normalise(mode: Normalisation, y: &mut [f64]) {
     if mode == Normalisation::None {
         return;

@@ -7,7 +7,7 @@
 //! learner's hot loop. All buffers live in the struct and are reused, and
 //! the global inhibition H_0 and h_1 act through the scalar sum of y, so
 //! nothing is ever an M x M product. The lateral input is kept up to date
-//! incrementally: at the default beta = 14 the field is a few cells of
+//! incrementally: at the default beta (14.94) the field is a few cells of
 //! blob and its rim, and after the first iterations only those change, so
 //! only their changes are spread through the kernel (see
 //! [`LATERAL_TOLERANCE`]); when many cells change at once the Gaussian
