@@ -42,7 +42,8 @@ pub enum Queue {
     Agents,
     /// The daemon-wide queryables that refuse brains served elsewhere.
     UnknownBrain,
-    /// Other learners' tokens and the queries for this learner's brains.
+    /// Other learners' liveliness tokens, and the LearnerInfo queries on
+    /// this learner's own key.
     Learners,
 }
 

@@ -6,9 +6,10 @@
 //! went unanswered because the daemon could not keep up, not because the
 //! network lost them.
 //!
-//! A dropped query is dropped whole: zenoh then sends its final message,
-//! so its asker sees the query end without a reply at once instead of
-//! waiting for its timeout.
+//! A dropped query is dropped whole: zenoh then sends its final message
+//! (once every other local queryable that got the query has let it go),
+//! so its asker sees the query end without a reply instead of waiting for
+//! its timeout.
 
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -17,21 +18,37 @@ use std::sync::{Arc, Mutex, MutexGuard};
 use tokio::sync::Notify;
 use zenoh::handlers::{Callback, IntoHandler};
 
+/// Which messages a ring queues (see [`DropOldest::only`]).
+type Wanted<T> = Box<dyn Fn(&T) -> bool + Send + Sync>;
+
 /// A handler for `declare_queryable(..).with(..)` and
 /// `declare_subscriber(..).with(..)`: at most `capacity` messages wait,
 /// and when a new one comes to a full ring the oldest goes and `on_drop`
 /// is called.
-pub struct DropOldest {
+pub struct DropOldest<T> {
     capacity: usize,
     on_drop: Box<dyn Fn() + Send + Sync>,
+    wanted: Option<Wanted<T>>,
 }
 
-impl DropOldest {
-    pub fn new(capacity: usize, on_drop: impl Fn() + Send + Sync + 'static) -> DropOldest {
+impl<T> DropOldest<T> {
+    pub fn new(capacity: usize, on_drop: impl Fn() + Send + Sync + 'static) -> DropOldest<T> {
         DropOldest {
             capacity: capacity.max(1),
             on_drop: Box::new(on_drop),
+            wanted: None,
         }
+    }
+
+    /// Queues only the messages `wanted` accepts; the rest are let go at
+    /// once, on zenoh's thread, and are not drops. zenoh hands a query to
+    /// every local queryable whose key matches, so the daemon-wide ones
+    /// see every query for the brains served here: those are not theirs,
+    /// and queueing them would delay each query's end until that task
+    /// came round to it (and count a burst of them as drops).
+    pub fn only(mut self, wanted: impl Fn(&T) -> bool + Send + Sync + 'static) -> DropOldest<T> {
+        self.wanted = Some(Box::new(wanted));
+        self
     }
 }
 
@@ -56,10 +73,14 @@ struct Sender<T> {
     shared: Arc<Shared<T>>,
     capacity: usize,
     on_drop: Box<dyn Fn() + Send + Sync>,
+    wanted: Option<Wanted<T>>,
 }
 
 impl<T> Sender<T> {
     fn send(&self, t: T) {
+        if self.wanted.as_ref().is_some_and(|w| !w(&t)) {
+            return;
+        }
         let evicted = {
             let mut q = self.shared.lock();
             let evicted = if q.len() >= self.capacity {
@@ -119,7 +140,7 @@ impl<T> Receiver<T> {
     }
 }
 
-fn channel<T>(ring: DropOldest) -> (Sender<T>, Receiver<T>) {
+fn channel<T>(ring: DropOldest<T>) -> (Sender<T>, Receiver<T>) {
     let shared = Arc::new(Shared {
         queue: Mutex::new(VecDeque::new()),
         not_empty: Notify::new(),
@@ -129,11 +150,12 @@ fn channel<T>(ring: DropOldest) -> (Sender<T>, Receiver<T>) {
         shared: shared.clone(),
         capacity: ring.capacity,
         on_drop: ring.on_drop,
+        wanted: ring.wanted,
     };
     (sender, Receiver { shared })
 }
 
-impl<T: Send + 'static> IntoHandler<T> for DropOldest {
+impl<T: Send + 'static> IntoHandler<T> for DropOldest<T> {
     type Handler = Receiver<T>;
 
     fn into_handler(self) -> (Callback<T>, Receiver<T>) {
@@ -172,6 +194,25 @@ mod tests {
         s.send(8);
         assert_eq!(r.recv_async().await, Some(8));
         assert_eq!(drops.load(Ordering::Relaxed), 5, "room again: no drop");
+    }
+
+    #[tokio::test]
+    async fn unwanted_messages_are_let_go_and_are_not_drops() {
+        let drops = Arc::new(AtomicU64::new(0));
+        let d = drops.clone();
+        let ring = DropOldest::new(2, move || {
+            d.fetch_add(1, Ordering::Relaxed);
+        })
+        .only(|i: &u32| i.is_multiple_of(10));
+        let (s, r) = channel(ring);
+        for i in 0..35 {
+            s.send(i);
+        }
+        assert_eq!(drops.load(Ordering::Relaxed), 2, "0 and 10 made way");
+        assert_eq!(
+            (r.try_recv(), r.try_recv(), r.try_recv()),
+            (Some(20), Some(30), None)
+        );
     }
 
     #[tokio::test]

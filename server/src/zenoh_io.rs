@@ -46,7 +46,12 @@ impl Ctx {
 
     /// A queue of `capacity` for `queue` (of brain `brain`, if one) that
     /// counts what it drops in `/metrics` and says so in the log.
-    pub(crate) fn ring(&self, capacity: usize, queue: Queue, brain: Option<&str>) -> DropOldest {
+    pub(crate) fn ring<T>(
+        &self,
+        capacity: usize,
+        queue: Queue,
+        brain: Option<&str>,
+    ) -> DropOldest<T> {
         let (metrics, log) = (self.metrics.clone(), self.dropped.clone());
         let brain = brain.unwrap_or("*").to_owned();
         DropOldest::new(capacity, move || {
@@ -190,6 +195,12 @@ async fn handle_step(session: &Session, ctx: &Ctx, brain: &Brain, query: Query) 
     }
 }
 
+/// Whether `key` names a brain served here: its queries are that brain's
+/// queryables' to answer, never the daemon-wide ones'.
+fn served(registry: &Registry, key: &str) -> bool {
+    keyexpr::brain_segment(key).is_some_and(|b| registry.contains(b))
+}
+
 /// How many queries or samples wait for one handler. zenoh's own channel
 /// blocks its receiving threads when full, so a flood on one brain's key
 /// (thousands of `maps` queries) stalled every brain; a ring drops the
@@ -205,7 +216,8 @@ const MAX_STEP_QUEUE: usize = 8448;
 pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Vec<JoinHandle<()>>> {
     let mut tasks = Vec::new();
     // Every agent may have a step waiting (and a retry of it), up to a
-    // bound: the ring is allocated up front.
+    // bound: the ring grows on demand, and a flood must not grow it
+    // without limit.
     let step_queue = ctx
         .registry
         .limits
@@ -318,7 +330,10 @@ pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Vec<JoinHandle
     for pattern in ["*/step/*", "*/maps", "*/info"] {
         let q = session
             .declare_queryable(format!("{}/{pattern}", keyexpr::PREFIX))
-            .with(ctx.ring(QUEUE, Queue::UnknownBrain, None))
+            .with(ctx.ring(QUEUE, Queue::UnknownBrain, None).only({
+                let registry = ctx.registry.clone();
+                move |q: &Query| !served(&registry, q.key_expr().as_str())
+            }))
             .await
             .map_err(zerr)?;
         let c = ctx.clone();
@@ -345,11 +360,7 @@ pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Vec<JoinHandle
                     // the client would hear nothing at all; one with a bad
                     // agent name under a brain served here is that brain's
                     // queryable's to refuse, once.
-                    Err(e)
-                        if !key.contains(['*', '$'])
-                            && !keyexpr::brain_segment(key)
-                                .is_some_and(|b| c.registry.contains(b)) =>
-                    {
+                    Err(e) if !key.contains(['*', '$']) && !served(&c.registry, key) => {
                         reply_error(&query, &c.metrics, ProtoError::from(e)).await
                     }
                     Err(_) => {}

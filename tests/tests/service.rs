@@ -659,6 +659,15 @@ async fn a_flooded_queue_counts_every_query_it_drops() {
     }
     let dropped = d.metrics.dropped_from(Queue::Maps);
     assert_eq!(refused, 0);
+    // 2000 sent without waiting against a queue of 256: answering would
+    // have to keep pace with sending (one run: 363 answered).
+    assert!(
+        dropped > 0,
+        "nothing was dropped: the counting went untested"
+    );
+    // The daemon-wide `*/maps` queryable sees these queries too, and must
+    // let them go rather than queue (and drop) them.
+    assert_eq!(d.metrics.dropped_from(Queue::UnknownBrain), 0);
     assert_eq!(
         answered + dropped,
         FLOOD,

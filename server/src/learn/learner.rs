@@ -331,8 +331,9 @@ impl<M: ActionModel> Tabular<M> {
 
     /// Eq. (4) again for x(t), after this step's update: Q(lambda)'s error
     /// at the next step, r + gamma max y^smm(t+1) - max y^smm(t), takes
-    /// both maxima under the Q-maps of its time (Peng and Williams' V(s_t)
-    /// and V(s_t+1) under one Q). The decision at t used y^smm from before
+    /// both maxima under the Q-maps this agent's update left (Peng and
+    /// Williams' V(s_t) and V(s_t+1) under one Q; on a shared brain other
+    /// agents' updates come between). The decision at t used y^smm from before
     /// the update, as the paper's step 16 has it; the one-step rule
     /// (lambda = 0) never reads this value. Taking max y^smm(t) from
     /// before the update instead gave nf-Q 0.64 / 0.84 / 0.47 / 0.07
@@ -788,28 +789,46 @@ mod tests {
     }
 
     /// Q(lambda)'s error at t+1 subtracts max y^smm(t) under the Q-maps
-    /// as step t left them, the ones its target's max y^smm(t+1) is read
-    /// from; and that differs from the max the decision at t saw (before
-    /// step t's update), so the case arose.
+    /// as this agent's step t left them, the ones its target's max
+    /// y^smm(t+1) is read from; and that differs from the max the decision
+    /// at t saw (before step t's update), so the case arose. For nf-Q and
+    /// the discrete table, and on a growing map whose own adaptation
+    /// removes and moves neurons (only the surviving ones count).
     #[test]
     fn the_traced_error_takes_both_maxima_under_one_q() {
-        let mut l = NfqLearner::new(LearnerConfig::default()).unwrap();
-        let mut rng = ChaCha8Rng::seed_from_u64(3);
-        let mut a = AgentState::default();
-        let mut moved = 0;
-        for step in 0..300 {
-            let x: Vec<f64> = (0..8).map(|_| rng.random_range(0.0..1.0)).collect();
-            let reward = (step > 0).then(|| rng.random_range(0.0..1.0));
-            l.perceive(&x);
-            let before = l.max_value();
-            l.step(&mut a, &x, reward, Mode::Learn).unwrap();
-            let p = a.pending.as_ref().unwrap();
-            let mut now = Vec::new();
-            l.model.values(&p.sm2, &mut now);
-            let now = now.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-            assert_eq!(p.value, now, "step {step}");
-            moved += usize::from(before != now);
+        fn check<M: ActionModel>(mut l: Tabular<M>, dim: usize, what: &str) {
+            let mut rng = ChaCha8Rng::seed_from_u64(3);
+            let mut a = AgentState::default();
+            let mut moved = 0;
+            for step in 0..300 {
+                let x: Vec<f64> = (0..dim).map(|_| rng.random_range(0.0..1.0)).collect();
+                let reward = (step > 0).then(|| rng.random_range(0.0..1.0));
+                l.perceive(&x);
+                let before = l.max_value();
+                l.step(&mut a, &x, reward, Mode::Learn).unwrap();
+                let p = a.pending.as_ref().unwrap();
+                let mut now = Vec::new();
+                let sm2 = l.state_map.surviving(&p.sm2, p.topology);
+                l.model.values(&sm2, &mut now);
+                let now = now.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                assert_eq!(p.value, now, "{what}, step {step}");
+                moved += usize::from(before != now);
+            }
+            assert!(
+                moved > 100,
+                "{what}: only {moved} of 300 updates moved the max"
+            );
         }
-        assert!(moved > 100, "only {moved} of 300 updates moved the max");
+        check(
+            NfqLearner::new(LearnerConfig::default()).unwrap(),
+            8,
+            "nf-Q",
+        );
+        let discrete = LearnerConfig {
+            method: Method::Discrete,
+            ..LearnerConfig::default()
+        };
+        check(DiscreteLearner::new(discrete).unwrap(), 8, "discrete");
+        check(NfqLearner::new(churning(0.9)).unwrap(), 2, "growing");
     }
 }
