@@ -338,33 +338,32 @@ pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Vec<JoinHandle
             .map_err(zerr)?;
         let c = ctx.clone();
         tasks.push(tokio::spawn(async move {
+            // The ring admits only keys whose brain is not served here (the
+            // registry is fixed at start), so every query that reaches this
+            // loop is one to refuse, or a wildcard to leave alone.
             while let Some(query) = q.recv_async().await {
                 let key = query.key_expr().as_str();
-                match Key::parse(key) {
+                let e = match Key::parse(key) {
                     Ok(k) => {
                         let brain = k.brain().map(|b| b.as_str()).unwrap_or_default();
-                        if !c.registry.contains(brain) {
-                            let e = ProtoError::new(
-                                ErrorCode::UnknownBrain,
-                                format!(
-                                    "no brain named {brain:?} is served here (this daemon \
-                                     serves {})",
-                                    c.registry.names(8)
-                                ),
-                            );
-                            reply_error(&query, &c.metrics, e).await;
-                        }
+                        ProtoError::new(
+                            ErrorCode::UnknownBrain,
+                            format!(
+                                "no brain named {brain:?} is served here (this daemon \
+                                 serves {})",
+                                c.registry.names(8)
+                            ),
+                        )
                     }
                     // Wildcard queries name no single brain: not ours to
                     // refuse. A concrete key with a bad brain name is, or
-                    // the client would hear nothing at all; one with a bad
-                    // agent name under a brain served here is that brain's
-                    // queryable's to refuse, once.
-                    Err(e) if !key.contains(['*', '$']) && !served(&c.registry, key) => {
-                        reply_error(&query, &c.metrics, ProtoError::from(e)).await
-                    }
-                    Err(_) => {}
-                }
+                    // the client would hear nothing at all (one with a bad
+                    // agent name under a brain served here never gets here:
+                    // that brain's queryable refuses it, once).
+                    Err(_) if key.contains(['*', '$']) => continue,
+                    Err(e) => ProtoError::from(e),
+                };
+                reply_error(&query, &c.metrics, e).await;
             }
         }));
     }
