@@ -516,12 +516,23 @@ async fn an_ok_reply_wins_over_another_daemons_unknown_brain() {
         .insert_json5("scouting/multicast/enabled", "false")
         .unwrap();
     let c = topoq_client::Client::with_config(config).await.unwrap();
-    let replies = c.session().get("topoq/v1/default/info").await.unwrap();
-    let mut kinds = Vec::new();
-    while let Ok(r) = replies.recv_async().await {
-        kinds.push(r.result().is_ok());
-    }
-    kinds.sort();
+    // Until B has learnt the route to A's queryable, only B answers: ask
+    // again until both do (bounded by HANG; a sleep only hoped).
+    let kinds = support::t(async {
+        loop {
+            let replies = c.session().get("topoq/v1/default/info").await.unwrap();
+            let mut kinds = Vec::new();
+            while let Ok(r) = replies.recv_async().await {
+                kinds.push(r.result().is_ok());
+            }
+            kinds.sort();
+            if kinds.contains(&true) {
+                return kinds;
+            }
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    })
+    .await;
     assert_eq!(kinds, [false, true], "one unknown_brain, one OK");
     let before = b.metrics.errors(ErrorCode::UnknownBrain);
     assert!(before >= 1);

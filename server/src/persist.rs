@@ -189,6 +189,17 @@ pub fn retry_after(failures: u32) -> Duration {
         .map_or(PERIODIC, |d| d.min(PERIODIC))
 }
 
+/// Whether the saver writes a brain now, `since` its last try began:
+/// once an episode has ended, after [`retry_after`] its failures in a row;
+/// with only steps unsaved, after [`PERIODIC`]. Counted from the start of
+/// the last try, not its end, so that the time a write takes does not add
+/// to the next wait: an episode that ends just after a save has read the
+/// brain is in the next one, begun within [`MIN_INTERVAL`] + [`TICK`].
+pub fn due(episode_ended: bool, dirty: bool, since: Duration, failures: u32) -> bool {
+    let wait = retry_after(failures.saturating_sub(1));
+    (episode_ended && since >= wait) || (dirty && since >= PERIODIC)
+}
+
 /// Saves brains to the state directory: on demand, from a background
 /// thread after episodes end (at most every [`MIN_INTERVAL`], so an
 /// episode that ended more than a second ago is on disk) and every
@@ -259,15 +270,13 @@ impl Persister {
                     let (since, failures) = last
                         .get(&b.id)
                         .map_or((Duration::MAX, 0), |(t, f)| (t.elapsed(), *f));
-                    let wait = retry_after(failures.saturating_sub(1));
-                    let due = (b.episode_ended_since_save() && since >= wait)
-                        || (b.is_dirty() && since >= PERIODIC);
-                    if due {
+                    if due(b.episode_ended_since_save(), b.is_dirty(), since, failures) {
+                        let started = Instant::now();
                         let failures = match me.save(b) {
                             Ok(_) => 0,
                             Err(_) => failures.saturating_add(1),
                         };
-                        last.insert(b.id.clone(), (Instant::now(), failures));
+                        last.insert(b.id.clone(), (started, failures));
                     }
                 }
             }
@@ -285,6 +294,28 @@ mod tests {
     use crate::learn::config::LearnerConfig;
     use crate::learn::learner::Learner;
     use crate::learn::state::to_document;
+
+    /// SPEC.md section 7: an episode that ended more than a second before
+    /// a kill -9 is on disk. The rule starts its save within
+    /// MIN_INTERVAL plus a TICK of the episode's end, which leaves the
+    /// write itself the rest of the second.
+    #[test]
+    fn an_ended_episode_is_saved_within_the_second() {
+        let ms = Duration::from_millis;
+        assert!(due(true, true, Duration::MAX, 0), "the first save");
+        assert!(due(true, true, MIN_INTERVAL, 0));
+        assert!(!due(true, true, MIN_INTERVAL - ms(1), 0));
+        assert!(MIN_INTERVAL + TICK <= ms(850), "{:?}", MIN_INTERVAL + TICK);
+        // Steps alone wait for the periodic save; nothing unsaved, never.
+        assert!(!due(false, true, PERIODIC - ms(1), 0));
+        assert!(due(false, true, PERIODIC, 0));
+        assert!(!due(false, false, Duration::MAX, 0));
+        // After failures the episode's save backs off, to at most PERIODIC.
+        assert!(!due(true, true, MIN_INTERVAL, 2));
+        assert!(due(true, true, 2 * MIN_INTERVAL, 2));
+        assert!(due(true, true, PERIODIC, u32::MAX));
+        assert_eq!(PERIODIC, Duration::from_secs(30));
+    }
 
     #[test]
     fn failed_saves_back_off_to_the_periodic_save() {

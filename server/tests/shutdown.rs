@@ -59,7 +59,12 @@ async fn trained(dir: &std::path::Path, extra: &[&str]) -> (Child, Client, topoq
 }
 
 /// Half an HTTP request, then silence: graceful shutdown would wait for
-/// it for ever.
+/// it for ever. (It must be the connection's first request: with a whole
+/// request answered first, to know the connection was taken, the daemon
+/// closed it at shutdown like an idle kept-alive one, half request and
+/// all. Nothing from outside tells when the daemon has read these bytes,
+/// so this sleep is the one wait here that hopes; were it too short, the
+/// second-signal test would fail, with exit 0 instead of 130.)
 fn stall(http: &str) -> std::net::TcpStream {
     let mut stalled = std::net::TcpStream::connect(http).unwrap();
     stalled.write_all(b"GET /brains HTTP/1.1\r\n").unwrap();
@@ -123,9 +128,18 @@ async fn a_second_signal_during_the_http_grace_exits_at_once() {
     // A stalled request holds the shutdown in its 5 s grace.
     let stalled = stall(&http);
     signal(&child, "TERM");
-    std::thread::sleep(Duration::from_millis(500));
-    signal(&child, "TERM");
-    let status = wait_bounded(&mut child);
+    // The daemon listens for the second signal from a task it starts on
+    // the first, so one sent before that could go unheard: send it again
+    // until the daemon has exited.
+    let start = Instant::now();
+    let status = loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            break status;
+        }
+        assert!(start.elapsed() < HANG, "the daemon did not exit");
+        std::thread::sleep(Duration::from_millis(100));
+        signal(&child, "TERM");
+    };
     assert_eq!(
         status.code(),
         Some(130),

@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{example_config, free_port, t};
+use common::{example_config, free_port, t, HANG};
 use topoq_client::Client;
 use topoq_server::daemon::{self, Options};
 
@@ -58,8 +58,10 @@ async fn usrpwd_refuses_a_wrong_password_and_serves_the_right_one() {
         Some(("robot", "change-me-robot")),
     )))
     .await
-    .expect("the right password is accepted");
-    tokio::time::sleep(std::time::Duration::from_secs(1)).await;
+    .expect("the right password is accepted")
+    // The query asks again until the daemon's queryables are routed to
+    // the robot; HANG only bounds a hang.
+    .with_timeout(HANG);
     let info = t(c.brain("default").unwrap().info()).await.unwrap();
     assert_eq!(info.brain, "default");
     t(c.close()).await.unwrap();
@@ -103,8 +105,8 @@ async fn tls_serves_a_robot_that_trusts_the_ca_and_no_other() {
 
     let c = t(Client::with_config(trusting))
         .await
-        .expect("a robot that trusts the CA connects");
-    tokio::time::sleep(std::time::Duration::from_secs(1)).await;
+        .expect("a robot that trusts the CA connects")
+        .with_timeout(HANG);
     let info = t(c.brain("default").unwrap().info()).await.unwrap();
     assert_eq!(info.brain, "default");
     t(c.close()).await.unwrap();

@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{client, daemon, t, Setup};
+use common::{client, daemon, t, Setup, HANG};
 use topoq_client::bench::{self, BenchOptions};
 use topoq_client::Mode;
 
@@ -19,6 +19,8 @@ async fn many_agents_get_every_reply_once_and_greedy_changes_nothing() {
         agents: 8,
         steps: 403,
         episode_len: 10,
+        // Only a hang may count as lost: a loaded machine is no loss.
+        timeout: HANG,
         ..BenchOptions::default()
     };
     let r = t(bench::run(&brain, &o)).await.unwrap();
@@ -146,12 +148,17 @@ async fn the_bench_counts_duplicated_wrong_and_lost_replies() {
         }
     });
 
-    let c = client(&ep).await;
+    // Not common::client: its readiness probe asks a daemon's catch-all,
+    // and the fake has none. The bench's info query asks again until the
+    // fake's queryable is routed.
+    let c = t(topoq_client::Client::connect(&ep)).await.unwrap();
     let o = BenchOptions {
         agents: 1,
         steps: 20,
         episode_len: 20,
-        timeout: Duration::from_millis(500),
+        // The fake's one lost reply costs this wait; the answered ones
+        // must not be counted lost on a loaded machine.
+        timeout: Duration::from_secs(5),
         ..BenchOptions::default()
     };
     let r = t(bench::run(&c.brain("fake").unwrap(), &o)).await.unwrap();

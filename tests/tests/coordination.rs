@@ -8,7 +8,7 @@ mod common;
 
 use std::time::Duration;
 
-use common::{client, free_port, t};
+use common::{client, free_port, subscribed, t};
 use topoq_client::coordinate::FollowOptions;
 use topoq_client::{Agent, Brain, Info, Mode, StepReply, Suggestion, Version, Width};
 use topoq_proto::BrainId;
@@ -288,8 +288,9 @@ async fn a_follower_ends_next_to_its_leader_and_an_avoider_away_from_it() {
     ))
     .await
     .unwrap();
-    // Let the relay's subscription reach the daemon's publisher.
-    tokio::time::sleep(Duration::from_secs(1)).await;
+    // The relay's subscription must have reached the daemon.
+    let leader_key = "topoq/v1/default/action/leader";
+    subscribed(&d, leader_key, true).await;
     step(&mut follower, &sensors(19), true).await;
     let mut applied = 0;
     for i in 0..4 {
@@ -312,6 +313,7 @@ async fn a_follower_ends_next_to_its_leader_and_an_avoider_away_from_it() {
     }
     assert_eq!(follow.relayed(), 4);
     follow.stop();
+    subscribed(&d, leader_key, false).await;
 
     // Same map, same sensors, T = 0: an avoider on its own would choose
     // exactly the leader's action; relayed with a negative gain it does not.
@@ -329,7 +331,7 @@ async fn a_follower_ends_next_to_its_leader_and_an_avoider_away_from_it() {
     ))
     .await
     .unwrap();
-    tokio::time::sleep(Duration::from_secs(1)).await;
+    subscribed(&d, leader_key, true).await;
     let la = step(&mut leader, &x, false).await.action.unwrap();
     assert_eq!(la, own);
     wait_applied(&d, applied + 1).await;

@@ -6,7 +6,7 @@ mod common;
 
 use std::time::Duration;
 
-use common::{client, daemon, http, raw, t, Setup};
+use common::{client, daemon, http, raw, subscribed, t, Setup};
 use topoq_client::{Done, ErrorCode, Mode};
 use topoq_proto::{codec, ErrorReply, Limits, Snapshot, StepReply, StepRequest};
 
@@ -30,7 +30,7 @@ async fn learning_episodes_retry_and_action_events() {
         .await
         .unwrap();
     let mut agent = t(brain.agent("robot-1")).await.unwrap();
-    tokio::time::sleep(Duration::from_secs(1)).await;
+    subscribed(&d, "topoq/v1/default/action/robot-1", true).await;
 
     let mut steps = 0;
     for ep_i in 0..3 {
@@ -205,10 +205,11 @@ async fn bad_inputs_get_their_code_and_change_nothing() {
         ),
     ];
     for (name, k, body, code) in cases {
+        let before = d.metrics.errors(code);
         let e: ErrorReply = raw(&c, k, body).await.expect_err(name);
         assert_eq!(e.error.code, code, "{name}: {}", e.error.message);
         assert!(b.document() == doc, "{name} changed the brain");
-        assert!(d.metrics.errors(code) > 0, "{name} not counted");
+        assert_eq!(d.metrics.errors(code), before + 1, "{name} counted once");
     }
     assert_eq!(
         raw(&c, "topoq/v1/default/maps", vec![]).await.unwrap(),
@@ -335,7 +336,9 @@ async fn http_endpoints_and_consistent_snapshots_under_a_writer() {
     });
     let mut last = 0;
     let mut shown = Vec::new();
-    for _ in 0..8 {
+    // At least 8 reads, and on until the writer is done, so that reads
+    // overlap its steps however the two are scheduled.
+    while shown.len() < 8 || !writer.is_finished() {
         let (st, body) = http(addr, "GET", "/maps", None).await;
         assert_eq!(st, 200);
         let s: Snapshot = serde_json::from_slice(&body).unwrap();
@@ -411,9 +414,30 @@ async fn http_endpoints_and_consistent_snapshots_under_a_writer() {
     let (st, body) = http(addr, "GET", "/metrics", None).await;
     let text = String::from_utf8(body).unwrap();
     assert_eq!(st, 200);
-    assert!(text.contains("topoq_steps_total 96"), "{text}");
-    assert!(text.contains("topoq_episodes_total 6"), "{text}");
-    assert!(text.contains("topoq_errors_total{code=\"stale_seq\"} 0"));
+    assert!(text.contains("topoq_steps_total 96\n"), "{text}");
+    assert!(text.contains("topoq_episodes_total 6\n"), "{text}");
+    assert!(text.contains("topoq_errors_total{code=\"stale_seq\"} 0\n"));
+
+    // A refused reset changes nothing.
+    let b = d.registry.get("default").unwrap();
+    let doc = b.document();
+    for token in [None, Some("bad")] {
+        assert_eq!(
+            http(addr, "POST", "/brains/default/reset", token).await.0,
+            401
+        );
+        assert!(
+            b.document() == doc,
+            "a refused reset ({token:?}) changed the brain"
+        );
+    }
+    assert_eq!(
+        t(c.brain("default").unwrap().info())
+            .await
+            .unwrap()
+            .episodes,
+        6
+    );
 
     assert_eq!(
         http(addr, "POST", "/brains/default/checkpoint", None)

@@ -96,11 +96,44 @@ pub fn serving(
     .expect("daemon starts")
 }
 
-/// A client connected to `ep`, after declarations had time to propagate.
+/// A client connected to `ep`, once the daemon's queryables are routed to
+/// it: a query for a brain no daemon serves is answered (by the daemon's
+/// catch-all, declared after every brain's queryables, so those are known
+/// too). Single raw queries, which do not ask again, can go at once.
 pub async fn client(ep: &str) -> Client {
     let c = t(Client::connect(ep)).await.expect("client connects");
-    tokio::time::sleep(Duration::from_secs(1)).await;
+    t(async {
+        loop {
+            let replies = c
+                .session()
+                .get("topoq/v1/probe-not-served/info")
+                .timeout(Duration::from_secs(5))
+                .await
+                .unwrap();
+            if replies.recv_async().await.is_ok() {
+                return;
+            }
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    })
+    .await;
     c
+}
+
+/// Waits until the daemon's session sees a subscriber matching `key` (or,
+/// with `want` false, none): its puts on `key` then reach the subscriber,
+/// which a fixed sleep only hoped for.
+pub async fn subscribed(d: &Daemon, key: &str, want: bool) {
+    let p = t(d.session().declare_publisher(key.to_owned()))
+        .await
+        .unwrap();
+    t(async {
+        while t(p.matching_status()).await.unwrap().matching() != want {
+            tokio::time::sleep(Duration::from_millis(20)).await;
+        }
+    })
+    .await;
+    t(p.undeclare()).await.unwrap();
 }
 
 /// One raw query: the reply bytes, or the error reply.
