@@ -334,6 +334,9 @@ impl Brain {
             *at = now;
             return Ok(());
         }
+        // A bad suggestion is refused as such, full table or not.
+        let mut held = AgentState::default();
+        learner.suggest(&mut held, s).map_err(session::step_error)?;
         if early.len() >= self.max_agents {
             return Err(ProtoError::limit(format!(
                 "brain {} already holds suggestions for {} agents that have not stepped yet \
@@ -341,8 +344,6 @@ impl Brain {
                 self.id, self.max_agents
             )));
         }
-        let mut held = AgentState::default();
-        learner.suggest(&mut held, s).map_err(session::step_error)?;
         early.insert(agent.clone(), (held, now));
         Ok(())
     }
@@ -1005,6 +1006,15 @@ mod tests {
             .suggest(&SuggestTarget::Agent(other.clone()), &s)
             .unwrap_err();
         assert_eq!(e.code, ErrorCode::Limit);
+        // A bad one is refused as bad, full table or not.
+        let bad_gain = Suggestion {
+            gain: 2e9,
+            ..s.clone()
+        };
+        let e = b
+            .suggest(&SuggestTarget::Agent(other.clone()), &bad_gain)
+            .unwrap_err();
+        assert_eq!(e.code, ErrorCode::Malformed, "{}", e.message);
         // Not for `all`, which means the agents with a session.
         assert_eq!(b.suggest(&SuggestTarget::All, &s).unwrap(), 0);
         let bad = StepRequest::start(1, vec![0.5; 3]);

@@ -52,6 +52,7 @@ impl std::str::FromStr for Method {
 /// One axis of the action box. Cell centres are evenly spaced and include
 /// both ends, so the extreme actions are reachable exactly.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct AxisConfig {
     pub name: String,
     pub unit: String,
@@ -213,7 +214,7 @@ impl Default for LearnerConfig {
 
 /// How the state map's reference vectors start.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
 pub enum StateMapInit {
     /// The first N inputs seen become the reference vectors (the paper
     /// gives no rule; this one starts every neuron on real data).
@@ -528,10 +529,13 @@ impl Default for QLearnConfig {
 
 /// Exploration of the discrete baseline.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case", tag = "kind")]
+#[serde(rename_all = "snake_case", tag = "kind", deny_unknown_fields)]
 pub enum DiscreteExploration {
-    /// A uniformly random action with probability T.
-    EpsilonGreedy,
+    /// A uniformly random action with probability T. (An empty struct
+    /// variant, not a unit one: serde lets a unit variant of a tagged enum
+    /// take unknown fields even under `deny_unknown_fields`; the JSON is
+    /// the same `{"kind": "epsilon_greedy"}`.)
+    EpsilonGreedy {},
     /// Softmax over Q with temperature `T * scale`.
     Boltzmann { scale: f64 },
 }
@@ -549,7 +553,7 @@ impl Default for DiscreteConfig {
     fn default() -> Self {
         DiscreteConfig {
             actions_per_axis: 5,
-            exploration: DiscreteExploration::EpsilonGreedy,
+            exploration: DiscreteExploration::EpsilonGreedy {},
         }
     }
 }
@@ -1132,5 +1136,36 @@ mod tests {
         assert!(err.to_string().contains("field"), "{err}");
         let err = serde_json::from_str::<LearnerConfig>(r#"{"feild": {}}"#).unwrap_err();
         assert!(err.to_string().contains("feild"), "{err}");
+    }
+
+    /// The nested parts refuse a typo too: an axis, the state map's
+    /// uniform start and the discrete model's exploration once took one
+    /// and dropped it without a word.
+    #[test]
+    fn a_typo_in_a_nested_part_is_refused_by_name() {
+        let axis = r#"{"name": "v", "unit": "", "min": 0, "max": 1, "cells": 3, "cell": 5}"#;
+        let err = serde_json::from_str::<AxisConfig>(axis).unwrap_err();
+        assert!(err.to_string().contains("cell"), "{err}");
+        let init = r#"{"uniform": {"min": [0], "max": [1], "mx": [2]}}"#;
+        let err = serde_json::from_str::<StateMapInit>(init).unwrap_err();
+        assert!(err.to_string().contains("mx"), "{err}");
+        let explore = r#"{"kind": "epsilon_greedy", "epsilon": 0.05}"#;
+        let err = serde_json::from_str::<DiscreteExploration>(explore).unwrap_err();
+        assert!(err.to_string().contains("epsilon"), "{err}");
+        let explore = r#"{"kind": "boltzmann", "scale": 2, "temp": 1}"#;
+        let err = serde_json::from_str::<DiscreteExploration>(explore).unwrap_err();
+        assert!(err.to_string().contains("temp"), "{err}");
+        // And the right spellings still load, and write as they did.
+        let e: DiscreteExploration = serde_json::from_str(r#"{"kind": "epsilon_greedy"}"#).unwrap();
+        assert_eq!(e, DiscreteExploration::EpsilonGreedy {});
+        assert_eq!(
+            serde_json::to_string(&e).unwrap(),
+            r#"{"kind":"epsilon_greedy"}"#
+        );
+        let ok = r#"{"kind": "boltzmann", "scale": 2}"#;
+        assert!(serde_json::from_str::<DiscreteExploration>(ok).is_ok());
+        let ok = r#"{"uniform": {"min": [0], "max": [1]}}"#;
+        assert!(serde_json::from_str::<StateMapInit>(ok).is_ok());
+        assert!(serde_json::from_str::<StateMapInit>(r#""first_inputs""#).is_ok());
     }
 }

@@ -35,7 +35,7 @@ pub fn choose(
         return (greedy, false);
     }
     let pick = match exploration {
-        DiscreteExploration::EpsilonGreedy => {
+        DiscreteExploration::EpsilonGreedy {} => {
             if rng.random::<f64>() < temperature {
                 rng.random_range(0..values.len())
             } else {
@@ -90,7 +90,7 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(1);
         let v = [0.1, 0.9, 0.2];
         for e in [
-            DiscreteExploration::EpsilonGreedy,
+            DiscreteExploration::EpsilonGreedy {},
             DiscreteExploration::Boltzmann { scale: 1.0 },
         ] {
             assert_eq!(choose(e, &v, 0.0, &mut rng), (1, false));

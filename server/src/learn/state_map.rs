@@ -432,12 +432,22 @@ impl StateMap {
         let ranked = (0..self.neurons).take_while(|r| moves(*r)).count();
         for (rank, s) in self.nearest(x, ranked).into_iter().enumerate() {
             let g = eta * rank_value(rank, sigma);
-            let row = &mut self.prototypes[s * self.dim..(s + 1) * self.dim];
-            for (w, xi) in row.iter_mut().zip(x) {
-                *w += g * (xi - *w);
-            }
+            step_toward(&mut self.prototypes[s * self.dim..(s + 1) * self.dim], x, g);
         }
         self.t = self.t.saturating_add(1);
+    }
+}
+
+/// Eq. (6)'s step w += g (x - w) for one reference vector, clamped to
+/// the segment from w to x: at g near 1 the rounded step can pass x by an
+/// ulp (w = -957930653.8282574, x = 1e9, g = 1 gives 1000000000.0000001),
+/// and a reference vector beyond the input bound would make the saved map
+/// refuse to load. Inside the segment, as almost always, it is the plain
+/// step to the bit.
+fn step_toward(w: &mut [f64], x: &[f64], g: f64) {
+    for (w, xi) in w.iter_mut().zip(x) {
+        let (lo, hi) = (w.min(*xi), w.max(*xi));
+        *w = (*w + g * (xi - *w)).clamp(lo, hi);
     }
 }
 
@@ -515,14 +525,8 @@ impl StateMap {
         let g = self.growth.as_ref().expect(GROWING);
         let neighbours: Vec<usize> = g.edges.iter().filter_map(|e| e.other(s1)).collect();
         let dim = self.dim;
-        // Clamped to the segment from w to x: at eps near 1 the rounded
-        // step could pass x by an ulp, and a prototype beyond the input
-        // bound would make the saved map refuse to load.
         let mut step = |s: usize, eps: f64| {
-            for (w, xi) in self.prototypes[s * dim..(s + 1) * dim].iter_mut().zip(x) {
-                let (lo, hi) = (w.min(*xi), w.max(*xi));
-                *w = (*w + eps * (xi - *w)).clamp(lo, hi);
-            }
+            step_toward(&mut self.prototypes[s * dim..(s + 1) * dim], x, eps);
         };
         step(s1, eps_b);
         for n in neighbours {
@@ -716,6 +720,35 @@ mod tests {
         for (s, v) in act.sm2.iter().enumerate() {
             assert_eq!(*v, if s == 7 { 1.0 } else { 0.0 });
         }
+    }
+
+    /// A full step (eta 1) onto an input at the bound lands on it, not an
+    /// ulp past, so the map stays one that loads: unclamped, the example
+    /// below gave 1000000000.0000001 and `is_consistent` refused the map.
+    #[test]
+    fn a_full_step_onto_the_input_bound_stays_within_it() {
+        let (w0, x) = (
+            -957_930_653.828_257_4,
+            super::super::learner::MAX_INPUT_MAGNITUDE,
+        );
+        assert!(w0 + 1.0 * (x - w0) > x, "the example no longer overshoots");
+        let mut w = [w0];
+        step_toward(&mut w, &[x], 1.0);
+        assert_eq!(w[0], x);
+        let init = StateMapInit::Uniform {
+            min: vec![w0],
+            max: vec![w0],
+        };
+        let sched = StateMapConfig {
+            init,
+            eta_initial: 1.0,
+            eta_final: 1.0,
+            ..cfg(1)
+        };
+        let mut map = StateMap::new(&sched, 1, &mut ChaCha8Rng::seed_from_u64(1));
+        map.adapt(&[x]);
+        assert_eq!(map.prototype(0), [x]);
+        assert!(map.is_consistent());
     }
 
     #[test]
