@@ -444,7 +444,7 @@ async fn start_with(
         let conns = o.http_conns;
         let task = tokio::spawn(async move {
             let listener = crate::http_conn::Bounded::new(listener, conns);
-            let r = axum::serve(listener, app)
+            let r = crate::http_conn::serve(listener, app)
                 .with_graceful_shutdown(async {
                     let _ = rx.await;
                 })

@@ -5,12 +5,14 @@
 //! with "Too many open files". So the listener takes a connection only
 //! while it has a free slot (the rest wait in the kernel's backlog), and a
 //! connection that moves no byte either way for [`ConnLimits::idle`] is
-//! closed.
+//! closed, unless one of its requests is being handled: that silence is
+//! the server's, not the client's ([`mark_busy`]).
 
 use std::future::Future;
 use std::io;
 use std::net::SocketAddr;
 use std::pin::Pin;
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Arc;
 use std::task::{Context, Poll};
 use std::time::Duration;
@@ -81,11 +83,17 @@ impl axum::serve::Listener for Bounded {
 
 /// One accepted connection: its slot goes back when it is dropped, and a
 /// read or write waiting longer than the idle time since the last byte
-/// moved fails with `TimedOut`, which ends the connection.
+/// moved fails with `TimedOut`, which ends the connection, unless a
+/// request of the connection is being handled.
 pub struct Guarded {
     io: TcpStream,
     idle: Duration,
     deadline: Pin<Box<Sleep>>,
+    /// Requests of this connection in their handlers ([`mark_busy`]).
+    /// hyper keeps a read pending while it handles a request (to see the
+    /// client hang up), so without this a handler silent for the idle
+    /// time, a checkpoint on a slow disk say, had its answer cut off.
+    busy: Arc<AtomicUsize>,
     _slot: OwnedSemaphorePermit,
 }
 
@@ -95,27 +103,91 @@ impl Guarded {
             io,
             idle,
             deadline: Box::pin(tokio::time::sleep(idle)),
+            busy: Arc::new(AtomicUsize::new(0)),
             _slot: slot,
         }
     }
 
     /// An operation's poll, watched: a finished one restarts the idle
     /// clock; a waiting one fails once the connection has been silent too
-    /// long.
+    /// long with none of its requests being handled.
     fn watch<T>(&mut self, cx: &mut Context<'_>, poll: Poll<io::Result<T>>) -> Poll<io::Result<T>> {
         if poll.is_ready() {
             let next = Instant::now() + self.idle;
             self.deadline.as_mut().reset(next);
             return poll;
         }
-        match self.deadline.as_mut().poll(cx) {
-            Poll::Ready(()) => Poll::Ready(Err(io::Error::new(
-                io::ErrorKind::TimedOut,
-                "HTTP connection idle",
-            ))),
-            Poll::Pending => Poll::Pending,
+        loop {
+            match self.deadline.as_mut().poll(cx) {
+                Poll::Pending => return Poll::Pending,
+                Poll::Ready(()) if self.busy.load(Ordering::Acquire) > 0 => {
+                    // Look again one idle time later (the next poll of the
+                    // new deadline registers the wake-up).
+                    let next = Instant::now() + self.idle;
+                    self.deadline.as_mut().reset(next);
+                }
+                Poll::Ready(()) => {
+                    return Poll::Ready(Err(io::Error::new(
+                        io::ErrorKind::TimedOut,
+                        "HTTP connection idle",
+                    )))
+                }
+            }
         }
     }
+}
+
+/// What a handler knows of its connection: the client's address, and
+/// the count of the connection's requests being handled. Given to the
+/// router by `into_make_service_with_connect_info::<Conn>()`.
+#[derive(Clone, Debug)]
+pub struct Conn {
+    pub addr: SocketAddr,
+    busy: Arc<AtomicUsize>,
+}
+
+impl axum::extract::connect_info::Connected<axum::serve::IncomingStream<'_, Bounded>> for Conn {
+    fn connect_info(stream: axum::serve::IncomingStream<'_, Bounded>) -> Conn {
+        Conn {
+            addr: *stream.remote_addr(),
+            busy: stream.io().busy.clone(),
+        }
+    }
+}
+
+/// Middleware: the connection counts as busy from the request's arrival
+/// until its handler has made the response (or was dropped), so the idle
+/// cut does not end it meanwhile. Writing the response moves bytes, which
+/// restarts the idle clock as any traffic does.
+pub async fn mark_busy(
+    axum::extract::ConnectInfo(conn): axum::extract::ConnectInfo<Conn>,
+    req: axum::extract::Request,
+    next: axum::middleware::Next,
+) -> axum::response::Response {
+    struct Busy(Arc<AtomicUsize>);
+    impl Drop for Busy {
+        fn drop(&mut self) {
+            self.0.fetch_sub(1, Ordering::AcqRel);
+        }
+    }
+    conn.busy.fetch_add(1, Ordering::AcqRel);
+    let _busy = Busy(conn.busy);
+    next.run(req).await
+}
+
+/// `app` served on `listener` with the connection bounds: the slots, the
+/// idle cut, and the busy mark that keeps the cut off a request being
+/// handled.
+pub fn serve(
+    listener: Bounded,
+    app: axum::Router,
+) -> axum::serve::Serve<
+    Bounded,
+    axum::extract::connect_info::IntoMakeServiceWithConnectInfo<axum::Router, Conn>,
+    axum::middleware::AddExtension<axum::Router, axum::extract::ConnectInfo<Conn>>,
+> {
+    let app = app.layer(axum::middleware::from_fn(mark_busy));
+    axum::serve(listener, app.into_make_service_with_connect_info::<Conn>())
 }
 
 impl AsyncRead for Guarded {
@@ -177,8 +249,17 @@ mod tests {
     async fn serve(limits: ConnLimits) -> SocketAddr {
         let l = TcpListener::bind("127.0.0.1:0").await.unwrap();
         let addr = l.local_addr().unwrap();
-        let app = axum::Router::new().route("/health", get(|| async { "ok" }));
-        tokio::spawn(async move { axum::serve(Bounded::new(l, limits), app).await });
+        let app = axum::Router::new()
+            .route("/health", get(|| async { "ok" }))
+            .route(
+                "/slow",
+                get(|| async {
+                    // Silent for three idle times of the tests below.
+                    tokio::time::sleep(Duration::from_millis(900)).await;
+                    "done"
+                }),
+            );
+        tokio::spawn(async move { super::serve(Bounded::new(l, limits), app).await });
         addr
     }
 
@@ -209,6 +290,34 @@ mod tests {
         // The server still answers others.
         let mut s = TcpStream::connect(addr).await.unwrap();
         assert!(get_health(&mut s).await.ends_with("ok"));
+    }
+
+    /// A handler silent for longer than the idle time still gets its
+    /// answer out (hyper's pending read during it once timed out and cut
+    /// the connection), and the connection is cut once idle after it.
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn a_slow_handler_is_not_cut_as_idle() {
+        let idle = Duration::from_millis(300);
+        let addr = serve(ConnLimits { max: 4, idle }).await;
+        let mut s = TcpStream::connect(addr).await.unwrap();
+        s.write_all(b"GET /slow HTTP/1.1\r\nhost: x\r\n\r\n")
+            .await
+            .unwrap();
+        let mut seen = Vec::new();
+        let mut buf = [0u8; 256];
+        while !String::from_utf8_lossy(&seen).ends_with("done") {
+            let n = tokio::time::timeout(HANG, s.read(&mut buf))
+                .await
+                .expect("no hang")
+                .unwrap_or(0);
+            assert!(n > 0, "cut before the answer: {seen:?}");
+            seen.extend_from_slice(&buf[..n]);
+        }
+        // Kept alive, then idle: closed.
+        let n = tokio::time::timeout(HANG, s.read(&mut buf))
+            .await
+            .expect("the server closes it");
+        assert!(matches!(n, Ok(0) | Err(_)), "{n:?}");
     }
 
     #[tokio::test(flavor = "multi_thread", worker_threads = 2)]

@@ -91,7 +91,7 @@ pub trait ActionModel {
 }
 
 /// The paper's motor map: static layer (Q-maps) plus the dynamic field.
-#[derive(Clone, Debug, Serialize, Deserialize)]
+#[derive(Debug, Serialize, Deserialize)]
 pub struct FieldModel {
     space: ActionSpace,
     maps: MotorMap,
@@ -100,6 +100,21 @@ pub struct FieldModel {
     field: Option<Box<NeuralField>>,
     #[serde(skip)]
     u: Vec<f64>,
+}
+
+/// A copy without the field's scratch buffers, which the copy rebuilds on
+/// its first decision: a checkpoint copies the learner under the brain's
+/// lock, and on a large field the scratch (several buffers of the field's
+/// size) would be most of what it copies, for nothing it writes.
+impl Clone for FieldModel {
+    fn clone(&self) -> Self {
+        FieldModel {
+            space: self.space.clone(),
+            maps: self.maps.clone(),
+            field: None,
+            u: Vec::new(),
+        }
+    }
 }
 
 impl ActionModel for FieldModel {
