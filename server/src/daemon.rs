@@ -16,7 +16,7 @@ use zenoh::Session;
 use crate::brain::{Brain, Registry};
 use crate::dashboard::Presence;
 use crate::learn::config::LearnerConfig;
-use crate::learn::learner::AnyLearner;
+use crate::learn::learner::{AnyLearner, Learner};
 use crate::metrics::{Metrics, Queue};
 use crate::persist::{self, Persister, StateLock};
 use crate::{http, zenoh_io};
@@ -150,8 +150,10 @@ pub fn load_brains(o: &Options) -> anyhow::Result<Registry> {
         Some(d) => persist::load_all(d)?,
         None => Vec::new(),
     };
+    let mut saved_configs = std::collections::HashMap::new();
     for (id, l, record) in loaded {
         tracing::info!(brain = %id, "loaded from the state directory");
+        saved_configs.insert(id.clone(), l.config().clone());
         let brain = Brain::new(id, l, &o.limits);
         brain.restore(record);
         reg.insert(brain).map_err(|e| anyhow!("{e}"))?;
@@ -180,8 +182,26 @@ pub fn load_brains(o: &Options) -> anyhow::Result<Registry> {
             None => LearnerConfig::default(),
         };
         if reg.contains(spec.name.as_str()) {
-            if spec.config.is_some() {
-                tracing::warn!(brain = %spec.name, "saved state wins over the configuration file given");
+            if let (Some(file), Some(saved)) = (&spec.config, saved_configs.get(&spec.name)) {
+                let keys = differing_keys(saved, &cfg);
+                if keys.is_empty() {
+                    tracing::info!(brain = %spec.name, "saved state has the configuration of {}", file.display());
+                } else {
+                    let shown = keys.iter().take(8).cloned().collect::<Vec<_>>().join(", ");
+                    let more = keys.len().saturating_sub(8);
+                    let more = if more > 0 {
+                        format!(" and {more} more")
+                    } else {
+                        String::new()
+                    };
+                    tracing::warn!(
+                        brain = %spec.name,
+                        "saved state wins over {}, whose configuration differs in {shown}{more} \
+                         (the saved values stay; reset the brain, or move its file out of the \
+                         state directory, to start from the file's)",
+                        file.display()
+                    );
+                }
             }
             continue;
         }
@@ -190,6 +210,44 @@ pub fn load_brains(o: &Options) -> anyhow::Result<Registry> {
             .map_err(|e| anyhow!("{e}"))?;
     }
     Ok(reg)
+}
+
+/// The keys, as dotted paths (`field.beta`, `axes`), where two
+/// configurations differ: what a start with saved state tells the
+/// operator it kept instead of the file's. Lists are compared whole.
+fn differing_keys(saved: &LearnerConfig, file: &LearnerConfig) -> Vec<String> {
+    fn walk(path: &str, a: &serde_json::Value, b: &serde_json::Value, out: &mut Vec<String>) {
+        use serde_json::Value::Object;
+        match (a, b) {
+            (Object(x), Object(y)) => {
+                let mut keys: Vec<&String> = x.keys().chain(y.keys()).collect();
+                keys.sort();
+                keys.dedup();
+                for k in keys {
+                    let p = if path.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{path}.{k}")
+                    };
+                    let null = serde_json::Value::Null;
+                    walk(
+                        &p,
+                        x.get(k).unwrap_or(&null),
+                        y.get(k).unwrap_or(&null),
+                        out,
+                    );
+                }
+            }
+            _ if a != b => out.push(path.to_owned()),
+            _ => {}
+        }
+    }
+    let (Ok(a), Ok(b)) = (serde_json::to_value(saved), serde_json::to_value(file)) else {
+        return vec!["(the configurations)".to_owned()];
+    };
+    let mut out = Vec::new();
+    walk("", &a, &b, &mut out);
+    out
 }
 
 /// How long a joining daemon listens for brains already served. Right
@@ -603,6 +661,21 @@ mod tests {
             name: BrainId::new(name).unwrap(),
             config,
         }
+    }
+
+    /// What a start with saved state names as kept over the file's.
+    #[test]
+    fn differing_keys_name_each_changed_setting() {
+        let saved = LearnerConfig::default();
+        assert!(differing_keys(&saved, &saved.clone()).is_empty());
+        let mut file = saved.clone();
+        file.field.beta = 20.0;
+        file.qlearn.gamma = 0.5;
+        file.sensor_dim = 3;
+        assert_eq!(
+            differing_keys(&saved, &file),
+            ["field.beta", "qlearn.gamma", "sensor_dim"]
+        );
     }
 
     #[test]
