@@ -346,6 +346,23 @@ mod tests {
         assert_eq!(fs::read(path_of(dir.path(), &id)).unwrap(), b"old");
     }
 
+    /// A crash mid-save leaves the temporary file, garbage and all, beside
+    /// the brain's last good file: the next start loads the good one and
+    /// ignores the rest.
+    #[test]
+    fn a_temporary_file_left_by_a_crash_is_ignored() {
+        let dir = tempfile::tempdir().unwrap();
+        let l = AnyLearner::new(LearnerConfig::default()).unwrap();
+        let id = BrainId::new("b1").unwrap();
+        save(dir.path(), &id, &to_document(&l)).unwrap();
+        fs::write(dir.path().join(".b1.brain.json.tmp"), b"{\"version\":1,").unwrap();
+        fs::write(dir.path().join(".b2.brain.json"), b"{\"vers").unwrap();
+        let back = load_all(dir.path()).unwrap();
+        assert_eq!(back.len(), 1);
+        assert_eq!(back[0].0, id);
+        assert_eq!(to_document(&back[0].1), to_document(&l));
+    }
+
     #[test]
     fn save_load_and_refuse_corrupt() {
         let dir = tempfile::tempdir().unwrap();

@@ -7,12 +7,13 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use topoq_server::learn::action_space::ActionSpace;
 use topoq_server::learn::config::{
-    FieldConfig, LearnerConfig, StateMapConfig, StateMapInit, StateMapKind,
+    FieldConfig, LearnerConfig, Method, StateMapConfig, StateMapInit, StateMapKind,
 };
 use topoq_server::learn::field::NeuralField;
 use topoq_server::learn::learner::{AgentState, AnyLearner, Learner, Mode};
 use topoq_server::learn::qlearn::End;
 use topoq_server::learn::state_map::{StateActivity, StateMap};
+use topoq_server::learn::suggestion::Suggestion;
 
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(64))]
@@ -39,9 +40,11 @@ proptest! {
         }
     }
 
+    /// Inputs up to 64 suggestions of the largest gain (1e9) on top of
+    /// the normalised Q part included.
     #[test]
     fn the_field_action_stays_inside_the_field(
-        u in prop::collection::vec(-10.0f64..10.0, 21 * 21),
+        u in prop::collection::vec(prop_oneof![-10.0f64..10.0, -6.4e10f64..6.4e10], 21 * 21),
     ) {
         let space = ActionSpace::new(&LearnerConfig::default().axes);
         let mut field = NeuralField::new(&FieldConfig::default(), &space);
@@ -53,24 +56,48 @@ proptest! {
         prop_assert!(out.gate.iter().all(|(_, g)| g.is_finite() && *g > 0.0 && *g <= 1.0));
     }
 
+    /// nf-Q and the discrete model, with or without traces, under any
+    /// finite sensors and rewards and any suggestion (refused ones
+    /// included: the learner checks them, and they change nothing).
     #[test]
     fn no_finite_input_puts_a_nan_in_a_map(
         seed in any::<u64>(),
+        method in prop::sample::select(vec![Method::Nfq, Method::Discrete]),
         lambda in prop::sample::select(vec![0.0, 0.9, 1.0]),
         steps in prop::collection::vec(
-            (prop::collection::vec(-1e9f64..1e9, 8), -1e9f64..1e9, 0u8..4),
+            (prop::collection::vec(-1e9f64..1e9, 8), -1e9f64..1e9, 0u8..5),
             1..40,
         ),
+        suggestions in prop::collection::vec(
+            (
+                prop::collection::vec(
+                    prop_oneof![-1e9f64..1e9, prop::sample::select(vec![-0.5, 0.0, 0.4, 2.0, 4.0])],
+                    2,
+                ),
+                prop::collection::vec(prop::sample::select(vec![1e-9, 1e-4, 0.05, 1.0, 1e9]), 1..3),
+                prop::sample::select(vec![-2e9, -1e9, -1.0, 0.0, 1e-300, 1.0, 1e9, 2e9]),
+                0u32..150,
+            ),
+            40,
+        ),
     ) {
-        let mut config = LearnerConfig { seed, ..LearnerConfig::default() };
+        let mut config = LearnerConfig { seed, method, ..LearnerConfig::default() };
         config.qlearn.lambda = lambda;
         let mut l = AnyLearner::new(config).unwrap();
         let mut agent = AgentState::default();
         let mut reward = None;
-        for (x, r, kind) in &steps {
+        for (i, (x, r, kind)) in steps.iter().enumerate() {
             match kind {
                 0 => { l.end(&mut agent, x, *r, End::Terminated).unwrap(); reward = None; }
                 1 => { l.end(&mut agent, x, *r, End::Truncated).unwrap(); reward = None; }
+                2 => {
+                    let (center, width, gain, ttl_steps) = suggestions[i].clone();
+                    let before = agent.clone();
+                    let s = Suggestion { center, width, gain, ttl_steps };
+                    if l.suggest(&mut agent, s).is_err() {
+                        prop_assert_eq!(&agent, &before, "a refused suggestion changed the agent");
+                    }
+                }
                 _ => {
                     let d = l.step(&mut agent, x, reward, Mode::Learn).unwrap();
                     prop_assert!(d.action.iter().all(|a| a.is_finite()));
