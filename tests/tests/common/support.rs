@@ -16,10 +16,40 @@ pub async fn t<F: std::future::IntoFuture>(f: F) -> F::Output {
         .expect("timed out")
 }
 
-/// A loopback port that was free a moment ago.
+/// A loopback port that was free a moment ago, never the same one twice
+/// in a test binary. It is taken below the kernel's ephemeral range where
+/// that leaves room: a port from `bind(0)` comes from that range, and
+/// between its release here and the daemon's bind any outgoing
+/// connection (every test opens many) could take it.
 pub fn free_port() -> u16 {
-    let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
-    l.local_addr().unwrap().port()
+    use std::hash::{BuildHasher, Hasher};
+    use std::sync::atomic::{AtomicU64, Ordering};
+    use std::sync::Mutex;
+    static GIVEN: Mutex<Vec<u16>> = Mutex::new(Vec::new());
+    static DRAW: AtomicU64 = AtomicU64::new(0);
+    let ephemeral_start = std::fs::read_to_string("/proc/sys/net/ipv4/ip_local_port_range")
+        .ok()
+        .and_then(|s| s.split_whitespace().next()?.parse::<u16>().ok());
+    let mut given = GIVEN.lock().unwrap_or_else(|p| p.into_inner());
+    let seed = std::collections::hash_map::RandomState::new();
+    for _ in 0..1000 {
+        let port = match ephemeral_start {
+            Some(start) if start > 12_000 => {
+                let mut h = seed.build_hasher();
+                h.write_u64(DRAW.fetch_add(1, Ordering::Relaxed));
+                10_000 + (h.finish() % u64::from(start - 10_000)) as u16
+            }
+            _ => {
+                let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
+                l.local_addr().unwrap().port()
+            }
+        };
+        if !given.contains(&port) && std::net::TcpListener::bind(("127.0.0.1", port)).is_ok() {
+            given.push(port);
+            return port;
+        }
+    }
+    panic!("no free loopback port found in 1000 draws");
 }
 
 /// A zenoh endpoint on a [`free_port`].
