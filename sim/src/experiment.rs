@@ -11,6 +11,7 @@ use topoq_server::learn::suggestion::Suggestion;
 
 use crate::arena::SharedArena;
 use crate::plot::TopViewEpisode;
+use crate::reward::Outcome;
 use crate::teacher::{Controller, Geometric};
 use crate::world::Pose;
 use crate::{DockingEnv, EnvError, SimConfig, Start};
@@ -173,7 +174,7 @@ pub fn run_taught_episode<P: Policy + ?Sized>(
             let episode = Episode {
                 steps: step.info.steps,
                 ret,
-                docked: step.reward >= 1.0,
+                docked: step.info.outcome == Outcome::Docked,
                 geometric_docked: step.info.geometric_docked,
                 temperature,
             };
@@ -556,7 +557,7 @@ pub fn shared_run_with<B: TeamBrain + ?Sized>(
             robot.episodes.push(Episode {
                 steps: step.info.steps,
                 ret: robot.ret,
-                docked: step.reward >= 1.0,
+                docked: step.info.outcome == Outcome::Docked,
                 geometric_docked: step.info.geometric_docked,
                 temperature: robot.temperature,
             });
@@ -620,7 +621,7 @@ pub fn shared_greedy_round(
             let d = learner.step(agent, obs.as_slice(), None, Mode::Greedy)?;
             let step = arena.step(r, &d.action)?;
             if step.terminated || step.truncated {
-                *docked = Some(step.reward >= 1.0);
+                *docked = Some(step.info.outcome == Outcome::Docked);
             } else {
                 *x = Some(step.observation);
             }
@@ -635,4 +636,43 @@ pub fn shared_greedy_round(
             docked: a.2 == Some(true),
         })
         .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Drives straight ahead at full speed: from A that docks.
+    struct Straight;
+
+    impl Policy for Straight {
+        fn step(&mut self, _: &[f64], _: Option<f64>, _: Mode) -> anyhow::Result<Vec<f64>> {
+            Ok(vec![0.0, 4.0])
+        }
+        fn end(&mut self, _: &[f64], _: f64, _: End) -> anyhow::Result<()> {
+            Ok(())
+        }
+        fn temperature(&self) -> f64 {
+            0.0
+        }
+        fn suggest(&mut self, _: Suggestion) -> anyhow::Result<()> {
+            Ok(())
+        }
+    }
+
+    /// A docking counts as one by the reward function's outcome, not by
+    /// the reward's value: with a docking reward configured below 1 the
+    /// success rates once read 0.
+    #[test]
+    fn a_docking_counts_whatever_the_docking_reward() {
+        for reward_docked in [1.0, 0.5] {
+            let mut config = SimConfig::default();
+            config.reward.reward_docked = reward_docked;
+            let mut env = DockingEnv::new(config).unwrap();
+            let (ep, _) =
+                run_policy_episode(&mut Straight, &mut env, 1, Start::A, Mode::Greedy).unwrap();
+            assert!(ep.docked, "reward_docked {reward_docked}: {ep:?}");
+            assert!(ep.geometric_docked, "{ep:?}");
+        }
+    }
 }

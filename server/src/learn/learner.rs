@@ -355,7 +355,12 @@ impl<M: ActionModel> Tabular<M> {
     }
 
     /// Steps 14 and 15: eq. (6) for x(t) and eq. (7) over the gate, with
-    /// Q(lambda)'s traces first when lambda > 0.
+    /// Q(lambda)'s traces first when lambda > 0. First, so that eq. (7)
+    /// on a value that is also traced starts from its value after the
+    /// trace step; Peng and Williams' online rule takes both errors from
+    /// the Q before it, which in `reproduce` (seed sets 0, 100, 200)
+    /// docked less: 0.645 / 0.81 / 0.62 / 0.06 against 0.67 / 0.83 / 0.62
+    /// / 0.15 (random starts / A / B / C).
     fn learn(
         &mut self,
         p: Pending,
