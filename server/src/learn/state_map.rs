@@ -443,8 +443,17 @@ impl StateMap {
 /// ulp (w = -957930653.8282574, x = 1e9, g = 1 gives 1000000000.0000001),
 /// and a reference vector beyond the input bound would make the saved map
 /// refuse to load. Inside the segment, as almost always, it is the plain
-/// step to the bit.
+/// step to the bit. Below g = 1/2 the rounded step cannot leave the
+/// segment (it stays within (1 + 2^-53)^2 g of the way, short of the
+/// end), so only those steps skip the clamp's cost, which the Neural
+/// Gas's dozens of moved neurons a step otherwise pay.
 fn step_toward(w: &mut [f64], x: &[f64], g: f64) {
+    if g < 0.5 {
+        for (w, xi) in w.iter_mut().zip(x) {
+            *w += g * (xi - *w);
+        }
+        return;
+    }
     for (w, xi) in w.iter_mut().zip(x) {
         let (lo, hi) = (w.min(*xi), w.max(*xi));
         *w = (*w + g * (xi - *w)).clamp(lo, hi);
