@@ -33,7 +33,7 @@ pub struct Axis {
 }
 
 /// `{"v":1, "brain", "method", "sensor_dim", "axes", "neurons",
-/// "learner_steps", "episodes"}`.
+/// "learner_steps", "episodes", "decisions"}`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Info {
     pub v: Version,
@@ -45,6 +45,11 @@ pub struct Info {
     pub neurons: usize,
     pub learner_steps: u64,
     pub episodes: u64,
+    /// Decisions made in learning mode (beyond SPEC.md: a fresh brain has
+    /// none, while a first step of an episode decides without learning).
+    /// 0 from a daemon that does not send it.
+    #[serde(default)]
+    pub decisions: u64,
 }
 
 impl Info {

@@ -144,6 +144,21 @@ fn info_matches_spec_example() {
         ),
         ("speed", "cm/step", 0.0, 4.0)
     );
+    assert_eq!(
+        (i.learner_steps, i.episodes, i.decisions),
+        (12345, 40, 12385)
+    );
+}
+
+/// SPEC.md's Info has no `decisions`: a daemon that sends none (an older
+/// one, or another implementation) still parses, with none counted.
+#[test]
+fn info_without_decisions_reads_as_none() {
+    let text = std::fs::read_to_string(golden_path("info.json")).unwrap();
+    let mut v: Value = serde_json::from_str(&text).unwrap();
+    v.as_object_mut().unwrap().remove("decisions").unwrap();
+    let i: Info = decode(&serde_json::to_vec(&v).unwrap(), usize::MAX).unwrap();
+    assert_eq!((i.learner_steps, i.decisions), (12345, 0));
 }
 
 #[test]

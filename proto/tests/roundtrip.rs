@@ -144,18 +144,21 @@ fn info() -> impl Strategy<Value = Info> {
         ],
         any::<usize>(),
         proptest::collection::vec(axis(), 0..4),
-        any::<(usize, u64, u64)>(),
+        any::<(usize, u64, u64, u64)>(),
     )
         .prop_map(
-            |(brain, method, sensor_dim, axes, (neurons, learner_steps, episodes))| Info {
-                v: Version,
-                brain,
-                method,
-                sensor_dim,
-                axes,
-                neurons,
-                learner_steps,
-                episodes,
+            |(brain, method, sensor_dim, axes, (neurons, learner_steps, episodes, decisions))| {
+                Info {
+                    v: Version,
+                    brain,
+                    method,
+                    sensor_dim,
+                    axes,
+                    neurons,
+                    learner_steps,
+                    episodes,
+                    decisions,
+                }
             },
         )
 }

@@ -364,6 +364,7 @@ impl Brain {
             neurons: l.state_map().map_or(0, |sm| sm.neurons()),
             learner_steps: c.learner_steps,
             episodes: c.episodes,
+            decisions: c.decisions,
         }
     }
 

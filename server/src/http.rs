@@ -85,7 +85,7 @@ async fn brains(State(st): State<AppState>) -> Json<serde_json::Value> {
             json!({
                 "brain": i.brain, "method": i.method, "sensor_dim": i.sensor_dim,
                 "axes": i.axes, "neurons": i.neurons, "learner_steps": i.learner_steps,
-                "episodes": i.episodes, "agents": b.agents(),
+                "episodes": i.episodes, "decisions": i.decisions, "agents": b.agents(),
             })
         })
         .collect();

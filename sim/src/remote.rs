@@ -258,13 +258,16 @@ pub fn check_info(info: &Info, config: &LearnerConfig, episodes: u64) -> anyhow:
         }
         return Ok(());
     }
-    if info.episodes != 0 || info.learner_steps != 0 {
+    // A first step of an episode decides (and may draw the brain's random
+    // numbers) without learning, so the decisions are checked too.
+    if info.episodes != 0 || info.learner_steps != 0 || info.decisions != 0 {
         bail!(
-            "brain {} is not fresh ({} episodes, {} learning steps): restart the daemon with a \
-             fresh state directory for the embedded run's numbers",
+            "brain {} is not fresh ({} episodes, {} learning steps, {} decisions): restart \
+             the daemon with a fresh state directory for the embedded run's numbers",
             info.brain,
             info.episodes,
-            info.learner_steps
+            info.learner_steps,
+            info.decisions
         );
     }
     Ok(())

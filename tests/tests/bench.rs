@@ -102,6 +102,7 @@ async fn the_bench_counts_duplicated_wrong_and_lost_replies() {
         neurons: 0,
         learner_steps: 0,
         episodes: 0,
+        decisions: 0,
     };
     let info_q = t(s.declare_queryable("topoq/v1/fake/info").complete(true))
         .await

@@ -94,6 +94,46 @@ fn remote_train_gives_the_embedded_numbers() {
 /// configurations `--brain-configs` wrote, gives byte for byte the
 /// figures and summary of the embedded `reproduce`; brains that are
 /// missing or already trained are refused before any output is written.
+/// One first step of an episode learns nothing (no reward yet), so it
+/// leaves `learner_steps` and `episodes` at 0, but its decision drew the
+/// exploration blob from the brain's random numbers: a remote run from
+/// there would not give the embedded numbers, so it is refused.
+#[test]
+fn a_brain_that_has_decided_once_is_not_fresh() {
+    let cfg = ExperimentConfig::default();
+    let mut lcfg = cfg.learner.clone();
+    lcfg.seed = SEED;
+    let dir = tempfile::tempdir().unwrap();
+    let config = brain_file(dir.path(), &lcfg);
+    let rt = runtime();
+    let ep = format!("tcp/127.0.0.1:{}", free_port());
+    let d = dock_daemon(&rt, &ep, None, &config);
+
+    rt.block_on(async {
+        let c = common::client(&ep).await;
+        let mut agent = t(c.brain("dock").unwrap().agent("poke")).await.unwrap();
+        t(agent.step(&[0.0; 8], None)).await.unwrap();
+        t(agent.close()).await.unwrap();
+        t(c.close()).await.unwrap();
+    });
+    let info = d.registry.get("dock").unwrap().info();
+    assert_eq!(
+        (info.episodes, info.learner_steps, info.decisions),
+        (0, 0, 1)
+    );
+
+    let err = Remote::connect(&ep, "dock", "sim-1", &lcfg)
+        .err()
+        .expect("a brain that has decided is refused")
+        .to_string();
+    assert!(
+        err.contains("not fresh") && err.contains("1 decisions"),
+        "{err}"
+    );
+
+    rt.block_on(t(d.shutdown())).unwrap();
+}
+
 #[test]
 fn remote_reproduce_gives_the_embedded_figures() {
     use topoq_sim::commands::reproduce::{run, ReproduceArgs};

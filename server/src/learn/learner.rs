@@ -63,6 +63,13 @@ pub struct Counters {
     pub episodes: u64,
     /// Episodes ended in learning mode: these drive the temperature.
     pub learning_episodes: u64,
+    /// Decisions made in learning mode, the first of an episode included.
+    /// Each may draw from the brain's random numbers (the exploration
+    /// blob) without any learning update, so a brain with none is fresh
+    /// in a way `learner_steps` alone cannot tell. Brain files written
+    /// before this counter read as 0.
+    #[serde(default)]
+    pub decisions: u64,
 }
 
 /// What one agent's learning step still waits for: x(t), y^sm2(t), the
@@ -449,6 +456,7 @@ impl<M: ActionModel> Learner for Tabular<M> {
         agent.last_winner = Some(self.activity.winner);
         agent.learning = mode == Mode::Learn;
         if mode == Mode::Learn {
+            self.counters.decisions = self.counters.decisions.saturating_add(1);
             if learned && self.config.qlearn.lambda > 0.0 {
                 self.revalue();
             }
@@ -555,6 +563,9 @@ impl Learner for RandomLearner {
             .collect();
         let cell = self.space.coords_vec(self.space.nearest_cell(&action));
         agent.learning = mode == Mode::Learn;
+        if mode == Mode::Learn {
+            self.counters.decisions = self.counters.decisions.saturating_add(1);
+        }
         Ok(Decision {
             action,
             cell,
