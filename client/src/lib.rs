@@ -34,6 +34,11 @@ use zenoh::liveliness::LivelinessToken;
 use zenoh::query::QueryTarget;
 use zenoh::Session;
 
+/// The zenoh this crate is built with, for [`Client::with_config`]'s
+/// `zenoh::Config` (TLS, user/password, a router): a robot crate then
+/// needs no zenoh dependency of its own, whose version must match.
+pub use zenoh;
+
 pub use topoq_proto::{
     ActionEvent, Done, ErrorCode, Info, LearnerInfo, Mode, Snapshot, StepReply, Suggestion,
     Version, Width,

@@ -135,8 +135,19 @@ fn check_endpoint(ep: &str) -> anyhow::Result<()> {
 
 fn read_config(path: &PathBuf) -> anyhow::Result<LearnerConfig> {
     let text = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
-    let cfg: LearnerConfig = serde_json::from_slice(&text)
-        .with_context(|| format!("{}: not a learner configuration", path.display()))?;
+    let cfg: LearnerConfig = serde_json::from_slice(&text).with_context(|| {
+        // `topoq-sim --config` files nest the learner's part: the likeliest
+        // wrong file, and serde's "unknown field `learner`" does not say so.
+        let nested = serde_json::from_slice::<serde_json::Value>(&text)
+            .is_ok_and(|v| v.get("learner").is_some());
+        let hint = if nested {
+            " (this looks like a topoq-sim --config file: give the daemon the object under \
+             its \"learner\" key, in a file of its own)"
+        } else {
+            ""
+        };
+        format!("{}: not a learner configuration{hint}", path.display())
+    })?;
     cfg.validate().with_context(|| path.display().to_string())?;
     Ok(cfg)
 }

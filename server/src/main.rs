@@ -33,7 +33,7 @@ struct Args {
     multicast_scouting: bool,
     /// HTTP bind address: an IP and a port (a host name such as localhost
     /// is not resolved).
-    #[arg(long, default_value = "127.0.0.1:8080")]
+    #[arg(long, default_value = "127.0.0.1:8080", value_parser = http_addr)]
     http: SocketAddr,
     /// Disable HTTP.
     #[arg(long)]
@@ -138,6 +138,14 @@ async fn main() -> anyhow::Result<()> {
 /// The HTTP connection cap: 256, or a quarter of the open-files limit
 /// where that is lower, so that idle HTTP clients leave descriptors for
 /// robots' zenoh links and checkpoint files.
+/// `--http`: clap's own message for a host name is only "invalid socket
+/// address syntax", which does not say what to give instead.
+fn http_addr(s: &str) -> Result<SocketAddr, String> {
+    s.parse().map_err(|_| {
+        "expected an IP and a port, such as 127.0.0.1:8080 or [::1]:8080 (host names are not resolved)".to_string()
+    })
+}
+
 fn http_conns() -> topoq_server::http_conn::ConnLimits {
     let mut limits = topoq_server::http_conn::ConnLimits::default();
     #[cfg(unix)]

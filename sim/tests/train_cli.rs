@@ -103,3 +103,15 @@ fn an_unknown_simulator_setting_is_refused_by_name() {
     let err = refused_config("unknowncfg", r#"{"sim": {"camera": {"hfov_deg": 90.0}}}"#);
     assert!(err.contains("hfov_deg"), "{err}");
 }
+
+/// A daemon's `--brain NAME=FILE` file (the learner's part alone) is the
+/// likeliest wrong file: the error says where its settings go.
+#[test]
+fn a_learner_only_file_is_refused_with_where_it_goes() {
+    let err = refused_config("learneronly", r#"{"seed": 3, "qlearn": {"alpha": 0.4}}"#);
+    assert!(err.contains("unknown field"), "{err}");
+    assert!(err.contains(r#"put it under a "learner" key"#), "{err}");
+    // An experiment file with a typo gets no such hint.
+    let err = refused_config("typo", r#"{"learner": {"seed": 3}, "simm": {}}"#);
+    assert!(!err.contains("put it under"), "{err}");
+}

@@ -14,7 +14,7 @@
 
 mod common;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -566,10 +566,14 @@ fn the_dashboard_draws_what_the_api_serves() {
         assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
         let width = u32::from_be_bytes(png[16..20].try_into().unwrap());
         assert!(width >= 1000, "screenshot width {width}");
+        // cargo runs the test in tests/, so a relative path (the
+        // README's docs/dashboard.png) is the workspace's.
+        let workspace = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
         let out = std::env::var_os("TOPOQ_DASHBOARD_PNG")
-            .map(PathBuf::from)
+            .map(|p| workspace.join(p))
             .unwrap_or_else(|| PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("dashboard.png"));
-        std::fs::write(&out, &png).unwrap();
+        std::fs::write(&out, &png)
+            .unwrap_or_else(|e| panic!("cannot write the screenshot to {}: {e}", out.display()));
         eprintln!("screenshot: {}", out.display());
 
         drop(cdp);

@@ -1,7 +1,9 @@
 #!/usr/bin/env python3
 """One episode against topoq-server over zenoh, with the JSON of README.md.
 
-Usage: python3 episode.py [ENDPOINT]   (or TOPOQ_ENDPOINT; default tcp/127.0.0.1:7447)
+Usage: python3 episode.py [ENDPOINT [BRAIN]]
+  ENDPOINT: or TOPOQ_ENDPOINT; default tcp/127.0.0.1:7447
+  BRAIN: or TOPOQ_BRAIN; default "default"
 Exits non-zero when no daemon gives an OK reply (an error reply, or none in
 time) or on a bad reply. With several daemons, each may answer: an OK reply
 wins over the others' unknown_brain.
@@ -14,7 +16,6 @@ import time
 
 import zenoh
 
-BRAIN = "default"
 AGENT = "python-example"
 STEPS = 10
 TIMEOUT_S = 5.0
@@ -56,18 +57,19 @@ def query(session, key, payload=None):
 def main():
     endpoint = sys.argv[1] if len(sys.argv) > 1 else os.environ.get(
         "TOPOQ_ENDPOINT", "tcp/127.0.0.1:7447")
+    brain = sys.argv[2] if len(sys.argv) > 2 else os.environ.get("TOPOQ_BRAIN", "default")
     config = zenoh.Config()
     config.insert_json5("mode", '"client"')
     config.insert_json5("connect/endpoints", json.dumps([endpoint]))
     config.insert_json5("scouting/multicast/enabled", "false")
 
     with zenoh.open(config) as session:
-        info = query(session, f"topoq/v1/{BRAIN}/info")
+        info = query(session, f"topoq/v1/{brain}/info")
         print(f"brain {info['brain']}: method {info['method']}, "
               f"sensor_dim {info['sensor_dim']}, learner_steps {info['learner_steps']}")
         dim = info["sensor_dim"]
 
-        step_key = f"topoq/v1/{BRAIN}/step/{AGENT}"
+        step_key = f"topoq/v1/{brain}/step/{AGENT}"
         episode = time.time_ns()  # from the clock (ns): never the daemon's current one
         reward = None               # seq 0 starts the episode
         for seq in range(STEPS + 1):

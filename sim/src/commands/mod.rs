@@ -57,7 +57,8 @@ pub fn load_experiment_config(path: Option<&Path>) -> anyhow::Result<ExperimentC
         Some(p) => {
             let text = std::fs::read_to_string(p)
                 .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", p.display()))?;
-            serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?
+            serde_json::from_str(&text)
+                .map_err(|e| anyhow::anyhow!("{}: {e}{}", p.display(), learner_only_hint(&text)))?
         }
     };
     for method in [Method::Nfq, Method::Discrete, Method::Random] {
@@ -71,6 +72,25 @@ pub fn load_experiment_config(path: Option<&Path>) -> anyhow::Result<ExperimentC
     Ok(cfg)
 }
 
+/// A daemon's `--brain NAME=FILE` file is the learner's part alone, the
+/// likeliest wrong file to give here: serde only says "unknown field".
+fn learner_only_hint(text: &str) -> &'static str {
+    let Ok(serde_json::Value::Object(file)) = serde_json::from_str(text) else {
+        return "";
+    };
+    let learner = serde_json::to_value(LearnerConfig::default()).unwrap_or_default();
+    let learner_keys = learner.as_object().map(|o| o.keys().collect::<Vec<_>>());
+    let is_learner_part = !file.contains_key("learner")
+        && !file.contains_key("sim")
+        && learner_keys.is_some_and(|keys| file.keys().any(|k| keys.contains(&k)));
+    if is_learner_part {
+        " (this looks like a learner configuration, as the daemon's --brain NAME=FILE takes: \
+         put it under a \"learner\" key, {\"learner\": {...}})"
+    } else {
+        ""
+    }
+}
+
 /// Creates the output folder.
 pub fn out_dir(dir: &Path) -> anyhow::Result<PathBuf> {
     std::fs::create_dir_all(dir)
@@ -81,6 +101,15 @@ pub fn out_dir(dir: &Path) -> anyhow::Result<PathBuf> {
 /// What a `--remote` flag gets from a build without the `remote` feature.
 pub fn no_remote() -> anyhow::Error {
     anyhow::anyhow!("this build has no remote mode: build with --features remote")
+}
+
+/// Refuses `--remote` in a build without the feature, before a command
+/// creates its output folder or shows a progress bar.
+pub fn check_remote(remote: Option<&str>) -> anyhow::Result<()> {
+    if remote.is_some() && !cfg!(feature = "remote") {
+        return Err(no_remote());
+    }
+    Ok(())
 }
 
 /// `--jobs`: at least one worker (0 would be quietly run as one).

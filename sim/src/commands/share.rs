@@ -158,6 +158,7 @@ pub fn run(args: ShareArgs) -> anyhow::Result<()> {
         args.runs > 0 && args.trials > 0,
         "--runs and --trials must be at least 1"
     );
+    super::check_remote(args.daemon.remote.as_deref())?;
     let cfg = super::load_experiment_config(args.config.as_deref())?;
     let seed = args.seed.unwrap_or(cfg.learner.seed);
     if args.arena == ArenaArg::One {

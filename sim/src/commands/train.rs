@@ -66,6 +66,7 @@ pub struct TrainArgs {
 pub fn run(args: TrainArgs) -> anyhow::Result<()> {
     anyhow::ensure!(args.trials > 0, "--trials must be at least 1");
     anyhow::ensure!(args.eval_episodes > 0, "--eval-episodes must be at least 1");
+    super::check_remote(args.daemon.remote.as_deref())?;
     let mut cfg = super::load_experiment_config(args.config.as_deref())?;
     // The flags win; without them the file's method and seed hold.
     if let Some(method) = args.method {
@@ -280,6 +281,7 @@ mod tests {
             err,
             "this build has no remote mode: build with --features remote"
         );
+        assert!(!out.exists(), "refused before the output folder is made");
         let _ = std::fs::remove_dir_all(out);
     }
 }

@@ -1,0 +1,59 @@
+//! The daemon's command line, through the real binary: a bad value is
+//! refused with a message that says what to give instead, and the daemon
+//! creates nothing (no state directory) on the way out.
+
+use std::process::{Command, Output};
+
+fn daemon(args: &[&str]) -> (Output, tempfile::TempDir) {
+    let dir = tempfile::tempdir().unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_topoq-server"))
+        .args(["--listen", "tcp/127.0.0.1:1", "--state-dir"])
+        .arg(dir.path().join("state"))
+        .args(args)
+        .current_dir(dir.path())
+        .env("RUST_BACKTRACE", "0")
+        .output()
+        .expect("topoq-server runs");
+    (out, dir)
+}
+
+fn refused(o: &Output) -> String {
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(!o.status.success(), "accepted: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+    err
+}
+
+#[test]
+fn a_host_name_for_http_is_refused_with_the_form_expected() {
+    let (out, dir) = daemon(&["--http", "localhost:8080"]);
+    let err = refused(&out);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("expected an IP and a port, such as 127.0.0.1:8080"),
+        "{err}"
+    );
+    assert!(!dir.path().join("state").exists());
+}
+
+#[test]
+fn a_simulator_config_file_is_refused_with_its_learner_part_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("experiment.json");
+    std::fs::write(&file, r#"{"learner": {"seed": 3}, "sim": {}}"#).unwrap();
+    let brain = format!("dock={}", file.display());
+    let (out, state) = daemon(&["--no-http", "--brain", &brain]);
+    let err = refused(&out);
+    assert!(err.contains("not a learner configuration"), "{err}");
+    assert!(
+        err.contains(r#"the object under its "learner" key"#),
+        "{err}"
+    );
+    assert!(!state.path().join("state").exists());
+
+    // A learner file with a typo gets no such hint.
+    std::fs::write(&file, r#"{"seeed": 3}"#).unwrap();
+    let (out, _state) = daemon(&["--no-http", "--brain", &brain]);
+    let err = refused(&out);
+    assert!(err.contains("seeed") && !err.contains("topoq-sim"), "{err}");
+}
