@@ -461,6 +461,7 @@ impl Brain {
             _token: token,
             next_episode: first,
             current: None,
+            unresolved: None,
             mode: Mode::Learn,
             attempts: DEFAULT_ATTEMPTS,
         })
@@ -506,8 +507,21 @@ pub struct Agent {
     next_episode: u64,
     /// (episode, seq of the last answered request).
     current: Option<(u64, u64)>,
+    /// A request sent without a reply (no answer, or a bad one): the
+    /// daemon may have learned from it. The next call resends its bytes
+    /// first, so that call's own request gets the next seq instead of the
+    /// old one's cached reply.
+    unresolved: Option<Sent>,
     mode: Mode,
     attempts: u32,
+}
+
+/// A step request as it went out.
+struct Sent {
+    episode: u64,
+    seq: u64,
+    ends: bool,
+    body: Vec<u8>,
 }
 
 impl Agent {
@@ -540,7 +554,22 @@ impl Agent {
 
     /// One step. `reward: None` starts a new episode (abandoning one in
     /// progress); `Some(r)` is the reward of the previous action.
+    ///
+    /// After a step or end that failed without the daemon's answer (a
+    /// timeout, say), the next `step(.., Some(r))` or `end` first resends
+    /// that request's bytes, which the daemon answers from its cache if it
+    /// had them (that reply is not returned), and then sends its own with
+    /// the next seq: its action is for these sensors, never the old
+    /// request's. If the daemon answers `stale_seq` (it no longer holds the
+    /// episode: a restart, or the idle timeout), the episode is over on
+    /// this side too; start a new one with `reward: None`.
     pub async fn step(&mut self, sensors: &[f64], reward: Option<f64>) -> Result<StepReply> {
+        if reward.is_none() {
+            // A new episode abandons whatever the old one left open.
+            self.unresolved = None;
+        } else {
+            self.resolve().await?;
+        }
         let req = match (reward, self.current) {
             (None, _) => {
                 let e = self.next_episode;
@@ -559,32 +588,83 @@ impl Agent {
 
     /// Ends the episode with the last reward and the final sensors.
     pub async fn end(&mut self, sensors: &[f64], reward: f64, done: Done) -> Result<StepReply> {
+        self.resolve().await?;
         let Some((e, seq)) = self.current else {
             return Err(Error::Usage("no episode in progress".into()));
         };
         let mut req = StepRequest::next(e, seq + 1, sensors.to_vec(), reward);
         req.done = Some(done);
-        let reply = self.send(req).await?;
-        self.current = None;
-        Ok(reply)
+        self.send(req).await
+    }
+
+    /// Resends the request that got no answer, if one did (see
+    /// [`Agent::step`]); its reply only moves the bookkeeping on.
+    async fn resolve(&mut self) -> Result<()> {
+        let Some(sent) = self.unresolved.take() else {
+            return Ok(());
+        };
+        self.exchange(sent).await.map(drop)
     }
 
     async fn send(&mut self, mut req: StepRequest) -> Result<StepReply> {
         req.mode = self.mode;
         check_step(&req)?;
-        let body = codec::encode(&req)?;
+        let sent = Sent {
+            episode: req.episode,
+            seq: req.seq,
+            ends: req.done.is_some(),
+            body: codec::encode(&req)?,
+        };
+        self.exchange(sent).await
+    }
+
+    /// Sends `sent` until an answer, and keeps the bookkeeping: an OK
+    /// reply for it moves the episode on, a refusal leaves it where it was
+    /// (the daemon changed nothing), `stale_seq` ends it, and anything else
+    /// leaves the request unresolved.
+    async fn exchange(&mut self, sent: Sent) -> Result<StepReply> {
+        let outcome = self.ask(&sent).await;
+        match &outcome {
+            Ok(_) => {
+                self.current = (!sent.ends).then_some((sent.episode, sent.seq));
+            }
+            Err(e) if e.code() == Some(ErrorCode::StaleSeq) => self.current = None,
+            Err(Error::Server { .. } | Error::Usage(_)) => {}
+            Err(_) => self.unresolved = Some(sent),
+        }
+        outcome
+    }
+
+    async fn ask(&self, sent: &Sent) -> Result<StepReply> {
         for _ in 0..self.attempts {
             // Same bytes every time: a retry is the same (episode, seq).
             if let Some(b) = query(
                 &self.brain.session,
                 &self.key,
-                Some(body.clone()),
+                Some(sent.body.clone()),
                 self.brain.timeout,
             )
             .await?
             {
                 let reply: StepReply = decode(&b)?;
-                self.current = Some((req.episode, req.seq));
+                if (reply.episode, reply.seq) != (sent.episode, sent.seq)
+                    || reply.action.is_some() == sent.ends
+                {
+                    return Err(Error::Decode(format!(
+                        "the reply is for episode {} seq {} ({}), the request was episode {} \
+                         seq {} ({})",
+                        reply.episode,
+                        reply.seq,
+                        if reply.action.is_some() {
+                            "an action"
+                        } else {
+                            "no action"
+                        },
+                        sent.episode,
+                        sent.seq,
+                        if sent.ends { "an end" } else { "a step" },
+                    )));
+                }
                 return Ok(reply);
             }
         }

@@ -1,0 +1,194 @@
+//! The agent's episode bookkeeping when a step goes wrong, against a
+//! daemon that misbehaves on purpose: a zenoh queryable of the test's own
+//! on a real loopback session (the real daemon cannot be made to drop a
+//! reply, or to answer for another seq). A step after an unanswered one
+//! must get its own seq, not the old request's cached reply; a reply for
+//! another request is refused; `stale_seq` ends the episode here too.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use topoq_client::{Agent, Client, Done, Error, ErrorCode};
+use topoq_proto::{codec, ErrorReply, ProtoError, StepReply, StepRequest};
+
+#[path = "../../tests/tests/common/support.rs"]
+mod support;
+use support::{free_endpoint, t};
+
+/// What the fake does with a step whose first sensor is this value.
+const DROP_UNTIL_ALLOWED: f64 = 0.5;
+const WRONG_SEQ: f64 = 0.3;
+const STALE: f64 = 0.4;
+
+struct Fake {
+    _session: zenoh::Session,
+    serve: tokio::task::JoinHandle<()>,
+    /// Every step asked, as its bytes, in order.
+    asked: Arc<Mutex<Vec<Vec<u8>>>>,
+    /// Until set, steps with sensor DROP_UNTIL_ALLOWED go unanswered.
+    allow: Arc<AtomicBool>,
+}
+
+async fn fake(ep: &str) -> Fake {
+    let mut cfg = zenoh::Config::default();
+    cfg.insert_json5("listen/endpoints", &format!("[\"{ep}\"]"))
+        .unwrap();
+    cfg.insert_json5("scouting/multicast/enabled", "false")
+        .unwrap();
+    let s = t(zenoh::open(cfg)).await.unwrap();
+    let q = t(s.declare_queryable("topoq/v1/fake/step/*").complete(true))
+        .await
+        .unwrap();
+    let asked = Arc::new(Mutex::new(Vec::new()));
+    let allow = Arc::new(AtomicBool::new(false));
+    let (log, allowed) = (asked.clone(), allow.clone());
+    let serve = tokio::spawn(async move {
+        while let Ok(q) = q.recv_async().await {
+            let bytes = q.payload().unwrap().to_bytes().into_owned();
+            log.lock().unwrap().push(bytes.clone());
+            let req: StepRequest = codec::decode(&bytes, 1 << 16).unwrap();
+            let first = req.sensors[0];
+            if first == DROP_UNTIL_ALLOWED && !allowed.load(Ordering::SeqCst) {
+                continue; // dropped: the query ends unanswered
+            }
+            let key = q.key_expr().clone();
+            if first == STALE {
+                let e = ProtoError::new(ErrorCode::StaleSeq, "no such episode here");
+                let body = serde_json::to_vec(&ErrorReply::from(e)).unwrap();
+                q.reply_err(body).await.unwrap();
+                continue;
+            }
+            let seq = if first == WRONG_SEQ {
+                req.seq + 100
+            } else {
+                req.seq
+            };
+            let reply = StepReply {
+                v: topoq_proto::Version,
+                episode: req.episode,
+                seq,
+                action: req.done.is_none().then(|| vec![first]),
+                cell: req.done.is_none().then(|| vec![0]),
+                q: 0.0,
+                explored: false,
+                settled: true,
+                iterations: 1,
+                learner_steps: 0,
+                suggested: false,
+            };
+            q.reply(key, codec::encode(&reply).unwrap()).await.unwrap();
+        }
+    });
+    Fake {
+        _session: s,
+        serve,
+        asked,
+        allow,
+    }
+}
+
+/// An agent of brain `fake` whose steps are sent once and wait 1 s, with
+/// an episode started (asked again until the fake's queryable is routed).
+async fn started(ep: &str) -> (Client, Agent) {
+    let c = t(Client::connect(ep))
+        .await
+        .unwrap()
+        .with_timeout(Duration::from_secs(1));
+    let mut agent = t(c.brain("fake").unwrap().agent("robot")).await.unwrap();
+    agent.set_attempts(1);
+    t(async { while agent.step(&[0.0], None).await.is_err() {} }).await;
+    (c, agent)
+}
+
+fn decoded(bytes: &[u8]) -> StepRequest {
+    codec::decode(bytes, 1 << 16).unwrap()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_step_after_an_unanswered_one_gets_its_own_seq() {
+    let ep = free_endpoint();
+    let f = fake(&ep).await;
+    let (c, mut agent) = started(&ep).await;
+    let (episode, seq) = agent.position().unwrap();
+    assert_eq!(seq, 0);
+
+    let err = t(agent.step(&[DROP_UNTIL_ALLOWED], Some(0.1)))
+        .await
+        .expect_err("the fake drops it");
+    assert!(matches!(err, Error::Timeout { .. }), "{err}");
+    assert_eq!(agent.position(), Some((episode, 0)));
+    let dropped = f.asked.lock().unwrap().last().unwrap().clone();
+
+    // The daemon may have learned from seq 1: it is sent again, byte for
+    // byte, and this step goes out as seq 2 with its own sensors.
+    f.allow.store(true, Ordering::SeqCst);
+    let before = f.asked.lock().unwrap().len();
+    let r = t(agent.step(&[0.7], Some(0.2))).await.unwrap();
+    assert_eq!((r.episode, r.seq, r.action), (episode, 2, Some(vec![0.7])));
+    assert_eq!(agent.position(), Some((episode, 2)));
+    let asked = f.asked.lock().unwrap()[before..].to_vec();
+    assert_eq!(asked.len(), 2, "the old request, then the new one");
+    assert_eq!(asked[0], dropped);
+    let new = decoded(&asked[1]);
+    assert_eq!(
+        (new.seq, new.sensors, new.reward),
+        (2, vec![0.7], Some(0.2))
+    );
+
+    // An end that went unanswered is resolved the same way, and then the
+    // episode is over.
+    f.allow.store(false, Ordering::SeqCst);
+    let err = t(agent.end(&[DROP_UNTIL_ALLOWED], 1.0, Done::Terminated))
+        .await
+        .expect_err("the fake drops it");
+    assert!(matches!(err, Error::Timeout { .. }), "{err}");
+    f.allow.store(true, Ordering::SeqCst);
+    let err = t(agent.step(&[0.8], Some(0.0)))
+        .await
+        .expect_err("the end went through on resending: no episode");
+    assert!(matches!(err, Error::Usage(_)), "{err}");
+    let last = decoded(f.asked.lock().unwrap().last().unwrap());
+    assert_eq!((last.seq, last.done), (3, Some(Done::Terminated)));
+    assert_eq!(agent.position(), None);
+
+    f.serve.abort();
+    t(c.close()).await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_reply_for_another_request_is_refused() {
+    let ep = free_endpoint();
+    let f = fake(&ep).await;
+    let (c, mut agent) = started(&ep).await;
+    let (episode, _) = agent.position().unwrap();
+    let err = t(agent.step(&[WRONG_SEQ], Some(0.1)))
+        .await
+        .expect_err("the reply says seq 101");
+    assert!(matches!(err, Error::Decode(_)), "{err}");
+    assert!(err.to_string().contains("seq 101"), "{err}");
+    assert_eq!(agent.position(), Some((episode, 0)));
+    f.serve.abort();
+    t(c.close()).await.unwrap();
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn stale_seq_ends_the_episode_on_this_side_too() {
+    let ep = free_endpoint();
+    let f = fake(&ep).await;
+    let (c, mut agent) = started(&ep).await;
+    let err = t(agent.step(&[STALE], Some(0.1)))
+        .await
+        .expect_err("the fake says stale_seq");
+    assert_eq!(err.code(), Some(ErrorCode::StaleSeq), "{err}");
+    assert_eq!(agent.position(), None);
+    let err = t(agent.step(&[0.0], Some(0.1)))
+        .await
+        .expect_err("no episode in progress");
+    assert!(matches!(err, Error::Usage(_)), "{err}");
+    // A new episode starts as usual.
+    let r = t(agent.step(&[0.0], None)).await.unwrap();
+    assert_eq!(r.seq, 0);
+    f.serve.abort();
+    t(c.close()).await.unwrap();
+}
