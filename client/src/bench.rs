@@ -147,8 +147,13 @@ async fn ask(
         match reply.result() {
             Ok(sample) => {
                 let rtt = t0.elapsed();
-                let r: StepReply = serde_json::from_slice(&sample.payload().to_bytes())
-                    .map_err(|e| Error::Decode(e.to_string()))?;
+                // A reply that is no StepReply is a wrong one to count, not
+                // the end of the run.
+                let Ok(r) = serde_json::from_slice::<StepReply>(&sample.payload().to_bytes())
+                else {
+                    t.wrong += 1;
+                    continue;
+                };
                 if (r.episode, r.seq) != want {
                     t.wrong += 1;
                 } else if first.is_some() {
@@ -177,6 +182,9 @@ async fn ask(
     })
 }
 
+/// Round trips reserved for up front, per agent and in all.
+const RESERVE: u64 = 1 << 20;
+
 /// One agent's episode loop: `steps` steps, each retried (same bytes)
 /// until answered, up to 5 tries.
 async fn agent_loop(
@@ -199,12 +207,14 @@ async fn agent_loop(
         .await
         .map_err(zerr)?;
     let mut rng = ChaCha8Rng::seed_from_u64(o.seed.wrapping_add(index as u64));
-    // Distinct episode ids per run, so a rerun never hits the cache of the
-    // last run's episodes.
-    let mut episode: u64 = rng.random::<u32>() as u64 * 1_000_000;
+    // Episode ids from the clock, as the client's agents take them: a rerun
+    // with the same seed while the last run's sessions linger must not hit
+    // their cached replies.
+    let mut episode = crate::first_episode();
     let mut seq = 0u64;
     let mut t = Tally {
-        rtt_us: Vec::with_capacity(steps as usize),
+        // Grows past this if it must; a huge --steps must not reserve it all.
+        rtt_us: Vec::with_capacity(steps.min(RESERVE) as usize),
         ..Tally::default()
     };
     let len = o.episode_len;
@@ -226,8 +236,8 @@ async fn agent_loop(
         for _ in 0..5 {
             match ask(&session, &key, &body, (episode, seq), o.timeout, &mut t).await? {
                 Answer::Reply(r, rtt) => {
-                    // A step must bring an action; only an ending may not.
-                    if req.done.is_none() && r.action.is_none() {
+                    // A step must bring an action, and an ending none.
+                    if r.action.is_some() == req.done.is_some() {
                         t.wrong += 1;
                     }
                     t.rtt_us.push(rtt.as_micros() as u64);
@@ -293,15 +303,28 @@ pub async fn run(brain: &Brain, o: &BenchOptions) -> Result<BenchReport> {
             ))
         })
         .collect();
-    let mut all = Vec::with_capacity(o.steps as usize);
+    let mut all = Vec::with_capacity(o.steps.min(RESERVE) as usize);
     let mut r = BenchReport {
         agents: o.agents,
         ..BenchReport::default()
     };
-    for task in tasks {
+    let mut tasks = tasks.into_iter();
+    while let Some(task) = tasks.next() {
         let t = task
             .await
-            .map_err(|e| Error::Usage(format!("bench agent failed: {e}")))??;
+            .map_err(|e| Error::Usage(format!("bench agent failed: {e}")))
+            .and_then(|t| t);
+        let t = match t {
+            Ok(t) => t,
+            Err(e) => {
+                // The others would go on stepping the brain (a library
+                // caller's process does not exit here).
+                for rest in tasks {
+                    rest.abort();
+                }
+                return Err(e);
+            }
+        };
         all.extend_from_slice(&t.rtt_us);
         r.lost += t.lost;
         r.duplicated += t.duplicated;

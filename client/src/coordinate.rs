@@ -41,12 +41,21 @@ impl Default for FollowOptions {
 pub struct Follow {
     task: JoinHandle<()>,
     relayed: Arc<AtomicU64>,
+    skipped: Arc<AtomicU64>,
 }
 
 impl Follow {
     /// Suggestions published so far.
     pub fn relayed(&self) -> u64 {
         self.relayed.load(Ordering::Acquire)
+    }
+
+    /// Leader actions not relayed because the daemon would refuse the
+    /// suggestion made of them: a per-axis width whose length is not the
+    /// action's. (The daemon sends no reply to a put, so publishing them
+    /// would count suggestions that never steer the follower.)
+    pub fn skipped(&self) -> u64 {
+        self.skipped.load(Ordering::Acquire)
     }
 
     pub fn stop(self) {}
@@ -85,7 +94,8 @@ impl Brain {
         let key = keyexpr::suggest(&self.id, &SuggestTarget::Agent(follower));
         let session = self.session.clone();
         let relayed = Arc::new(AtomicU64::new(0));
-        let count = relayed.clone();
+        let skipped = Arc::new(AtomicU64::new(0));
+        let (count, skips) = (relayed.clone(), skipped.clone());
         let source = format!("follow:{leader}");
         let task = tokio::spawn(async move {
             while let Ok(sample) = sub.recv_async().await {
@@ -102,6 +112,10 @@ impl Brain {
                     gain: o.gain,
                     ttl_steps: o.ttl_steps,
                 };
+                if crate::check_suggestion(&s).is_err() {
+                    skips.fetch_add(1, Ordering::AcqRel);
+                    continue;
+                }
                 let Ok(body) = codec::encode(&s) else {
                     continue;
                 };
@@ -113,6 +127,10 @@ impl Brain {
                 }
             }
         });
-        Ok(Follow { task, relayed })
+        Ok(Follow {
+            task,
+            relayed,
+            skipped,
+        })
     }
 }

@@ -19,6 +19,10 @@
 //! [`Agent::step`] keeps the episode and seq bookkeeping of the protocol
 //! and retries a request that got no answer with the same (episode, seq),
 //! which the daemon answers from its cache without learning twice.
+//!
+//! Call it from a Tokio runtime: zenoh brings its own, but the pauses
+//! between re-asks and the relays of [`coordinate`] use Tokio's timer and
+//! tasks.
 
 pub mod bench;
 pub mod coordinate;
@@ -440,12 +444,7 @@ impl Brain {
             .declare_token(keyexpr::agent_token(&self.id, &id))
             .await
             .map_err(zerr)?;
-        // Episode ids start from the clock so that a restarted robot never
-        // reuses the id of the episode the daemon still holds for it.
-        let first = SystemTime::now()
-            .duration_since(UNIX_EPOCH)
-            .map(|d| d.as_nanos() as u64)
-            .unwrap_or(1);
+        let first = first_episode();
         // Declared once, so that every step carries a numeric id for the
         // key instead of the string, and neither side parses or routes the
         // string again (about a tenth more steps/s with 64 agents).
@@ -466,6 +465,15 @@ impl Brain {
             attempts: DEFAULT_ATTEMPTS,
         })
     }
+}
+
+/// Episode ids start from the clock (ns) so that a restarted robot never
+/// reuses the id of the episode the daemon still holds for it.
+pub(crate) fn first_episode() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map(|d| d.as_nanos() as u64)
+        .unwrap_or(1)
 }
 
 /// Refuses, before sending, a step whose sensors or reward are not finite

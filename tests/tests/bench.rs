@@ -70,7 +70,8 @@ async fn many_agents_get_every_reply_once_and_greedy_changes_nothing() {
 
 /// A misbehaving learner, which the real daemon cannot be made into: it
 /// answers every third step twice, every fifth also once with a wrong seq,
-/// and lets the first ask of seq 7 go unanswered. The bench must count
+/// seq 11 first with bytes that are no StepReply, the ending with an
+/// action, and lets the first ask of seq 7 go unanswered. The bench must count
 /// exactly that, and still finish every step.
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn the_bench_counts_duplicated_wrong_and_lost_replies() {
@@ -128,7 +129,8 @@ async fn the_bench_counts_duplicated_wrong_and_lost_replies() {
                 v: topoq_proto::Version,
                 episode: req.episode,
                 seq,
-                action: req.done.is_none().then(|| vec![0.5]),
+                // The ending (seq 19) wrongly carries an action too.
+                action: Some(vec![0.5]),
                 cell: req.done.is_none().then(|| vec![1]),
                 q: 0.0,
                 explored: false,
@@ -138,6 +140,10 @@ async fn the_bench_counts_duplicated_wrong_and_lost_replies() {
                 suggested: false,
             };
             let key = q.key_expr().clone();
+            if req.seq == 11 {
+                // Not a StepReply at all: counted wrong, not the run's end.
+                q.reply(key.clone(), b"not json".to_vec()).await.unwrap();
+            }
             let send = |r: StepReply| q.reply(key.clone(), codec::encode(&r).unwrap());
             send(reply(req.seq)).await.unwrap();
             if req.seq.is_multiple_of(3) {
@@ -163,11 +169,12 @@ async fn the_bench_counts_duplicated_wrong_and_lost_replies() {
         ..BenchOptions::default()
     };
     let r = t(bench::run(&c.brain("fake").unwrap(), &o)).await.unwrap();
-    // seq 0..19: multiples of 3 (7 of them) duplicated, of 5 (4) wrong.
+    // seq 0..19: multiples of 3 (7 of them) duplicated; wrong: multiples
+    // of 5 (4), seq 11's undecodable reply and the ending's action (6).
     assert_eq!(r.steps, 20, "{}", r.lines());
     assert_eq!(
         (r.duplicated, r.wrong, r.lost, r.errors),
-        (7, 4, 1, 0),
+        (7, 6, 1, 0),
         "{}",
         r.lines()
     );

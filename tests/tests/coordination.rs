@@ -277,6 +277,20 @@ async fn a_follower_ends_next_to_its_leader_and_an_avoider_away_from_it() {
 
     let mut leader = greedy_agent(&brain, "leader").await;
     let mut follower = greedy_agent(&brain, "follower").await;
+    // A relay whose width has one value too many for the leader's action:
+    // the daemon would refuse each of its suggestions without a reply, so
+    // it sends none and says so.
+    let misfit = t(brain.follow(
+        "leader",
+        "bystander",
+        FollowOptions {
+            gain: 1.0,
+            width: Width::PerAxis(vec![0.1; info.axes.len() + 1]),
+            ttl_steps: 1,
+        },
+    ))
+    .await
+    .unwrap();
     let follow = t(brain.follow(
         "leader",
         "follower",
@@ -313,6 +327,14 @@ async fn a_follower_ends_next_to_its_leader_and_an_avoider_away_from_it() {
     }
     assert_eq!(follow.relayed(), 4);
     follow.stop();
+    t(async {
+        while misfit.skipped() < 4 {
+            tokio::time::sleep(std::time::Duration::from_millis(20)).await;
+        }
+    })
+    .await;
+    assert_eq!((misfit.relayed(), misfit.skipped()), (0, 4));
+    misfit.stop();
     subscribed(&d, leader_key, false).await;
 
     // Same map, same sensors, T = 0: an avoider on its own would choose
