@@ -14,7 +14,7 @@ use topoq_proto::{codec, ErrorReply, ProtoError, StepReply, StepRequest};
 
 #[path = "../../tests/tests/common/support.rs"]
 mod support;
-use support::{free_endpoint, t};
+use support::{free_endpoint, listening_peer, t};
 
 /// What the fake does with a step whose first sensor is this value.
 const DROP_UNTIL_ALLOWED: f64 = 0.5;
@@ -31,12 +31,7 @@ struct Fake {
 }
 
 async fn fake(ep: &str) -> Fake {
-    let mut cfg = zenoh::Config::default();
-    cfg.insert_json5("listen/endpoints", &format!("[\"{ep}\"]"))
-        .unwrap();
-    cfg.insert_json5("scouting/multicast/enabled", "false")
-        .unwrap();
-    let s = t(zenoh::open(cfg)).await.unwrap();
+    let s = listening_peer(ep).await;
     let q = t(s.declare_queryable("topoq/v1/fake/step/*").complete(true))
         .await
         .unwrap();

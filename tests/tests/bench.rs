@@ -82,12 +82,7 @@ async fn the_bench_counts_duplicated_wrong_and_lost_replies() {
     // The fake is a zenoh peer of its own that the bench connects to (with
     // a daemon on the network its catch-all would answer `fake` too).
     let ep = common::free_endpoint();
-    let mut cfg = zenoh::Config::default();
-    cfg.insert_json5("listen/endpoints", &format!("[\"{ep}\"]"))
-        .unwrap();
-    cfg.insert_json5("scouting/multicast/enabled", "false")
-        .unwrap();
-    let s = t(zenoh::open(cfg)).await.unwrap();
+    let s = common::listening_peer(&ep).await;
     let info = Info {
         v: topoq_proto::Version,
         brain: topoq_proto::BrainId::new("fake").unwrap(),

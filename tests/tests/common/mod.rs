@@ -13,7 +13,7 @@ use topoq_server::learn::config::LearnerConfig;
 
 mod support;
 #[allow(unused_imports)] // each test binary uses its own subset
-pub use support::{example_config, free_endpoint, free_port, t, HANG};
+pub use support::{example_config, free_endpoint, free_port, listening_peer, t, HANG};
 
 #[derive(Default)]
 pub struct Setup {

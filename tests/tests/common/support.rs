@@ -57,6 +57,18 @@ pub fn free_endpoint() -> String {
     format!("tcp/127.0.0.1:{}", free_port())
 }
 
+/// A zenoh peer of the test's own listening on `ep`, multicast off: the
+/// stand-in for a daemon that misbehaves on purpose, which the real one
+/// cannot be made to.
+pub async fn listening_peer(ep: &str) -> zenoh::Session {
+    let mut cfg = zenoh::Config::default();
+    cfg.insert_json5("listen/endpoints", &format!("[\"{ep}\"]"))
+        .unwrap();
+    cfg.insert_json5("scouting/multicast/enabled", "false")
+        .unwrap();
+    t(zenoh::open(cfg)).await.unwrap()
+}
+
 /// `file` from server/config/ with every `"server/config/..."` path made
 /// absolute, written to `dir`: the examples are relative to a daemon
 /// started from the repository's root, the tests run elsewhere. (Every
