@@ -307,17 +307,6 @@ fn in_range(field: &'static str, v: f64, lo: f64, hi: f64) -> Result<(), ConfigE
     }
 }
 
-fn finite(field: &'static str, v: f64) -> Result<(), ConfigError> {
-    if v.is_finite() {
-        Ok(())
-    } else {
-        Err(ConfigError {
-            field,
-            reason: format!("must be finite, got {v}"),
-        })
-    }
-}
-
 fn check(field: &'static str, ok: bool, reason: &str) -> Result<(), ConfigError> {
     if ok {
         Ok(())
@@ -329,12 +318,29 @@ fn check(field: &'static str, ok: bool, reason: &str) -> Result<(), ConfigError>
     }
 }
 
+/// The longest arena side (cm): `train`'s top views, at 8 px per cm and
+/// six to a picture (2 x 3), must fit in one image (64 M pixels).
+pub const MAX_ARENA_SIDE: f64 = 400.0;
+
+/// The most steps an episode may last: each step's pose is kept for the
+/// trajectory pictures.
+pub const MAX_EPISODE_STEPS: u32 = 100_000;
+
+/// The most tries at a start position that keeps its clearance.
+pub const MAX_START_ATTEMPTS: u32 = 1_000_000;
+
 impl SimConfig {
     /// Checks every field; the error names the first bad one.
     pub fn validate(&self) -> Result<(), ConfigError> {
         let a = &self.arena;
-        positive("arena.width", a.width)?;
-        positive("arena.depth", a.depth)?;
+        for (field, side) in [("arena.width", a.width), ("arena.depth", a.depth)] {
+            positive(field, side)?;
+            check(
+                field,
+                side <= MAX_ARENA_SIDE,
+                &format!("must be at most {MAX_ARENA_SIDE} cm, got {side}"),
+            )?;
+        }
         positive("arena.wall_height", a.wall_height)?;
 
         let s = &self.station;
@@ -398,14 +404,20 @@ impl SimConfig {
         in_range("reward.theta_b1", w.theta_b1, 0.0, 1.0)?;
         in_range("reward.theta_c", w.theta_c, 0.0, 1.0)?;
         in_range("reward.theta_b2", w.theta_b2, 0.0, 1.0)?;
-        finite("reward.reward_docked", w.reward_docked)?;
-        finite("reward.reward_step", w.reward_step)?;
-        finite("reward.reward_failed", w.reward_failed)?;
+        // The learner refuses rewards beyond its input bound.
+        let big = topoq_server::learn::learner::MAX_INPUT_MAGNITUDE;
+        in_range("reward.reward_docked", w.reward_docked, -big, big)?;
+        in_range("reward.reward_step", w.reward_step, -big, big)?;
+        in_range("reward.reward_failed", w.reward_failed, -big, big)?;
         in_range("reward.phi_min", w.phi_min, 0.0, std::f64::consts::PI)?;
 
         let e = &self.episode;
         in_range("episode.energy_per_step", e.energy_per_step, 0.0, 1.0)?;
-        check("episode.max_steps", e.max_steps >= 1, "must be >= 1")?;
+        check(
+            "episode.max_steps",
+            (1..=MAX_EPISODE_STEPS).contains(&e.max_steps),
+            &format!("must be 1 to {MAX_EPISODE_STEPS}"),
+        )?;
 
         let st = &self.starts;
         positive("starts.random_distance_min", st.random_distance_min)?;
@@ -420,8 +432,14 @@ impl SimConfig {
             0.0,
             std::f64::consts::FRAC_PI_2,
         )?;
-        non_negative("starts.perturb_position", st.perturb_position)?;
-        non_negative("starts.perturb_heading", st.perturb_heading)?;
+        let side = a.width.max(a.depth);
+        in_range("starts.perturb_position", st.perturb_position, 0.0, side)?;
+        in_range(
+            "starts.perturb_heading",
+            st.perturb_heading,
+            0.0,
+            std::f64::consts::PI,
+        )?;
         for (field, (d, ang)) in [("starts.a", st.a), ("starts.b", st.b), ("starts.c", st.c)] {
             check(
                 field,
@@ -433,7 +451,11 @@ impl SimConfig {
             )?;
         }
         non_negative("starts.clearance", st.clearance)?;
-        check("starts.max_attempts", st.max_attempts >= 1, "must be >= 1")?;
+        check(
+            "starts.max_attempts",
+            (1..=MAX_START_ATTEMPTS).contains(&st.max_attempts),
+            &format!("must be 1 to {MAX_START_ATTEMPTS}"),
+        )?;
         Ok(())
     }
 }

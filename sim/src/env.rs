@@ -64,9 +64,12 @@ impl std::str::FromStr for Start {
     }
 }
 
+/// How many sensor values an observation holds: the learner's D_in.
+pub const SENSORS: usize = 8;
+
 /// The learner's input x = (b_l, b_c, b_r, r_l, r_r, g_l, g_r, E).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Observation(pub [f64; 8]);
+pub struct Observation(pub [f64; SENSORS]);
 
 impl Observation {
     pub fn new(fits: &Fits, energy: f64) -> Self {

@@ -214,6 +214,85 @@ fn train_and_teach_refuse_zero_trials_and_zero_evaluation_episodes() {
     }
 }
 
+/// Counts far beyond any run allocate their records by the gigabyte: they
+/// are refused by name, before anything starts.
+#[test]
+fn counts_beyond_their_bounds_are_refused() {
+    let out = scratch("huge-counts");
+    for (args, message) in [
+        (
+            &["train", "--trials", "4000000000"][..],
+            "--trials must be at least 1 and at most 100000, got 4000000000",
+        ),
+        (
+            &["reproduce", "--runs", "100000"][..],
+            "--runs must be at least 1 and at most 100, got 100000",
+        ),
+        (
+            &["teach", "--eval-episodes", "4000000000"][..],
+            "--eval-episodes must be at least 1 and at most 100000",
+        ),
+        (
+            &["share", "--trials", "200000"][..],
+            "--trials must be at least 1 and at most 100000",
+        ),
+    ] {
+        let err = refused(&topoq_sim(args, Some(&out)));
+        assert!(err.contains(message), "{args:?}: {err}");
+        assert!(!out.exists(), "{args:?} created the output folder");
+    }
+}
+
+/// A configuration the simulator cannot run (a start it cannot draw, an
+/// episode it cannot hold, a learner that does not take its sensors, a
+/// reward the learner refuses, an arena too big to picture) is refused
+/// naming the key, before any trial runs or any folder is made.
+#[test]
+fn configurations_the_simulator_cannot_run_are_refused_by_key() {
+    let dir = scratch("bad-configs");
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("out");
+    for (i, (config, message)) in [
+        (
+            r#"{"sim":{"starts":{"perturb_position":1e308}}}"#,
+            "starts.perturb_position",
+        ),
+        (
+            r#"{"sim":{"starts":{"perturb_heading":1e308}}}"#,
+            "starts.perturb_heading",
+        ),
+        (
+            r#"{"sim":{"episode":{"max_steps":4000000000}}}"#,
+            "episode.max_steps",
+        ),
+        (
+            r#"{"sim":{"reward":{"reward_docked":2e9}}}"#,
+            "reward.reward_docked",
+        ),
+        (r#"{"sim":{"arena":{"width":3000}}}"#, "arena.width"),
+        (r#"{"learner":{"sensor_dim":4}}"#, "learner.sensor_dim"),
+        (
+            r#"{"learner":{"axes":[{"name":"steering","unit":"rad","min":-1,"max":1,"cells":21}]}}"#,
+            "learner.axes",
+        ),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let file = dir.join(format!("c{i}.json"));
+        std::fs::write(&file, config).unwrap();
+        for command in ["train", "render"] {
+            let err = refused(&topoq_sim(
+                &[command, "--config", file.to_str().unwrap()],
+                Some(&out),
+            ));
+            assert!(err.contains(message), "{command} {config}: {err}");
+            assert!(!out.exists(), "{command} {config} created the output");
+        }
+    }
+    let _ = std::fs::remove_dir_all(dir);
+}
+
 #[test]
 fn teach_refuses_taught_trials_that_leave_none_after_and_labels_the_rest() {
     let out = scratch("teach-labels");

@@ -69,6 +69,18 @@ pub fn load_experiment_config(path: Option<&Path>) -> anyhow::Result<ExperimentC
         .validate()?;
     }
     cfg.sim.validate()?;
+    // The learner must take what the simulator gives and do what it asks.
+    let sensors = crate::env::SENSORS;
+    anyhow::ensure!(
+        cfg.learner.sensor_dim == sensors,
+        "learner.sensor_dim: the simulator gives {sensors} sensor values (seven fits and the energy), got {}",
+        cfg.learner.sensor_dim
+    );
+    anyhow::ensure!(
+        cfg.learner.axes.len() == 2,
+        "learner.axes: the robot takes two action parts (steering, then speed), got {} axes",
+        cfg.learner.axes.len()
+    );
     Ok(cfg)
 }
 
@@ -151,6 +163,22 @@ pub fn run_parallel<J: Sync, R: Send>(
         .into_iter()
         .map(|r| r.expect("every job ran"))
         .collect()
+}
+
+/// The most runs, trials and evaluation episodes a command takes. Every
+/// trial's record is kept for the figures, so far beyond these a mistyped
+/// count would allocate gigabytes (and run for weeks) instead of failing.
+pub const MAX_RUNS: u32 = 100;
+pub const MAX_TRIALS: u32 = 100_000;
+pub const MAX_EVAL_EPISODES: u32 = 100_000;
+
+/// A count flag within `least..=most`, or an error naming it.
+pub fn check_count(flag: &str, value: u32, least: u32, most: u32) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        (least..=most).contains(&value),
+        "{flag} must be at least {least} and at most {most}, got {value}"
+    );
+    Ok(())
 }
 
 /// The progress bar of a multi-run command.

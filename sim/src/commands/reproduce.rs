@@ -67,9 +67,14 @@ pub struct ReproduceArgs {
 }
 
 pub fn run(args: ReproduceArgs) -> anyhow::Result<()> {
-    anyhow::ensure!(args.runs > 0, "--runs must be at least 1");
-    anyhow::ensure!(args.trials > 0, "--trials must be at least 1");
-    anyhow::ensure!(args.eval_episodes > 0, "--eval-episodes must be at least 1");
+    super::check_count("--runs", args.runs, 1, super::MAX_RUNS)?;
+    super::check_count("--trials", args.trials, 1, super::MAX_TRIALS)?;
+    super::check_count(
+        "--eval-episodes",
+        args.eval_episodes,
+        1,
+        super::MAX_EVAL_EPISODES,
+    )?;
     check_methods(&args.methods)?;
     let cfg = super::load_experiment_config(args.config.as_deref())?;
     let seed = args.seed.unwrap_or(cfg.learner.seed);

@@ -154,10 +154,8 @@ pub fn run(args: ShareArgs) -> anyhow::Result<()> {
         args.robots <= MAX_ROBOTS,
         "--robots must be at most {MAX_ROBOTS}"
     );
-    anyhow::ensure!(
-        args.runs > 0 && args.trials > 0,
-        "--runs and --trials must be at least 1"
-    );
+    super::check_count("--runs", args.runs, 1, super::MAX_RUNS)?;
+    super::check_count("--trials", args.trials, 1, super::MAX_TRIALS)?;
     super::check_remote(args.daemon.remote.as_deref())?;
     let cfg = super::load_experiment_config(args.config.as_deref())?;
     let seed = args.seed.unwrap_or(cfg.learner.seed);

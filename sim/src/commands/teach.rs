@@ -118,12 +118,18 @@ pub fn after_teacher(taught: usize, trials: usize) -> (usize, usize) {
 }
 
 pub fn run(args: TeachArgs) -> anyhow::Result<()> {
-    anyhow::ensure!(args.runs > 0, "--runs must be at least 1");
+    super::check_count("--runs", args.runs, 1, super::MAX_RUNS)?;
     anyhow::ensure!(
         args.trials >= 2,
         "--trials must be at least 2 (taught trials, then trials after the teacher)"
     );
-    anyhow::ensure!(args.eval_episodes > 0, "--eval-episodes must be at least 1");
+    super::check_count("--trials", args.trials, 2, super::MAX_TRIALS)?;
+    super::check_count(
+        "--eval-episodes",
+        args.eval_episodes,
+        1,
+        super::MAX_EVAL_EPISODES,
+    )?;
     anyhow::ensure!(
         args.taught >= 1,
         "--taught must be at least 1 (the run without the teacher is the other arm)"
