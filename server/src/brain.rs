@@ -802,8 +802,9 @@ pub struct Stats {
     pub episodes: u64,
     pub learner_steps: u64,
     pub agents: usize,
-    /// Episodes ended since the start (or reset) of this process, at most
-    /// [`STATS_WINDOW`], that the next three fields are over.
+    /// The last episodes ended (at most [`STATS_WINDOW`], kept across
+    /// restarts in the brain file, dropped by a reset) that the next three
+    /// fields are over.
     pub window: usize,
     /// Fraction ended `terminated` with a positive final reward.
     pub success_rate: Option<f64>,
@@ -1050,6 +1051,35 @@ mod tests {
         assert!(b.episode_ended_since_save(), "a reset is saved soon");
         let fresh = b.step(&a, &StepRequest::start(3, vec![0.5; 8])).unwrap();
         assert!(!fresh.reply.suggested, "a reset drops holds");
+    }
+
+    /// Random actions have no field: a suggestion there would wait without
+    /// ever acting or expiring, so every target refuses it and none is held.
+    #[test]
+    fn a_random_brain_refuses_suggestions_for_every_target() {
+        let b = brain(LearnMethod::Random);
+        let s = Suggestion {
+            v: Version,
+            source: "t".into(),
+            center: vec![0.0, 1.0],
+            width: topoq_proto::Width::Uniform(0.2),
+            gain: 1.0,
+            ttl_steps: 1,
+        };
+        let (a, early) = (AgentId::new("a").unwrap(), AgentId::new("e").unwrap());
+        b.step(&a, &StepRequest::start(1, vec![0.5; 8])).unwrap();
+        for target in [
+            SuggestTarget::Agent(a.clone()),
+            SuggestTarget::Agent(early.clone()),
+            SuggestTarget::All,
+        ] {
+            let e = b.suggest(&target, &s).unwrap_err();
+            assert_eq!(e.code, ErrorCode::Malformed, "{}", e.message);
+            assert!(e.message.contains("method random"), "{}", e.message);
+        }
+        assert_eq!(b.lock().early.len(), 0, "nothing held");
+        let (nfq, agent) = (brain(LearnMethod::Nfq), SuggestTarget::Agent(a));
+        assert_eq!(nfq.suggest(&agent, &s).unwrap(), 1, "nf-Q takes it");
     }
 
     fn brain(method: LearnMethod) -> Brain {

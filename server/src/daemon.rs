@@ -208,8 +208,9 @@ pub fn load_brains(o: &Options) -> anyhow::Result<Registry> {
                     tracing::warn!(
                         brain = %spec.name,
                         "saved state wins over {}, whose configuration differs in {shown}{more} \
-                         (the saved values stay; reset the brain, or move its file out of the \
-                         state directory, to start from the file's)",
+                         (the saved values stay, through a reset too; to start from the \
+                         file's, stop the daemon, move the brain file out of the state \
+                         directory and start again)",
                         file.display()
                     );
                 }
@@ -343,10 +344,22 @@ pub async fn start(o: Options) -> anyhow::Result<Daemon> {
 fn check_options(o: &Options) -> anyhow::Result<zenoh::Config> {
     // An empty token (`TOPOQ_HTTP_TOKEN=` left set) would pass the guard
     // below and then refuse every request that could present it.
-    if o.http_token.as_deref().is_some_and(|t| t.trim().is_empty()) {
-        bail!(
-            "the HTTP token is empty (--http-token or TOPOQ_HTTP_TOKEN): give a real one, or none"
-        );
+    if let Some(t) = o.http_token.as_deref() {
+        if t.trim().is_empty() {
+            bail!(
+                "the HTTP token is empty (--http-token or TOPOQ_HTTP_TOKEN): give a real one, \
+                 or none"
+            );
+        }
+        // The header's token is trimmed and, to be read, visible ASCII: a
+        // token with spaces at its ends or other characters could never
+        // match, so such tokens are refused (inner spaces too, for one rule).
+        if !t.bytes().all(|b| b.is_ascii_graphic()) {
+            bail!(
+                "the HTTP token (--http-token or TOPOQ_HTTP_TOKEN) must be visible ASCII with no \
+                 spaces, as a bearer header carries it"
+            );
+        }
     }
     let l = &o.limits;
     let zero: Vec<&str> = [
@@ -738,6 +751,14 @@ mod tests {
         };
         let e = start(empty).await.err().expect("refused");
         assert!(e.to_string().contains("token is empty"), "{e}");
+        for token in [" secret", "secret\n", "se cret", "sécret"] {
+            let o = Options {
+                http_token: Some(token.into()),
+                ..Options::default()
+            };
+            let e = start(o).await.err().expect("refused");
+            assert!(e.to_string().contains("visible ASCII"), "{token:?}: {e}");
+        }
         for (flag, limits) in [
             (
                 "--max-agents",

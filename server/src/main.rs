@@ -135,9 +135,6 @@ async fn main() -> anyhow::Result<()> {
     d.shutdown().await
 }
 
-/// The HTTP connection cap: 256, or a quarter of the open-files limit
-/// where that is lower, so that idle HTTP clients leave descriptors for
-/// robots' zenoh links and checkpoint files.
 /// `--http`: clap's own message for a host name is only "invalid socket
 /// address syntax", which does not say what to give instead.
 fn http_addr(s: &str) -> Result<SocketAddr, String> {
@@ -146,6 +143,9 @@ fn http_addr(s: &str) -> Result<SocketAddr, String> {
     })
 }
 
+/// The HTTP connection cap: 256, or a quarter of the open-files limit
+/// where that is lower (but at least 8), so that idle HTTP clients leave
+/// descriptors for robots' zenoh links and checkpoint files.
 fn http_conns() -> topoq_server::http_conn::ConnLimits {
     let mut limits = topoq_server::http_conn::ConnLimits::default();
     #[cfg(unix)]

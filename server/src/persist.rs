@@ -43,7 +43,12 @@ pub fn save(dir: &Path, brain: &BrainId, bytes: &[u8]) -> anyhow::Result<()> {
         return Err(e).with_context(|| format!("writing {}", tmp.display()));
     }
     drop(f);
-    fs::rename(&tmp, &path).with_context(|| format!("renaming to {}", path.display()))?;
+    if let Err(e) = fs::rename(&tmp, &path) {
+        // The whole file is in the temporary one, but the next try
+        // writes it again; keeping it would only take space.
+        let _ = fs::remove_file(&tmp);
+        return Err(e).with_context(|| format!("renaming to {}", path.display()));
+    }
     // The rename is durable only once the directory entry is.
     File::open(dir)
         .and_then(|d| d.sync_all())
@@ -344,6 +349,25 @@ mod tests {
             "the temporary file stayed"
         );
         assert_eq!(fs::read(path_of(dir.path(), &id)).unwrap(), b"old");
+    }
+
+    /// A rename that fails (here, a directory in the brain file's place)
+    /// leaves no temporary file either.
+    #[test]
+    fn a_failed_rename_leaves_no_temporary_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let id = BrainId::new("b1").unwrap();
+        let blocker = path_of(dir.path(), &id);
+        fs::create_dir(&blocker).unwrap();
+        fs::write(blocker.join("inside"), b"x").unwrap();
+        let e = save(dir.path(), &id, b"new").unwrap_err();
+        assert!(format!("{e:#}").contains("renaming"), "{e:#}");
+        let tmp = dir.path().join(".b1.brain.json.tmp");
+        assert!(
+            fs::symlink_metadata(&tmp).is_err(),
+            "the temporary file stayed"
+        );
+        assert!(blocker.join("inside").exists());
     }
 
     /// A crash mid-save leaves the temporary file, garbage and all, beside

@@ -5,8 +5,12 @@
 //! [`camera`] (ray-cast rendering), [`vision`] (opponent colours, masks,
 //! fits), [`reward`] (the paper's reward and the geometric truth), [`env`]
 //! (the Gymnasium-style environment), [`arena`] (several robots, each with
-//! its own station, in one arena), [`teacher`] (scripted controllers)
-//! and [`plot`] (PNG output of the camera view and the top view).
+//! its own station, in one arena), [`teacher`] (scripted controllers),
+//! [`plot`] (PNG output of the camera view and the top view), [`charts`]
+//! (the Fig. 8 and Fig. 9 charts), [`experiment`] (episodes and training
+//! runs of a learner), [`report`] (the CSV, JSON and tables the runs
+//! write), `remote` (the same runs against a daemon, with the `remote`
+//! feature) and [`commands`] (the subcommands of `topoq-sim`).
 
 pub mod arena;
 pub mod camera;

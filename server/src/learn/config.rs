@@ -797,8 +797,14 @@ impl LearnerConfig {
         }
         let entries = sm.neurons.saturating_mul(self.sensor_dim);
         if entries > MAX_MAP_VALUES {
+            // Named by the likelier culprit, the larger of the two.
+            let key = if sm.neurons > self.sensor_dim {
+                "state_map.neurons"
+            } else {
+                "sensor_dim"
+            };
             return Err(ConfigError::new(
-                "sensor_dim",
+                key,
                 format!(
                     "neurons x sensor_dim is {entries}, more than {MAX_MAP_VALUES} (2^22) \
                      reference vector entries"
@@ -869,17 +875,24 @@ impl LearnerConfig {
             }
         }
         validate_growing(sm)?;
-        let q_values = sm
-            .neurons
-            .saturating_mul(cells.max(self.discrete_actions()));
-        if self.method != Method::Random && q_values > MAX_MAP_VALUES {
-            return Err(ConfigError::new(
-                "state_map.neurons",
-                format!(
-                    "neurons x field cells is {q_values}, more than {MAX_MAP_VALUES} (2^22) \
-                     Q-values"
-                ),
-            ));
+        // Each method's own table: nf-Q's over the field's cells, the
+        // baseline's over its discrete actions; random actions keep none.
+        let per_neuron = match self.method {
+            Method::Nfq => Some((cells, "field cells")),
+            Method::Discrete => Some((self.discrete_actions(), "discrete actions")),
+            Method::Random => None,
+        };
+        if let Some((per_neuron, what)) = per_neuron {
+            let q_values = sm.neurons.saturating_mul(per_neuron);
+            if q_values > MAX_MAP_VALUES {
+                return Err(ConfigError::new(
+                    "state_map.neurons",
+                    format!(
+                        "neurons x {what} is {q_values}, more than {MAX_MAP_VALUES} (2^22) \
+                         Q-values"
+                    ),
+                ));
+            }
         }
 
         magnitude("motor_map.q0", self.motor_map.q0)?;
@@ -1046,6 +1059,36 @@ mod tests {
         c.sensor_dim += 1;
         let e = c.validate().unwrap_err();
         assert_eq!(e.field, "sensor_dim");
+        // A million neurons on 8 sensors: the neurons are the ones to cut.
+        let mut c = LearnerConfig::default();
+        c.state_map.neurons = 1_000_000;
+        let e = c.validate().unwrap_err();
+        assert_eq!(e.field, "state_map.neurons");
+        assert!(e.to_string().contains("sensor_dim"), "{e}");
+    }
+
+    /// Each method's Q-table is bounded by its own size: a fine discrete
+    /// grid does not stop nf-Q, which never builds it, and vice versa.
+    #[test]
+    fn each_method_bounds_only_its_own_q_table() {
+        let mut fine_grid = LearnerConfig::default();
+        fine_grid.discrete.actions_per_axis = 1000;
+        fine_grid.validate().unwrap();
+        fine_grid.method = Method::Discrete;
+        let e = fine_grid.validate().unwrap_err();
+        assert_eq!(e.field, "state_map.neurons");
+        assert!(e.to_string().contains("discrete actions"), "{e}");
+        // 20,000 neurons: 500,000 discrete values, 8.8 million field ones.
+        let mut many = LearnerConfig {
+            method: Method::Discrete,
+            ..LearnerConfig::default()
+        };
+        many.state_map.neurons = 20_000;
+        many.validate().unwrap();
+        many.method = Method::Nfq;
+        let e = many.validate().unwrap_err();
+        assert_eq!(e.field, "state_map.neurons");
+        assert!(e.to_string().contains("field cells"), "{e}");
     }
 
     #[test]

@@ -608,6 +608,14 @@ impl Learner for RandomLearner {
     fn q_maps(&self) -> Option<&MotorMap> {
         None
     }
+
+    /// Refused: random actions have no field for a suggestion to enter,
+    /// and one taken would only wait, never acting and never expiring.
+    fn check_suggestion(&self, _s: Suggestion) -> Result<Suggestion, StepError> {
+        Err(StepError::BadSuggestion(
+            "a brain of method random acts at random and takes no suggestions".into(),
+        ))
+    }
 }
 
 /// Any of the three learners, chosen by the configuration's method. This is
@@ -711,6 +719,10 @@ impl Learner for AnyLearner {
 
     fn q_maps(&self) -> Option<&MotorMap> {
         self.inner().q_maps()
+    }
+
+    fn check_suggestion(&self, s: Suggestion) -> Result<Suggestion, StepError> {
+        self.inner().check_suggestion(s)
     }
 }
 
