@@ -214,6 +214,7 @@ impl Brain {
                 }
             }
             None => {
+                session::check_input(learner, req)?;
                 if agents.len() >= self.max_agents {
                     return Err(ProtoError::limit(format!(
                         "brain {} already has {} agents (the limit)",
@@ -1051,6 +1052,34 @@ mod tests {
         assert!(b.episode_ended_since_save(), "a reset is saved soon");
         let fresh = b.step(&a, &StepRequest::start(3, vec![0.5; 8])).unwrap();
         assert!(!fresh.reply.suggested, "a reset drops holds");
+    }
+
+    /// A full brain still tells a new agent's bad request what is wrong
+    /// with it; only a request it could serve gets `limit`.
+    #[test]
+    fn a_full_brain_names_a_new_agents_real_error_before_its_limit() {
+        let limits = Limits {
+            max_agents_per_brain: 1,
+            ..Limits::default()
+        };
+        let b = Brain::new(
+            BrainId::default_brain(),
+            AnyLearner::new(LearnerConfig::default()).unwrap(),
+            &limits,
+        );
+        let (a, late) = (AgentId::new("a").unwrap(), AgentId::new("late").unwrap());
+        b.step(&a, &StepRequest::start(1, vec![0.5; 8])).unwrap();
+        let short = StepRequest::start(1, vec![0.5; 7]);
+        assert_eq!(
+            b.step(&late, &short).unwrap_err().code,
+            ErrorCode::BadDimension
+        );
+        let mut huge = StepRequest::start(1, vec![0.5; 8]);
+        huge.sensors[3] = 1e300;
+        assert_eq!(b.step(&late, &huge).unwrap_err().code, ErrorCode::NonFinite);
+        let fine = StepRequest::start(1, vec![0.5; 8]);
+        assert_eq!(b.step(&late, &fine).unwrap_err().code, ErrorCode::Limit);
+        assert_eq!(b.agents(), 1);
     }
 
     /// Random actions have no field: a suggestion there would wait without

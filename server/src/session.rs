@@ -79,6 +79,15 @@ fn check_fields_at_seq(req: &StepRequest) -> Result<(), ProtoError> {
     Ok(())
 }
 
+/// Whether a request's values fit the brain, whatever the session: the
+/// schema's rules and the learner's own bounds. A brain checks this before
+/// its agent limit, so a bad request is told what is wrong with it.
+pub fn check_input(learner: &AnyLearner, req: &StepRequest) -> Result<(), ProtoError> {
+    let dim = learner.config().sensor_dim;
+    req.validate(dim)?;
+    check_step(&req.sensors, req.reward, dim).map_err(step_error)
+}
+
 /// Answers one request. `session` is `None` for an agent the brain has not
 /// seen; the caller inserts the returned session only on success (so a bad
 /// first request creates nothing).
@@ -88,11 +97,9 @@ pub fn step(
     is_new: bool,
     req: &StepRequest,
 ) -> Result<Outcome, ProtoError> {
-    let dim = learner.config().sensor_dim;
-    req.validate(dim)?;
-    // The learner's own bounds too, before the cache: a retry carrying
-    // input that a fresh request could not is refused like one.
-    check_step(&req.sensors, req.reward, dim).map_err(step_error)?;
+    // Before the cache: a retry carrying input that a fresh request could
+    // not is refused like one.
+    check_input(learner, req)?;
     // Retry of the last answered request: same reply, nothing learned.
     if !is_new && req.episode == session.episode && req.seq == session.last_seq {
         if let Some(r) = &session.last_reply {
