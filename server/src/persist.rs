@@ -67,15 +67,20 @@ pub const LOCK_FILE: &str = ".lock";
 pub struct StateLock {
     file: File,
     dir: PathBuf,
-    /// Whether this process created the directory.
-    made: bool,
+    /// The outermost directory of `dir`'s path that this process created
+    /// (`dir` itself, or one of its parents), if any.
+    made: Option<PathBuf>,
 }
 
 impl StateLock {
     /// Takes `dir`, creating it if missing; refused while another process
     /// holds it.
     pub fn take(dir: &Path) -> anyhow::Result<StateLock> {
-        let made = !dir.exists();
+        let made = dir
+            .ancestors()
+            .take_while(|p| !p.as_os_str().is_empty() && !p.exists())
+            .last()
+            .map(Path::to_owned);
         fs::create_dir_all(dir).with_context(|| format!("creating state dir {}", dir.display()))?;
         let path = dir.join(LOCK_FILE);
         let file = File::options()
@@ -112,14 +117,19 @@ impl StateLock {
     }
 
     /// For a start that failed: if this process made the directory, it is
-    /// removed again, with its lock file, so a mistyped flag leaves nothing
-    /// behind. Both go while the lock is still held, so no other daemon
-    /// can have taken the directory in between. A directory that holds
-    /// anything else stays.
+    /// removed again, with its lock file and the parents it made, so a
+    /// mistyped flag leaves nothing behind. They go while the lock is
+    /// still held, so no other daemon can have taken the directory in
+    /// between. A directory that holds anything else stays.
     pub fn give_back(self) {
-        if self.made {
+        if let Some(top) = &self.made {
             let _ = fs::remove_file(self.dir.join(LOCK_FILE));
-            let _ = fs::remove_dir(&self.dir);
+            for d in self.dir.ancestors() {
+                // Only empty directories go; the first that stays ends it.
+                if fs::remove_dir(d).is_err() || d == top {
+                    break;
+                }
+            }
         }
         drop(self.file);
     }
@@ -349,6 +359,32 @@ mod tests {
             "the temporary file stayed"
         );
         assert_eq!(fs::read(path_of(dir.path(), &id)).unwrap(), b"old");
+    }
+
+    /// Giving a state directory back removes what taking it created, the
+    /// parents of a deep path too, and nothing that was there before.
+    #[test]
+    fn giving_a_directory_back_removes_only_what_taking_it_made() {
+        let root = tempfile::tempdir().unwrap();
+        let deep = root.path().join("a/b/c");
+        StateLock::take(&deep).unwrap().give_back();
+        assert!(!root.path().join("a").exists(), "a made parent stayed");
+        assert!(root.path().exists());
+        // An existing parent stays, and so does a directory with a file in it.
+        fs::create_dir(root.path().join("kept")).unwrap();
+        let under = root.path().join("kept/new");
+        StateLock::take(&under).unwrap().give_back();
+        assert!(!under.exists());
+        assert!(root.path().join("kept").exists());
+        let l = StateLock::take(&deep).unwrap();
+        fs::write(root.path().join("a/b/other"), b"x").unwrap();
+        l.give_back();
+        assert!(!deep.exists());
+        assert!(root.path().join("a/b/other").exists(), "a file was removed");
+        // A directory it did not make is left as it was, lock file and all.
+        let l = StateLock::take(root.path()).unwrap();
+        l.give_back();
+        assert!(root.path().join(LOCK_FILE).exists());
     }
 
     /// A rename that fails (here, a directory in the brain file's place)
