@@ -10,7 +10,8 @@ const params = new URLSearchParams(location.search);
 const S = {
   brain: params.get("brain") || "",
   agent: params.get("agent") || "",
-  neuron: params.has("neuron") ? Number(params.get("neuron")) : null,
+  // A neuron number, or none (then the agent's winner is shown).
+  neuron: /^\d+$/.test(params.get("neuron") || "") ? Number(params.get("neuron")) : null,
   interval: Math.max(200, Number(params.get("interval")) || 1000),
   brains: [],
   info: null,
@@ -440,6 +441,9 @@ async function refresh() {
   S.winner = me && me.winner_neuron !== null ? me.winner_neuron : null;
 
   if (S.info.method !== "random") {
+    // A neuron the map no longer has (a link from before a reset shrank
+    // a growing map, or a mistyped one) gives way to the winner.
+    if (S.neuron !== null && S.neuron >= S.info.neurons) S.neuron = null;
     if (S.neuron === null) selectNeuronQuiet(S.winner ?? 0);
     try {
       S.projection = await api(`/brains/${b}/projection`);

@@ -639,7 +639,11 @@ impl Brain {
             .iter_mut()
             .find(|(id, _)| id.as_str() == agent)
             .ok_or_else(|| {
-                ViewError::NotFound(format!("brain {} has no agent {agent:?}", self.id))
+                ViewError::NotFound(format!(
+                    "brain {} has no agent {:?}",
+                    self.id,
+                    topoq_proto::keyexpr::shown(agent)
+                ))
             })?;
         watched.insert(id.clone(), now + WATCH);
         sess.agent.set_field_trace(true);

@@ -11,7 +11,7 @@ use std::sync::Mutex;
 use std::time::Instant;
 
 use axum::extract::rejection::QueryRejection;
-use axum::extract::{Path, Query, State};
+use axum::extract::{Query, State};
 use axum::http::{header, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::routing::get;
@@ -21,7 +21,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::json;
 
 use crate::brain::ViewError;
-use crate::http::{brain, AppState, HttpError, HttpResult};
+use crate::http::{brain, AppState, HttpError, HttpResult, PathParams};
 
 const INDEX_HTML: &str = include_str!("../assets/index.html");
 const DASHBOARD_JS: &str = include_str!("../assets/dashboard.js");
@@ -114,7 +114,7 @@ struct CurveQuery {
 
 async fn curve(
     State(st): State<AppState>,
-    Path(name): Path<String>,
+    PathParams(name): PathParams<String>,
     q: Result<Query<CurveQuery>, QueryRejection>,
 ) -> HttpResult<Response> {
     // axum's own rejection is plain text; the API answers JSON.
@@ -130,14 +130,17 @@ async fn curve(
     Ok(Json(b.curve(window)).into_response())
 }
 
-async fn agents(State(st): State<AppState>, Path(name): Path<String>) -> HttpResult<Response> {
+async fn agents(
+    State(st): State<AppState>,
+    PathParams(name): PathParams<String>,
+) -> HttpResult<Response> {
     let b = brain(&st, &name)?;
     Ok(Json(json!({ "brain": b.id, "agents": b.agent_views(Instant::now()) })).into_response())
 }
 
 async fn field(
     State(st): State<AppState>,
-    Path((name, agent)): Path<(String, String)>,
+    PathParams((name, agent)): PathParams<(String, String)>,
 ) -> HttpResult<Response> {
     let b = brain(&st, &name)?;
     match b.field(&agent, Instant::now()) {
@@ -147,15 +150,14 @@ async fn field(
     }
 }
 
-async fn projection(State(st): State<AppState>, Path(name): Path<String>) -> HttpResult<Response> {
+async fn projection(
+    State(st): State<AppState>,
+    PathParams(name): PathParams<String>,
+) -> HttpResult<Response> {
     let b = brain(&st, &name)?;
-    let rows = b.weighted_prototypes().ok_or_else(|| {
-        HttpError(
-            StatusCode::CONFLICT,
-            format!("brain {name} is a random learner: it has no state map"),
-        )
-    })?;
-    let d = rows.first().map_or(0, Vec::len);
+    // Refused before the state map is copied under the brain's lock: the
+    // page asks again every second.
+    let d = b.info().sensor_dim;
     if d > MAX_PROJECTION_DIM {
         return Err(HttpError(
             StatusCode::CONFLICT,
@@ -165,6 +167,12 @@ async fn projection(State(st): State<AppState>, Path(name): Path<String>) -> Htt
             ),
         ));
     }
+    let rows = b.weighted_prototypes().ok_or_else(|| {
+        HttpError(
+            StatusCode::CONFLICT,
+            format!("brain {name} is a random learner: it has no state map"),
+        )
+    })?;
     // The eigen-decomposition runs outside the brain's lock, and off the
     // threads that serve zenoh and the other requests.
     let p = tokio::task::spawn_blocking(move || pca2(&rows))

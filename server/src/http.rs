@@ -6,11 +6,13 @@
 use std::io::Cursor;
 use std::sync::Arc;
 
-use axum::extract::{Path, State};
+use axum::extract::{FromRequestParts, Path, State};
+use axum::http::request::Parts;
 use axum::http::{header, HeaderMap, StatusCode};
 use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
 use axum::{Json, Router};
+use serde::de::DeserializeOwned;
 use serde_json::json;
 use topoq_proto::keyexpr;
 
@@ -41,6 +43,26 @@ impl IntoResponse for HttpError {
 }
 
 pub type HttpResult<T> = Result<T, HttpError>;
+
+/// The path's segments, like axum's `Path`, but a segment that cannot be
+/// read (invalid UTF-8 after percent-decoding) is refused as JSON like
+/// every other error, not as axum's plain text.
+pub struct PathParams<T>(pub T);
+
+impl<T, S> FromRequestParts<S> for PathParams<T>
+where
+    T: DeserializeOwned + Send,
+    S: Send + Sync,
+{
+    type Rejection = HttpError;
+
+    async fn from_request_parts(parts: &mut Parts, state: &S) -> Result<Self, HttpError> {
+        match Path::<T>::from_request_parts(parts, state).await {
+            Ok(Path(t)) => Ok(PathParams(t)),
+            Err(e) => Err(HttpError(e.status(), e.body_text())),
+        }
+    }
+}
 
 fn not_found(what: String) -> HttpError {
     HttpError(StatusCode::NOT_FOUND, what)
@@ -103,13 +125,16 @@ async fn default_maps(State(st): State<AppState>) -> HttpResult<Response> {
     snapshot_response(brain(&st, "default")?)
 }
 
-async fn maps(State(st): State<AppState>, Path(name): Path<String>) -> HttpResult<Response> {
+async fn maps(
+    State(st): State<AppState>,
+    PathParams(name): PathParams<String>,
+) -> HttpResult<Response> {
     snapshot_response(brain(&st, &name)?)
 }
 
 async fn neuron(
     State(st): State<AppState>,
-    Path((name, neuron)): Path<(String, String)>,
+    PathParams((name, neuron)): PathParams<(String, String)>,
 ) -> HttpResult<Response> {
     let b = brain(&st, &name)?;
     let (num, png) = match neuron.strip_suffix(".png") {
@@ -183,7 +208,10 @@ pub fn heatmap(q: &[f64], cells: &[usize]) -> Result<Vec<u8>, String> {
     Ok(out.into_inner())
 }
 
-async fn stats(State(st): State<AppState>, Path(name): Path<String>) -> HttpResult<Response> {
+async fn stats(
+    State(st): State<AppState>,
+    PathParams(name): PathParams<String>,
+) -> HttpResult<Response> {
     Ok(Json(brain(&st, &name)?.stats()).into_response())
 }
 
@@ -220,7 +248,7 @@ fn authorize(st: &AppState, headers: &HeaderMap) -> HttpResult<()> {
 
 async fn checkpoint(
     State(st): State<AppState>,
-    Path(name): Path<String>,
+    PathParams(name): PathParams<String>,
     headers: HeaderMap,
 ) -> HttpResult<Response> {
     authorize(&st, &headers)?;
@@ -240,7 +268,7 @@ async fn checkpoint(
 
 async fn reset(
     State(st): State<AppState>,
-    Path(name): Path<String>,
+    PathParams(name): PathParams<String>,
     headers: HeaderMap,
 ) -> HttpResult<Response> {
     authorize(&st, &headers)?;
@@ -359,6 +387,19 @@ mod tests {
                 StatusCode::BAD_REQUEST,
             ),
             ("GET", "/brains/default/curve?%zz", StatusCode::BAD_REQUEST),
+            // Segments that are not UTF-8 once decoded, on every kind of route.
+            ("GET", "/brains/%FF/maps", StatusCode::BAD_REQUEST),
+            ("GET", "/brains/default/maps/%C3", StatusCode::BAD_REQUEST),
+            ("GET", "/brains/%FF/stats", StatusCode::BAD_REQUEST),
+            ("POST", "/brains/%FF/reset", StatusCode::BAD_REQUEST),
+            ("GET", "/brains/%FF/agents", StatusCode::BAD_REQUEST),
+            (
+                "GET",
+                "/brains/default/agents/%C3/field",
+                StatusCode::BAD_REQUEST,
+            ),
+            ("GET", "/brains/%FF/projection", StatusCode::BAD_REQUEST),
+            ("GET", "/brains/%FF/curve", StatusCode::BAD_REQUEST),
         ] {
             let (st, body) = call(app(None), method, uri, None).await;
             assert_eq!(st, status, "{method} {uri}");

@@ -62,8 +62,23 @@ pub mod palette {
 
 /// At most this many walls and bodies are drawn per column (4 arena walls
 /// and 3 per station, plus other robots in a shared arena; a ray meets at
-/// most two walls of a bay). Farther hits beyond this are dropped.
+/// most two walls of a bay). Beyond this the farthest hits are dropped:
+/// the nearest hide them anyway.
 const MAX_HITS: usize = 16;
+
+/// Adds a hit to a column's list, or, when the list is full, puts it in
+/// the place of the farthest one if it is nearer.
+fn keep_nearest(hits: &mut [(Hit, f64); MAX_HITS], n: &mut usize, hit: (Hit, f64)) {
+    if *n < MAX_HITS {
+        hits[*n] = hit;
+        *n += 1;
+        return;
+    }
+    let far = (1..MAX_HITS).fold(0, |f, i| if hits[i].0.t > hits[f].0.t { i } else { f });
+    if hit.0.t < hits[far].0.t {
+        hits[far] = hit;
+    }
+}
 
 /// Precomputed projection for one camera configuration.
 #[derive(Debug, Clone)]
@@ -142,26 +157,17 @@ impl Camera {
             let mut n = 0;
             for seg in &world.segments {
                 if let Some(hit) = seg.ray_hit(&origin, &dir) {
-                    if n < MAX_HITS {
-                        hits[n] = (hit, seg.height);
-                        n += 1;
-                    }
+                    keep_nearest(&mut hits, &mut n, (hit, seg.height));
                 }
             }
             for body in &world.bodies {
                 if let Some(t) = ray_circle(&origin, &dir, &body.centre, body.radius) {
-                    if n < MAX_HITS {
-                        let surface = Surface::Body;
-                        hits[n] = (
-                            Hit {
-                                t,
-                                along: 0.0,
-                                surface,
-                            },
-                            body.height,
-                        );
-                        n += 1;
-                    }
+                    let hit = Hit {
+                        t,
+                        along: 0.0,
+                        surface: Surface::Body,
+                    };
+                    keep_nearest(&mut hits, &mut n, (hit, body.height));
                 }
             }
             // Far to near (insertion sort on a handful of hits).
@@ -261,5 +267,53 @@ impl SplitMix64 {
         z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
         z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
         z ^ (z >> 31)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Segment;
+    use crate::world::{Body, StationPose};
+    use nalgebra::Point2;
+
+    /// A robot right in front of the camera is seen even when the column
+    /// also crosses more walls than it keeps (a crowded shared arena): the
+    /// farthest walls are the ones dropped.
+    #[test]
+    fn a_near_body_is_seen_behind_more_walls_than_a_column_keeps() {
+        let cfg = SimConfig::default();
+        let station = StationPose {
+            back_x: 10.0,
+            back_y: 10.0,
+            axis_angle: 0.0,
+        };
+        let mut world = World::new(&cfg, station);
+        world.segments.clear();
+        for i in 0..2 * MAX_HITS {
+            let x = 40.0 + i as f64;
+            world.segments.push(Segment::new(
+                Point2::new(x, -50.0),
+                Point2::new(x, 50.0),
+                10.0,
+                Surface::Black,
+                Surface::Black,
+            ));
+        }
+        world.bodies.push(Body {
+            centre: Point2::new(15.0, 0.0),
+            radius: 3.0,
+            height: 20.0,
+        });
+        let camera = Camera::new(&cfg);
+        let mut image = RgbImage::new(camera.width(), camera.height());
+        let pose = Pose {
+            x: 0.0,
+            y: 0.0,
+            theta: 0.0,
+        };
+        camera.render(&world, &pose, 1.0, None, &mut image);
+        let (x, y) = (camera.width() / 2, camera.height() / 2);
+        assert_eq!(image.data[y * camera.width() + x], palette::BODY);
     }
 }

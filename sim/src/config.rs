@@ -393,11 +393,13 @@ impl SimConfig {
         in_range("vision.theta_red", v.theta_red, 0.0, 1.0)?;
         in_range("vision.theta_green", v.theta_green, 0.0, 1.0)?;
         in_range("vision.black_side_offset", v.black_side_offset, 0.0, 0.5)?;
-        positive("vision.black_sigma_x", v.black_sigma_x)?;
-        positive("vision.black_sigma_y", v.black_sigma_y)?;
+        // Fractions of the image; below a thousandth a field is one pixel
+        // whatever its value, above 100 it is flat.
+        in_range("vision.black_sigma_x", v.black_sigma_x, 1e-3, 100.0)?;
+        in_range("vision.black_sigma_y", v.black_sigma_y, 1e-3, 100.0)?;
         in_range("vision.colour_offset", v.colour_offset, 0.0, 0.5)?;
-        positive("vision.colour_sigma_x", v.colour_sigma_x)?;
-        positive("vision.colour_sigma_y", v.colour_sigma_y)?;
+        in_range("vision.colour_sigma_x", v.colour_sigma_x, 1e-3, 100.0)?;
+        in_range("vision.colour_sigma_y", v.colour_sigma_y, 1e-3, 100.0)?;
         in_range("vision.fit_exponent", v.fit_exponent, 0.05, 4.0)?;
 
         let w = &self.reward;

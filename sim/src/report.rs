@@ -110,10 +110,7 @@ pub fn arms_chart(
         ret.push((name.to_string(), pts(&c.ret, 10)));
     }
     write_file(&dir.join(format!("{stem}.csv")), csv)?;
-    let y_ret = ret
-        .iter()
-        .flat_map(|s| s.1.iter().map(|p| p.1))
-        .fold(1.0f64, f64::max);
+    let y_ret = span(ys(&ret), 0.0, 1.05);
     let title = format!("{success_title} (success, MA {SUCCESS_WINDOW})");
     save_line_panels(
         &dir.join(format!("{stem}.png")),
@@ -129,7 +126,7 @@ pub fn arms_chart(
                 title: "average reinforcement per trial",
                 x_label: "trial",
                 y_label: "return (mean over runs, MA 10)",
-                y_range: (0.0, y_ret * 1.05),
+                y_range: y_ret,
                 series: series(&ret),
             },
         ],
@@ -220,6 +217,8 @@ pub fn learning_curve_png(path: &Path, method: &str, trials: &[Episode]) -> anyh
             .collect()
     };
     let colour = method_colour(method);
+    let steps = moving_average(&steps, 20);
+    let y_steps = span(steps.iter().copied(), 0.0, STEPS_TOP);
     save_line_panels(
         path,
         &[
@@ -238,17 +237,42 @@ pub fn learning_curve_png(path: &Path, method: &str, trials: &[Episode]) -> anyh
                 title: "steps per trial (moving average of 20 trials)",
                 x_label: "trial",
                 y_label: "steps",
-                y_range: (0.0, 21.0),
+                y_range: y_steps,
                 series: vec![Series {
                     name: method,
                     colour,
-                    points: pts(moving_average(&steps, 20)),
+                    points: pts(steps),
                 }],
             },
         ],
         (1200, 450),
     )?;
     Ok(())
+}
+
+/// The usual top of a steps axis: the default episode's 20 steps, and one
+/// more, so the charts of one task compare by eye.
+const STEPS_TOP: f64 = 21.0;
+
+/// A chart's value range: at least `lo..hi`, stretched (with 5 % room) to
+/// take every finite value, so that a longer episode or a negative return
+/// stays on the chart.
+fn span(values: impl IntoIterator<Item = f64>, lo: f64, hi: f64) -> (f64, f64) {
+    let (mut a, mut b) = (lo, hi);
+    for v in values.into_iter().filter(|v| v.is_finite()) {
+        a = a.min(v);
+        b = b.max(v);
+    }
+    let pad = 0.05 * (b - a);
+    (
+        if a < lo { a - pad } else { a },
+        if b > hi { b + pad } else { b },
+    )
+}
+
+/// Every y value of a set of named series.
+fn ys<'a>(v: &'a [(String, Vec<(f64, f64)>)]) -> impl Iterator<Item = f64> + 'a {
+    v.iter().flat_map(|s| s.1.iter().map(|p| p.1))
 }
 
 fn series(v: &[(String, Vec<(f64, f64)>)]) -> Vec<Series<'_>> {
@@ -290,10 +314,8 @@ pub fn fig8(dir: &Path, results: &[(String, Vec<RunResult>)]) -> anyhow::Result<
         step_series.push((method.clone(), pts(&c.steps)));
     }
     write_file(&dir.join("fig8.csv"), csv)?;
-    let y_ret = ret_series
-        .iter()
-        .flat_map(|s| s.1.iter().map(|p| p.1))
-        .fold(1.0f64, f64::max);
+    let y_ret = span(ys(&ret_series), 0.0, 1.05);
+    let y_steps = span(ys(&step_series), 0.0, STEPS_TOP);
     save_line_panels(
         &dir.join("fig8.png"),
         &[
@@ -301,14 +323,14 @@ pub fn fig8(dir: &Path, results: &[(String, Vec<RunResult>)]) -> anyhow::Result<
                 title: "average reinforcement per trial",
                 x_label: "trial",
                 y_label: "return (mean over runs, MA 10)",
-                y_range: (0.0, y_ret * 1.05),
+                y_range: y_ret,
                 series: series(&ret_series),
             },
             Panel {
                 title: "steps per trial",
                 x_label: "trial",
                 y_label: "steps (mean over runs, MA 10)",
-                y_range: (0.0, 21.0),
+                y_range: y_steps,
                 series: series(&step_series),
             },
         ],
@@ -345,6 +367,7 @@ pub fn fig9(dir: &Path, results: &[(String, Vec<RunResult>)]) -> anyhow::Result<
         steps_bars.push((method.as_str(), tv));
     }
     write_file(&dir.join("fig9.csv"), csv)?;
+    let steps_top = span(steps_bars.iter().flat_map(|b| b.1.clone()), 0.0, STEPS_TOP).1;
     save_bar_panels(
         &dir.join("fig9.png"),
         &[
@@ -358,7 +381,7 @@ pub fn fig9(dir: &Path, results: &[(String, Vec<RunResult>)]) -> anyhow::Result<
             BarPanel {
                 title: "mean trial length after learning",
                 y_label: "steps",
-                y_max: 21.0,
+                y_max: steps_top,
                 groups: starts.to_vec(),
                 bars: steps_bars,
             },
@@ -371,6 +394,19 @@ pub fn fig9(dir: &Path, results: &[(String, Vec<RunResult>)]) -> anyhow::Result<
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Charts keep their usual range, and stretch past it only for values
+    /// that would fall off: long episodes, negative returns.
+    #[test]
+    fn chart_ranges_take_every_value() {
+        assert_eq!(span([3.0, 12.0], 0.0, STEPS_TOP), (0.0, STEPS_TOP));
+        let (lo, hi) = span([3.0, 80.0, f64::NAN], 0.0, STEPS_TOP);
+        assert_eq!(lo, 0.0);
+        assert!(hi > 80.0, "{hi}");
+        let (lo, hi) = span([-2.0, 0.5], 0.0, 1.05);
+        assert!(lo < -2.0, "{lo}");
+        assert_eq!(hi, 1.05);
+    }
 
     #[test]
     fn trials_to_80pct_needs_the_average_to_stay_up() {

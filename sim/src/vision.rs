@@ -91,9 +91,14 @@ fn gaussian_field(w: usize, h: usize, cx: f64, cy: f64, sx: f64, sy: f64) -> Vec
     let mut v: Vec<f64> = (0..w * h)
         .map(|i| {
             let (x, y) = ((i % w) as f64 + 0.5, (i / w) as f64 + 0.5);
-            (-0.5 * (((x - cx) / sx).powi(2) + ((y - cy) / sy).powi(2))).exp()
+            -0.5 * (((x - cx) / sx).powi(2) + ((y - cy) / sy).powi(2))
         })
         .collect();
+    // Relative to the largest exponent, so a narrow field far from every
+    // pixel centre still weighs its nearest pixel 1 instead of underflowing
+    // to 0 everywhere (and 0 / 0 after the normalisation).
+    let top = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    v.iter_mut().for_each(|e| *e = (*e - top).exp());
     let sum: f64 = v.iter().sum();
     v.iter_mut().for_each(|x| *x /= sum);
     v
@@ -197,6 +202,33 @@ impl Vision {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The narrowest fields the configuration takes, at the smallest
+    /// camera, still weigh a pixel: their fits are numbers, not 0 / 0
+    /// (1e-5 was taken once and gave NaN fits; it is refused now).
+    #[test]
+    fn the_narrowest_fields_give_finite_fits() {
+        let mut cfg = SimConfig::default();
+        cfg.camera.width_px = 2;
+        cfg.camera.height_px = 2;
+        cfg.vision.black_sigma_x = 1e-3;
+        cfg.vision.black_sigma_y = 1e-3;
+        cfg.vision.colour_sigma_x = 1e-3;
+        cfg.vision.colour_sigma_y = 1e-3;
+        cfg.vision.colour_offset = 0.5;
+        cfg.vision.black_side_offset = 0.5;
+        cfg.validate().unwrap();
+        let mut v = Vision::new(&cfg);
+        let mut img = RgbImage::new(2, 2);
+        img.data.fill([0.02, 0.02, 0.02]);
+        let f = v.fits(&img);
+        let all = [f.b_l, f.b_c, f.b_r, f.r_l, f.r_r, f.g_l, f.g_r];
+        assert!(all.iter().all(|x| x.is_finite()), "{f:?}");
+        assert!(f.b_c > 0.999, "{f:?}");
+        cfg.vision.black_sigma_x = 1e-5;
+        let e = cfg.validate().unwrap_err();
+        assert_eq!(e.field, "vision.black_sigma_x");
+    }
 
     #[test]
     fn uniform_images_give_extreme_fits() {

@@ -236,6 +236,25 @@ fn counts_beyond_their_bounds_are_refused() {
             &["share", "--trials", "200000"][..],
             "--trials must be at least 1 and at most 100000",
         ),
+        (
+            &[
+                "share", "--robots", "64", "--runs", "100", "--trials", "100000",
+            ][..],
+            "--runs x (--robots + 1) x --trials is 650000000 episodes, more than the 30000000",
+        ),
+        (
+            // A flag that would do nothing is refused, not ignored.
+            &["render", "--controller", "straight"][..],
+            "--top-view",
+        ),
+        (
+            &["teach", "--gain", "1e12"][..],
+            "--gain must be a positive number at most 1e9",
+        ),
+        (
+            &["teach", "--width-cells", "0.0001"][..],
+            "--width-cells must be at least 0.001 and at most 1e6",
+        ),
     ] {
         let err = refused(&topoq_sim(args, Some(&out)));
         assert!(err.contains(message), "{args:?}: {err}");
@@ -260,6 +279,10 @@ fn configurations_the_simulator_cannot_run_are_refused_by_key() {
         (
             r#"{"sim":{"starts":{"perturb_heading":1e308}}}"#,
             "starts.perturb_heading",
+        ),
+        (
+            r#"{"sim":{"vision":{"black_sigma_x":1e-5}}}"#,
+            "vision.black_sigma_x",
         ),
         (
             r#"{"sim":{"episode":{"max_steps":4000000000}}}"#,

@@ -289,6 +289,43 @@ fn chromium_or_skip() -> Option<PathBuf> {
     bin
 }
 
+/// A deep link to a neuron the map does not have (mistyped, or from
+/// before a reset shrank a growing map) falls back to the winner's map
+/// instead of failing every refresh.
+#[test]
+fn a_link_to_a_missing_neuron_falls_back_to_a_real_one() {
+    let Some(bin) = chromium_or_skip() else {
+        return;
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let mut lcfg = LearnerConfig::default();
+    lcfg.state_map.neurons = 4;
+    let config = brain_file(dir.path(), &lcfg);
+    let rt = runtime();
+    let ep = format!("tcp/127.0.0.1:{}", free_port());
+    let d = dock_daemon(&rt, &ep, None, &config);
+    let addr = d.http_addr.unwrap();
+    rt.block_on(async {
+        let browser = launch(&bin);
+        let mut cdp = Cdp::connect(&browser.ws_url).await;
+        for neuron in ["999", "abc", "-1"] {
+            cdp.open(&format!(
+                "http://{addr}/?brain=dock&interval=300&neuron={neuron}"
+            ))
+            .await;
+            cdp.wait_for(&format!(
+                "Number(document.body.dataset.updates) >= 2 && {} === '0' && {} === '441'",
+                data("#qmap", "neuron"),
+                data("#qmap", "n")
+            ))
+            .await;
+        }
+        drop(cdp);
+        drop(browser);
+        t(d.shutdown()).await.unwrap();
+    });
+}
+
 /// A brain with more sensors than the projection takes: the page says so
 /// in the state map's note and still draws its Q-maps (a refused
 /// projection used to stop the whole refresh).

@@ -61,14 +61,24 @@ pub fn load_experiment_config(path: Option<&Path>) -> anyhow::Result<ExperimentC
                 .map_err(|e| anyhow::anyhow!("{}: {e}{}", p.display(), learner_only_hint(&text)))?
         }
     };
+    // Named by their path in this file, `learner.` or `sim.` first.
     for method in [Method::Nfq, Method::Discrete, Method::Random] {
         LearnerConfig {
             method,
             ..cfg.learner.clone()
         }
-        .validate()?;
+        .validate()
+        .map_err(|e| {
+            anyhow::anyhow!("invalid configuration: learner.{}: {}", e.field, e.message)
+        })?;
     }
-    cfg.sim.validate()?;
+    cfg.sim.validate().map_err(|e| {
+        anyhow::anyhow!(
+            "invalid simulator configuration: `sim.{}` {}",
+            e.field,
+            e.reason
+        )
+    })?;
     // The learner must take what the simulator gives and do what it asks.
     let sensors = crate::env::SENSORS;
     anyhow::ensure!(
@@ -177,6 +187,22 @@ pub fn check_count(flag: &str, value: u32, least: u32, most: u32) -> anyhow::Res
     anyhow::ensure!(
         (least..=most).contains(&value),
         "{flag} must be at least {least} and at most {most}, got {value}"
+    );
+    Ok(())
+}
+
+/// Most episode records one command keeps for its figures (32 bytes
+/// each, about 1 GB): `reproduce`'s largest counts, 3 methods x 100 runs x
+/// 100,000 trials, and no more.
+pub const MAX_EPISODE_RECORDS: u64 = 30_000_000;
+
+/// The episodes a command's counts add up to, refused (naming the
+/// product, `what`) beyond [`MAX_EPISODE_RECORDS`].
+pub fn check_records(what: &str, episodes: u64) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        episodes <= MAX_EPISODE_RECORDS,
+        "{what} is {episodes} episodes, more than the {MAX_EPISODE_RECORDS} whose records a \
+         command keeps (about 1 GB): lower one of them"
     );
     Ok(())
 }

@@ -31,8 +31,8 @@ pub struct RenderArgs {
     /// Also run a scripted episode and write its top view here.
     #[arg(long)]
     pub top_view: Option<PathBuf>,
-    /// Controller of that episode.
-    #[arg(long, value_enum, default_value_t = ControllerArg::Teacher)]
+    /// Controller of that episode (so only with --top-view).
+    #[arg(long, value_enum, default_value_t = ControllerArg::Teacher, requires = "top_view")]
     pub controller: ControllerArg,
     /// Experiment configuration (JSON, `{"sim": {...}}`); defaults otherwise.
     #[arg(long)]

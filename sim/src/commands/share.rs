@@ -156,6 +156,10 @@ pub fn run(args: ShareArgs) -> anyhow::Result<()> {
     );
     super::check_count("--runs", args.runs, 1, super::MAX_RUNS)?;
     super::check_count("--trials", args.trials, 1, super::MAX_TRIALS)?;
+    super::check_records(
+        "--runs x (--robots + 1) x --trials",
+        u64::from(args.runs) * (args.robots as u64 + 1) * u64::from(args.trials),
+    )?;
     super::check_remote(args.daemon.remote.as_deref())?;
     let cfg = super::load_experiment_config(args.config.as_deref())?;
     let seed = args.seed.unwrap_or(cfg.learner.seed);
@@ -233,6 +237,19 @@ pub fn run(args: ShareArgs) -> anyhow::Result<()> {
         )?,
         None => 0,
     };
+    if shown == 0 {
+        // Not drawn this time: a picture from an earlier run in this
+        // folder would pass for this one's.
+        let stale = out.join("share_arena.png");
+        match std::fs::remove_file(&stale) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                return Err(
+                    anyhow::Error::from(e).context(format!("removing the old {}", stale.display()))
+                );
+            }
+            _ => {}
+        }
+    }
 
     let never = |t: Option<usize>| t.map_or("never".into(), |t| t.to_string());
     println!();

@@ -140,13 +140,19 @@ pub fn run(args: TeachArgs) -> anyhow::Result<()> {
         args.taught,
         args.trials
     );
+    // The learner's own bounds on a suggestion, checked here so that the
+    // refusal names the flag and comes before anything starts.
+    let most = topoq_server::learn::learner::MAX_INPUT_MAGNITUDE;
     anyhow::ensure!(
-        args.gain.is_finite() && args.gain > 0.0,
-        "--gain must be a positive number (a teacher excites)"
+        args.gain.is_finite() && args.gain > 0.0 && args.gain <= most,
+        "--gain must be a positive number at most {most:e} (a teacher excites), got {}",
+        args.gain
     );
+    let least = topoq_server::learn::suggestion::MIN_WIDTH_CELLS;
     anyhow::ensure!(
-        args.width_cells.is_finite() && args.width_cells > 0.0,
-        "--width-cells must be a positive number"
+        args.width_cells.is_finite() && (least..=1e6).contains(&args.width_cells),
+        "--width-cells must be at least {least} and at most 1e6 (cells), got {}",
+        args.width_cells
     );
     let mut cfg = super::load_experiment_config(args.config.as_deref())?;
     cfg.learner.method = Method::Nfq;
