@@ -114,22 +114,36 @@ async fn brains(State(st): State<AppState>) -> Json<serde_json::Value> {
     Json(json!({ "brains": list }))
 }
 
-fn snapshot_response(b: &Brain) -> HttpResult<Response> {
-    let snap = b
-        .snapshot()
-        .map_err(|e| HttpError(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()))?;
-    Ok(Json(snap).into_response())
+/// Runs `work` on tokio's blocking pool: nesting and serialising a large
+/// brain's maps, or drawing its picture, takes long enough to hold up the
+/// async workers, which also serve the robots' steps.
+async fn off_the_workers<T: Send + 'static>(
+    work: impl FnOnce() -> Result<T, String> + Send + 'static,
+) -> HttpResult<T> {
+    tokio::task::spawn_blocking(work)
+        .await
+        .map_err(|e| HttpError(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()))?
+        .map_err(|e| HttpError(StatusCode::INTERNAL_SERVER_ERROR, e))
+}
+
+async fn snapshot_response(b: Arc<Brain>) -> HttpResult<Response> {
+    let body = off_the_workers(move || {
+        let snap = b.snapshot().map_err(|e| e.to_string())?;
+        serde_json::to_vec(&snap).map_err(|e| e.to_string())
+    })
+    .await?;
+    Ok(([(header::CONTENT_TYPE, "application/json")], body).into_response())
 }
 
 async fn default_maps(State(st): State<AppState>) -> HttpResult<Response> {
-    snapshot_response(brain(&st, "default")?)
+    snapshot_response(brain(&st, "default")?.clone()).await
 }
 
 async fn maps(
     State(st): State<AppState>,
     PathParams(name): PathParams<String>,
 ) -> HttpResult<Response> {
-    snapshot_response(brain(&st, &name)?)
+    snapshot_response(brain(&st, &name)?.clone()).await
 }
 
 async fn neuron(
@@ -155,8 +169,9 @@ async fn neuron(
         .neuron(s)
         .ok_or_else(|| not_found(format!("brain {name} has no neuron {s}")))?;
     if png {
-        // The neuron exists; only its picture cannot be drawn.
-        let bytes = heatmap(&q, &cells).map_err(|e| HttpError(StatusCode::BAD_REQUEST, e))?;
+        // The neuron exists; only its picture may not be drawable (400).
+        let drawn = off_the_workers(move || Ok(heatmap(&q, &cells))).await?;
+        let bytes = drawn.map_err(|e| HttpError(StatusCode::BAD_REQUEST, e))?;
         return Ok(([(header::CONTENT_TYPE, "image/png")], bytes).into_response());
     }
     let n = topoq_proto::NeuronSnapshot::new(s, prototype, &q, &cells)

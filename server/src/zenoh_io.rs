@@ -279,8 +279,20 @@ pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Vec<JoinHandle
         let (c, b, key) = (ctx.clone(), brain.clone(), keyexpr::maps(&id));
         tasks.push(tokio::spawn(async move {
             while let Some(query) = q.recv_async().await {
-                match guarded("the maps snapshot", || b.snapshot()).and_then(|s| codec::encode(&s))
-                {
+                // On the blocking pool: a large brain's snapshot takes long
+                // enough to hold up the steps served on the async workers.
+                let b = b.clone();
+                let answer = tokio::task::spawn_blocking(move || {
+                    guarded("the maps snapshot", || b.snapshot()).and_then(|s| codec::encode(&s))
+                })
+                .await
+                .unwrap_or_else(|e| {
+                    Err(ProtoError::new(
+                        ErrorCode::Internal,
+                        format!("the maps snapshot did not finish: {e}"),
+                    ))
+                });
+                match answer {
                     Ok(body) => reply_ok(&query, &key, body).await,
                     Err(e) => reply_error(&query, &c.metrics, e).await,
                 }
