@@ -206,14 +206,20 @@ impl Metrics {
             );
         }
         let _ = writeln!(o, "# HELP topoq_step_latency_seconds Time to answer a step, in the daemon.\n# TYPE topoq_step_latency_seconds histogram");
+        // A step raises its buckets, smallest first, and then the count,
+        // so a scrape in between could read a bucket above the count or
+        // above a wider bucket. The count is read first and each bucket
+        // held between the one before it and the count: a histogram
+        // Prometheus accepts, at most that one step behind.
+        let n = self.latency_count.load(Relaxed);
+        let mut below = 0;
         for (b, le) in self.latency_buckets.iter().zip(LATENCY_BUCKETS) {
+            below = b.load(Relaxed).max(below).min(n);
             let _ = writeln!(
                 o,
-                "topoq_step_latency_seconds_bucket{{le=\"{le}\"}} {}",
-                b.load(Relaxed)
+                "topoq_step_latency_seconds_bucket{{le=\"{le}\"}} {below}"
             );
         }
-        let n = self.latency_count.load(Relaxed);
         let _ = writeln!(o, "topoq_step_latency_seconds_bucket{{le=\"+Inf\"}} {n}");
         let _ = writeln!(
             o,
@@ -238,5 +244,37 @@ impl Metrics {
             );
         }
         o
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use topoq_proto::Limits;
+
+    fn series(text: &str, name: &str) -> Vec<u64> {
+        text.lines()
+            .filter(|l| l.starts_with(name))
+            .map(|l| l.rsplit(' ').next().unwrap().parse().unwrap())
+            .collect()
+    }
+
+    /// A scrape that falls between a step's bucket and count updates (set
+    /// up here by hand) still shows cumulative buckets within the count.
+    #[test]
+    fn a_scrape_mid_step_shows_a_valid_histogram() {
+        let m = Metrics::default();
+        m.step(true, false, 1, Duration::from_micros(300));
+        // The next step's smallest buckets are raised, the rest not yet.
+        m.latency_buckets[0].fetch_add(1, Relaxed);
+        m.latency_buckets[1].fetch_add(1, Relaxed);
+        let text = m.render(&Registry::new(Limits::default()));
+        let buckets = series(&text, "topoq_step_latency_seconds_bucket");
+        let count = series(&text, "topoq_step_latency_seconds_count")[0];
+        assert_eq!(count, 1);
+        assert_eq!(buckets.len(), LATENCY_BUCKETS.len() + 1);
+        assert!(buckets.windows(2).all(|w| w[0] <= w[1]), "{buckets:?}");
+        assert!(buckets.iter().all(|b| *b <= count), "{buckets:?}");
+        assert_eq!(buckets[3], 1, "300 us is within 500 us: {buckets:?}");
     }
 }
