@@ -511,3 +511,39 @@ fn reproduce_brain_configs_name_every_run() {
     );
     let _ = std::fs::remove_dir_all(&spaced);
 }
+
+/// Learner axes that no longer match the robot's limits (one side of the
+/// file changed alone) are run, with a note naming both; matching ones
+/// get no note.
+#[test]
+fn axes_that_differ_from_the_robot_are_noted() {
+    let dir = scratch("axes-note");
+    std::fs::create_dir_all(&dir).unwrap();
+    let config = dir.join("wide.json");
+    std::fs::write(&config, r#"{"sim":{"robot":{"phi_max":0.8}}}"#).unwrap();
+    let out = dir.join("out");
+    let c = config.to_str().unwrap();
+    let o = topoq_sim(
+        &[
+            "train",
+            "--trials",
+            "1",
+            "--eval-episodes",
+            "1",
+            "--config",
+            c,
+        ],
+        Some(&out),
+    );
+    succeeded(&o);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("learner.axes[0] (steering)"), "{err}");
+    assert!(err.contains("[-0.8000, 0.8000]"), "{err}");
+    assert!(!err.contains("learner.axes[1]"), "{err}");
+    let o = topoq_sim(
+        &["train", "--trials", "1", "--eval-episodes", "1"],
+        Some(&out),
+    );
+    succeeded(&o);
+    assert!(!String::from_utf8_lossy(&o.stderr).contains("note: learner.axes"));
+}

@@ -91,7 +91,28 @@ pub fn load_experiment_config(path: Option<&Path>) -> anyhow::Result<ExperimentC
         "learner.axes: the robot takes two action parts (steering, then speed), got {} axes",
         cfg.learner.axes.len()
     );
+    warn_on_axes_beside_the_robot(&cfg);
     Ok(cfg)
+}
+
+/// The learner's action axes and the robot's limits are set in two places
+/// (`learner.axes`, `sim.robot`); when one is changed alone, the field
+/// either misses part of what the robot can do or spends cells on actions
+/// the robot clamps. Legal, but likelier a slip than a choice: said once.
+fn warn_on_axes_beside_the_robot(cfg: &ExperimentConfig) {
+    let r = &cfg.sim.robot;
+    let robot = [(-r.phi_max, r.phi_max), (0.0, r.step_max)];
+    for (i, (axis, (lo, hi))) in cfg.learner.axes.iter().zip(robot).enumerate() {
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-3 * (hi - lo).abs().max(1e-9);
+        if !(close(axis.min, lo) && close(axis.max, hi)) {
+            eprintln!(
+                "note: learner.axes[{i}] ({}) spans [{}, {}] but the robot's sim.robot limits \
+                 are [{lo:.4}, {hi:.4}]: actions beyond the robot's are clamped, and the robot's \
+                 beyond the axis are never chosen",
+                axis.name, axis.min, axis.max
+            );
+        }
+    }
 }
 
 /// A daemon's `--brain NAME=FILE` file is the learner's part alone, the
