@@ -950,14 +950,7 @@ mod tests {
         );
         let a = AgentId::new("a").unwrap();
         b.step(&a, &StepRequest::start(1, vec![0.5; 8])).unwrap();
-        let s = |ttl_steps| Suggestion {
-            v: Version,
-            source: "t".into(),
-            center: vec![0.0, 1.0],
-            width: topoq_proto::Width::Uniform(0.2),
-            gain: 1.0,
-            ttl_steps,
-        };
+        let s = |ttl_steps| suggestion(1.0, 0.2, ttl_steps);
         let e = b.suggest(&SuggestTarget::All, &s(50)).unwrap_err();
         assert_eq!(e.code, ErrorCode::Limit);
         assert!(e.message.contains("at most 10"), "{}", e.message);
@@ -969,14 +962,7 @@ mod tests {
     #[test]
     fn a_bad_suggestion_for_all_is_refused_with_no_agents_there() {
         let b = brain(LearnMethod::Nfq);
-        let s = |gain, width| Suggestion {
-            v: Version,
-            source: "t".into(),
-            center: vec![0.0, 1.0],
-            width: topoq_proto::Width::Uniform(width),
-            gain,
-            ttl_steps: 5,
-        };
+        let s = |gain, width| suggestion(gain, width, 5);
         for bad in [s(2e9, 0.2), s(1.0, 1e-5)] {
             let e = b.suggest(&SuggestTarget::All, &bad).unwrap_err();
             assert_eq!(e.code, ErrorCode::Malformed, "{}", e.message);
@@ -989,23 +975,8 @@ mod tests {
     /// a session.
     #[test]
     fn suggestions_before_the_first_step_are_held_for_it() {
-        let limits = Limits {
-            max_agents_per_brain: 1,
-            ..Limits::default()
-        };
-        let b = Brain::new(
-            BrainId::default_brain(),
-            AnyLearner::new(LearnerConfig::default()).unwrap(),
-            &limits,
-        );
-        let s = Suggestion {
-            v: Version,
-            source: "t".into(),
-            center: vec![0.0, 1.0],
-            width: topoq_proto::Width::Uniform(0.2),
-            gain: 1.0,
-            ttl_steps: 1,
-        };
+        let b = one_agent_brain();
+        let s = suggestion(1.0, 0.2, 1);
         let (a, other) = (AgentId::new("a").unwrap(), AgentId::new("b").unwrap());
         assert_eq!(b.suggest(&SuggestTarget::Agent(a.clone()), &s).unwrap(), 1);
         assert_eq!(b.agents(), 0, "a suggestion opens no session");
@@ -1062,15 +1033,7 @@ mod tests {
     /// with it; only a request it could serve gets `limit`.
     #[test]
     fn a_full_brain_names_a_new_agents_real_error_before_its_limit() {
-        let limits = Limits {
-            max_agents_per_brain: 1,
-            ..Limits::default()
-        };
-        let b = Brain::new(
-            BrainId::default_brain(),
-            AnyLearner::new(LearnerConfig::default()).unwrap(),
-            &limits,
-        );
+        let b = one_agent_brain();
         let (a, late) = (AgentId::new("a").unwrap(), AgentId::new("late").unwrap());
         b.step(&a, &StepRequest::start(1, vec![0.5; 8])).unwrap();
         let short = StepRequest::start(1, vec![0.5; 7]);
@@ -1091,14 +1054,7 @@ mod tests {
     #[test]
     fn a_random_brain_refuses_suggestions_for_every_target() {
         let b = brain(LearnMethod::Random);
-        let s = Suggestion {
-            v: Version,
-            source: "t".into(),
-            center: vec![0.0, 1.0],
-            width: topoq_proto::Width::Uniform(0.2),
-            gain: 1.0,
-            ttl_steps: 1,
-        };
+        let s = suggestion(1.0, 0.2, 1);
         let (a, early) = (AgentId::new("a").unwrap(), AgentId::new("e").unwrap());
         b.step(&a, &StepRequest::start(1, vec![0.5; 8])).unwrap();
         for target in [
@@ -1113,6 +1069,31 @@ mod tests {
         assert_eq!(b.lock().early.len(), 0, "nothing held");
         let (nfq, agent) = (brain(LearnMethod::Nfq), SuggestTarget::Agent(a));
         assert_eq!(nfq.suggest(&agent, &s).unwrap(), 1, "nf-Q takes it");
+    }
+
+    /// A teacher's suggestion at the field's (0, 1).
+    fn suggestion(gain: f64, width: f64, ttl_steps: u32) -> Suggestion {
+        Suggestion {
+            v: Version,
+            source: "t".into(),
+            center: vec![0.0, 1.0],
+            width: topoq_proto::Width::Uniform(width),
+            gain,
+            ttl_steps,
+        }
+    }
+
+    /// A default nf-Q brain that takes one agent.
+    fn one_agent_brain() -> Brain {
+        let limits = Limits {
+            max_agents_per_brain: 1,
+            ..Limits::default()
+        };
+        Brain::new(
+            BrainId::default_brain(),
+            AnyLearner::new(LearnerConfig::default()).unwrap(),
+            &limits,
+        )
     }
 
     fn brain(method: LearnMethod) -> Brain {

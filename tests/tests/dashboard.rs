@@ -18,7 +18,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use common::{brain_file, dock_daemon, free_port, http, runtime, t};
+use common::{dock_served, http, t, DockServed};
 use futures_util::{SinkExt, StreamExt};
 use serde_json::{json, Value};
 use tokio_tungstenite::tungstenite::Message;
@@ -297,13 +297,14 @@ fn a_link_to_a_missing_neuron_falls_back_to_a_real_one() {
     let Some(bin) = chromium_or_skip() else {
         return;
     };
-    let dir = tempfile::tempdir().unwrap();
     let mut lcfg = LearnerConfig::default();
     lcfg.state_map.neurons = 4;
-    let config = brain_file(dir.path(), &lcfg);
-    let rt = runtime();
-    let ep = format!("tcp/127.0.0.1:{}", free_port());
-    let d = dock_daemon(&rt, &ep, None, &config);
+    let DockServed {
+        rt,
+        ep: _,
+        d,
+        config_dir: _config_dir,
+    } = dock_served(&lcfg);
     let addr = d.http_addr.unwrap();
     rt.block_on(async {
         let browser = launch(&bin);
@@ -334,17 +335,18 @@ fn a_brain_too_wide_to_project_still_gets_its_q_maps() {
     let Some(bin) = chromium_or_skip() else {
         return;
     };
-    let dir = tempfile::tempdir().unwrap();
     let mut lcfg = LearnerConfig {
         sensor_dim: 300,
         ..LearnerConfig::default()
     };
     lcfg.state_map.scale.clear();
     lcfg.state_map.neurons = 4;
-    let config = brain_file(dir.path(), &lcfg);
-    let rt = runtime();
-    let ep = format!("tcp/127.0.0.1:{}", free_port());
-    let d = dock_daemon(&rt, &ep, None, &config);
+    let DockServed {
+        rt,
+        ep: _,
+        d,
+        config_dir: _config_dir,
+    } = dock_served(&lcfg);
     let addr = d.http_addr.unwrap();
     rt.block_on(async {
         let browser = launch(&bin);
@@ -379,11 +381,12 @@ fn the_dashboard_draws_what_the_api_serves() {
     let cfg = ExperimentConfig::default();
     let mut lcfg = cfg.learner.clone();
     lcfg.seed = SEED;
-    let dir = tempfile::tempdir().unwrap();
-    let config = brain_file(dir.path(), &lcfg);
-    let rt = runtime();
-    let ep = format!("tcp/127.0.0.1:{}", free_port());
-    let d = dock_daemon(&rt, &ep, None, &config);
+    let DockServed {
+        rt,
+        ep,
+        d,
+        config_dir: _config_dir,
+    } = dock_served(&lcfg);
     let addr = d.http_addr.unwrap();
 
     // A few docking episodes through the simulator's remote mode.

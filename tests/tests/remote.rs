@@ -9,7 +9,7 @@ mod common;
 
 use std::path::Path;
 
-use common::{brain_file, dock_daemon, free_port, runtime, serving, t};
+use common::{dock_served, free_port, runtime, serving, t, DockServed};
 use topoq_proto::BrainId;
 use topoq_server::daemon::BrainSpec;
 use topoq_server::learn::config::{LearnerConfig, Method};
@@ -26,11 +26,12 @@ fn remote_train_gives_the_embedded_numbers() {
     let cfg = ExperimentConfig::default();
     let mut lcfg = cfg.learner.clone();
     lcfg.seed = SEED;
-    let dir = tempfile::tempdir().unwrap();
-    let config = brain_file(dir.path(), &lcfg);
-    let rt = runtime();
-    let ep = format!("tcp/127.0.0.1:{}", free_port());
-    let d = dock_daemon(&rt, &ep, None, &config);
+    let DockServed {
+        rt,
+        ep,
+        d,
+        config_dir: _config_dir,
+    } = dock_served(&lcfg);
 
     let (embedded, _) = train_run(&cfg, SEED, TRIALS, EVAL, |_, _| {}).unwrap();
 
@@ -103,11 +104,12 @@ fn a_brain_that_has_decided_once_is_not_fresh() {
     let cfg = ExperimentConfig::default();
     let mut lcfg = cfg.learner.clone();
     lcfg.seed = SEED;
-    let dir = tempfile::tempdir().unwrap();
-    let config = brain_file(dir.path(), &lcfg);
-    let rt = runtime();
-    let ep = format!("tcp/127.0.0.1:{}", free_port());
-    let d = dock_daemon(&rt, &ep, None, &config);
+    let DockServed {
+        rt,
+        ep,
+        d,
+        config_dir: _config_dir,
+    } = dock_served(&lcfg);
 
     rt.block_on(async {
         let c = common::client(&ep).await;
@@ -348,11 +350,12 @@ fn a_refused_suggestion_stops_a_remote_run() {
 
     let mut lcfg = ExperimentConfig::default().learner;
     lcfg.seed = SEED;
-    let dir = tempfile::tempdir().unwrap();
-    let config = brain_file(dir.path(), &lcfg);
-    let rt = runtime();
-    let ep = format!("tcp/127.0.0.1:{}", free_port());
-    let d = dock_daemon(&rt, &ep, None, &config);
+    let DockServed {
+        rt,
+        ep,
+        d,
+        config_dir: _config_dir,
+    } = dock_served(&lcfg);
     let mut remote = Remote::connect(&ep, "dock", "pupil", &lcfg).expect("brain accepted");
     let advice = |width: f64| Suggestion {
         center: vec![0.0, 1.0],

@@ -77,6 +77,30 @@ pub fn dock_daemon(
     )
 }
 
+/// A daemon serving brain `dock` from `lcfg`, without a state directory,
+/// on a free loopback port and its own runtime (see [`dock_daemon`]).
+pub struct DockServed {
+    pub rt: tokio::runtime::Runtime,
+    pub ep: String,
+    pub d: Daemon,
+    /// Holds the configuration file for as long as the daemon runs.
+    pub config_dir: tempfile::TempDir,
+}
+
+pub fn dock_served(lcfg: &LearnerConfig) -> DockServed {
+    let config_dir = tempfile::tempdir().unwrap();
+    let config = brain_file(config_dir.path(), lcfg);
+    let rt = runtime();
+    let ep = format!("tcp/127.0.0.1:{}", free_port());
+    let d = dock_daemon(&rt, &ep, None, &config);
+    DockServed {
+        rt,
+        ep,
+        d,
+        config_dir,
+    }
+}
+
 /// A daemon on `rt` listening on `ep`, serving `brains`, with HTTP on
 /// `http` and `state` as its state directory if given.
 pub fn serving(
