@@ -21,7 +21,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::json;
 
 use crate::brain::ViewError;
-use crate::http::{brain, AppState, HttpError, HttpResult, PathParams};
+use crate::http::{brain, off_the_workers, AppState, HttpError, HttpResult, PathParams};
 
 const INDEX_HTML: &str = include_str!("../assets/index.html");
 const DASHBOARD_JS: &str = include_str!("../assets/dashboard.js");
@@ -175,9 +175,7 @@ async fn projection(
     })?;
     // The eigen-decomposition runs outside the brain's lock, and off the
     // threads that serve zenoh and the other requests.
-    let p = tokio::task::spawn_blocking(move || pca2(&rows))
-        .await
-        .map_err(|e| HttpError(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()))?;
+    let p = off_the_workers(move || Ok(pca2(&rows))).await?;
     Ok(Json(json!({
         "brain": b.id,
         "method": "pca",

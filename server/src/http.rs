@@ -115,9 +115,10 @@ async fn brains(State(st): State<AppState>) -> Json<serde_json::Value> {
 }
 
 /// Runs `work` on tokio's blocking pool: nesting and serialising a large
-/// brain's maps, or drawing its picture, takes long enough to hold up the
-/// async workers, which also serve the robots' steps.
-async fn off_the_workers<T: Send + 'static>(
+/// brain's maps, drawing its picture, projecting its state map or writing
+/// its file takes long enough to hold up the async workers, which also
+/// serve the robots' steps. An error of `work` is a 500.
+pub async fn off_the_workers<T: Send + 'static>(
     work: impl FnOnce() -> Result<T, String> + Send + 'static,
 ) -> HttpResult<T> {
     tokio::task::spawn_blocking(work)
@@ -274,10 +275,7 @@ async fn checkpoint(
             "the daemon runs without a state directory".into(),
         )
     })?;
-    let path = tokio::task::spawn_blocking(move || p.save(&b))
-        .await
-        .map_err(|e| HttpError(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()))?
-        .map_err(|e| HttpError(StatusCode::INTERNAL_SERVER_ERROR, format!("{e:#}")))?;
+    let path = off_the_workers(move || p.save(&b).map_err(|e| format!("{e:#}"))).await?;
     Ok(Json(json!({ "brain": name, "saved": path.display().to_string() })).into_response())
 }
 

@@ -12,6 +12,7 @@ use std::path::{Path, PathBuf};
 
 use crate::experiment::ExperimentConfig;
 use topoq_server::learn::config::{LearnerConfig, Method};
+use topoq_server::learn::error::ConfigError;
 
 /// Where an experiment's learner lives: embedded (the default) or a brain
 /// of a running daemon.
@@ -68,8 +69,9 @@ pub fn load_experiment_config(path: Option<&Path>) -> anyhow::Result<ExperimentC
             ..cfg.learner.clone()
         }
         .validate()
-        .map_err(|e| {
-            anyhow::anyhow!("invalid configuration: learner.{}: {}", e.field, e.message)
+        .map_err(|e| ConfigError {
+            field: format!("learner.{}", e.field),
+            ..e
         })?;
     }
     cfg.sim.validate().map_err(|e| {
@@ -210,6 +212,11 @@ pub fn check_count(flag: &str, value: u32, least: u32, most: u32) -> anyhow::Res
         "{flag} must be at least {least} and at most {most}, got {value}"
     );
     Ok(())
+}
+
+/// `--eval-episodes`, which train, reproduce and teach share.
+pub fn check_eval_episodes(value: u32) -> anyhow::Result<()> {
+    check_count("--eval-episodes", value, 1, MAX_EVAL_EPISODES)
 }
 
 /// Most episode records one command keeps for its figures (32 bytes

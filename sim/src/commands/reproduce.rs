@@ -69,12 +69,7 @@ pub struct ReproduceArgs {
 pub fn run(args: ReproduceArgs) -> anyhow::Result<()> {
     super::check_count("--runs", args.runs, 1, super::MAX_RUNS)?;
     super::check_count("--trials", args.trials, 1, super::MAX_TRIALS)?;
-    super::check_count(
-        "--eval-episodes",
-        args.eval_episodes,
-        1,
-        super::MAX_EVAL_EPISODES,
-    )?;
+    super::check_eval_episodes(args.eval_episodes)?;
     check_methods(&args.methods)?;
     let cfg = super::load_experiment_config(args.config.as_deref())?;
     let seed = args.seed.unwrap_or(cfg.learner.seed);

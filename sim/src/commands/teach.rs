@@ -124,12 +124,7 @@ pub fn run(args: TeachArgs) -> anyhow::Result<()> {
         "--trials must be at least 2 (taught trials, then trials after the teacher)"
     );
     super::check_count("--trials", args.trials, 2, super::MAX_TRIALS)?;
-    super::check_count(
-        "--eval-episodes",
-        args.eval_episodes,
-        1,
-        super::MAX_EVAL_EPISODES,
-    )?;
+    super::check_eval_episodes(args.eval_episodes)?;
     anyhow::ensure!(
         args.taught >= 1,
         "--taught must be at least 1 (the run without the teacher is the other arm)"

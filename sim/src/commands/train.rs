@@ -65,12 +65,7 @@ pub struct TrainArgs {
 
 pub fn run(args: TrainArgs) -> anyhow::Result<()> {
     super::check_count("--trials", args.trials, 1, super::MAX_TRIALS)?;
-    super::check_count(
-        "--eval-episodes",
-        args.eval_episodes,
-        1,
-        super::MAX_EVAL_EPISODES,
-    )?;
+    super::check_eval_episodes(args.eval_episodes)?;
     super::check_remote(args.daemon.remote.as_deref())?;
     let mut cfg = super::load_experiment_config(args.config.as_deref())?;
     // The flags win; without them the file's method and seed hold.
