@@ -445,6 +445,28 @@ struct Robot {
     ret: f64,
     temperature: f64,
     episodes: Vec<Episode>,
+    /// Turns this robot has waited for room for its next episode (0 when
+    /// it is in one).
+    waited: u32,
+}
+
+/// Turns a robot of a shared arena waits for room for its next episode,
+/// drawing a fresh station and start on each, before the run fails. A
+/// reset can find no room only because of where the others are just then
+/// (one arena held the whole team at the start, [`SharedArena::room`]), so
+/// a robot waits at its station while they move on, as a real one would,
+/// rather than ending every robot's run.
+pub const MAX_WAIT_TURNS: u32 = 1000;
+
+/// The simulator seed of robot `r`'s `waited`-th fresh draw for its trial
+/// `trial` (a stream of its own, so that a run in which nobody waits draws
+/// exactly as before).
+fn wait_seed(seed: u64, r: usize, trial: u64, waited: u32) -> u64 {
+    episode_seed(
+        episode_seed(seed, 5000 + r as u64, trial),
+        u64::from(waited),
+        0,
+    )
 }
 
 /// Where the robots of a [`shared_run`] live.
@@ -508,27 +530,23 @@ pub fn shared_run_with<B: TeamBrain + ?Sized>(
         Layout::OneArena => SharedArena::new(sim.clone(), robots)?,
         Layout::Separate => SharedArena::separate(sim.clone(), robots)?,
     };
-    // In one arena a reset can find no room because of the others: say so.
-    let placed = |r: usize, x: Result<crate::env::Observation, EnvError>| {
-        x.map_err(|e| match e {
-            EnvError::NoValidStart(n) if layout == Layout::OneArena && robots > 1 => {
-                anyhow::anyhow!(
-                    "robot {r} found no room for its station and start in {n} attempts: \
-                     {robots} robots crowd this arena; use fewer robots, separate arenas \
-                     or a larger sim.arena"
-                )
-            }
-            e => e.into(),
-        })
+    // A robot's first draw for trial t: its observation, or None when it
+    // must wait for room (only the others can be in its way).
+    let may_wait = layout == Layout::OneArena && robots > 1;
+    let first_draw = |arena: &mut SharedArena, r: usize, t: u64| {
+        let x = arena.reset(r, episode_seed(seed, stream(r), t), Start::Random);
+        match x {
+            Err(EnvError::NoValidStart(_)) if may_wait => Ok(None),
+            x => x.map(Some),
+        }
     };
     let mut team = Vec::with_capacity(robots);
     for r in 0..robots {
-        let x = placed(
-            r,
-            arena.reset(r, episode_seed(seed, stream(r), 0), Start::Random),
-        )?;
+        let x = first_draw(&mut arena, r, 0)?;
         team.push(Robot {
-            x,
+            waited: u32::from(x.is_none()),
+            // A waiting robot's observation is replaced before it acts.
+            x: x.unwrap_or_else(|| arena.robot(r).observation()),
             reward: None,
             ret: 0.0,
             temperature: brain.temperature(),
@@ -539,6 +557,26 @@ pub fn shared_run_with<B: TeamBrain + ?Sized>(
         for (r, robot) in team.iter_mut().enumerate() {
             if robot.episodes.len() >= trials as usize {
                 continue;
+            }
+            if robot.waited > 0 {
+                let t = robot.episodes.len() as u64;
+                let draw = wait_seed(seed, r, t, robot.waited);
+                match arena.reset(r, draw, Start::Random) {
+                    Ok(x) => {
+                        robot.x = x;
+                        robot.waited = 0;
+                    }
+                    Err(EnvError::NoValidStart(_)) if robot.waited < MAX_WAIT_TURNS => {
+                        robot.waited += 1;
+                        continue;
+                    }
+                    Err(EnvError::NoValidStart(_)) => anyhow::bail!(
+                        "robot {r} found no room for its station and start for its trial {t} \
+                         in {MAX_WAIT_TURNS} turns of waiting: {robots} robots crowd this \
+                         arena; use fewer robots, separate arenas or a larger sim.arena"
+                    ),
+                    Err(e) => return Err(e.into()),
+                }
             }
             let action = brain.step(r, robot.x.as_slice(), robot.reward, Mode::Learn)?;
             let step = arena.step(r, &action)?;
@@ -567,10 +605,10 @@ pub fn shared_run_with<B: TeamBrain + ?Sized>(
             robot.ret = 0.0;
             robot.temperature = brain.temperature();
             if t < trials as u64 {
-                robot.x = placed(
-                    r,
-                    arena.reset(r, episode_seed(seed, stream(r), t), Start::Random),
-                )?;
+                match first_draw(&mut arena, r, t)? {
+                    Some(x) => robot.x = x,
+                    None => robot.waited = 1,
+                }
             }
         }
     }

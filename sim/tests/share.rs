@@ -1,6 +1,7 @@
 //! Robots sharing one brain: one robot alone is exactly the training of
 //! `train_run`, and with fixed seeds two robots on one brain dock more in
-//! their first 150 trials each than one robot alone does.
+//! their first 150 trials each than one robot alone does; a robot that finds
+//! no room in a crowded arena waits for it.
 
 use topoq_sim::experiment::{shared_run, train_run, ExperimentConfig, Layout};
 
@@ -31,4 +32,23 @@ fn one_robot_is_train_run_and_two_learn_sooner_per_robot() {
         two > 1.3 * one,
         "docked per robot in 150 trials, 3 seeds: {two} with two robots vs {one} alone"
     );
+}
+
+/// Three robots crowd the default arena: a reset finds no room in a few
+/// percent of draws while the others are out in it. Such a robot waits for
+/// room instead of failing every robot's run (each of these seeds failed
+/// before, at its first reset or later), and the run stays deterministic.
+#[test]
+fn a_robot_without_room_waits_instead_of_ending_the_run() {
+    let cfg = ExperimentConfig::default();
+    for seed in [0, 2, 4, 6] {
+        let team = shared_run(&cfg, seed, 3, 40, Layout::OneArena, || {})
+            .unwrap_or_else(|e| panic!("seed {seed}: {e:#}"));
+        assert_eq!(team.len(), 3);
+        assert!(team.iter().all(|l| l.len() == 40), "seed {seed}");
+        if seed == 0 {
+            let again = shared_run(&cfg, seed, 3, 40, Layout::OneArena, || {}).unwrap();
+            assert_eq!(again, team);
+        }
+    }
 }
