@@ -547,3 +547,37 @@ fn axes_that_differ_from_the_robot_are_noted() {
     succeeded(&o);
     assert!(!String::from_utf8_lossy(&o.stderr).contains("note: learner.axes"));
 }
+
+/// summary.json has no key for its evaluation count, and SPEC.md asks for
+/// at least 50 episodes per rate: fewer are allowed (for quick looks) but
+/// said on stderr.
+#[test]
+fn reproduce_says_when_its_rates_come_from_fewer_than_50_episodes() {
+    let out = scratch("fewer-eval");
+    let run = |eval: &str| {
+        let o = topoq_sim(
+            &[
+                "reproduce",
+                "--runs",
+                "1",
+                "--trials",
+                "2",
+                "--methods",
+                "random",
+                "--eval-episodes",
+                eval,
+            ],
+            Some(&out),
+        );
+        succeeded(&o);
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    let err = run("3");
+    assert!(
+        err.contains("from 3 greedy episodes per start and run, fewer than the 50"),
+        "{err}"
+    );
+    assert!(!run("50").contains("fewer than"));
+    assert!(out.join("summary.json").exists());
+    let _ = std::fs::remove_dir_all(out);
+}

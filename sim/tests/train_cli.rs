@@ -50,6 +50,16 @@ fn a_short_train_run_writes_its_files_and_beats_random() {
         let bytes = std::fs::read(nfq_dir.join(f)).unwrap();
         assert_eq!(&bytes[1..4], b"PNG", "{f}");
     }
+    // The files were moved in from a staging folder, which is gone.
+    let mut listing: Vec<String> = std::fs::read_dir(&nfq_dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    listing.sort();
+    assert_eq!(
+        listing,
+        ["learning_curve.png", "trajectories.png", "trials.csv"]
+    );
     let random_dir = scratch("random");
     let random = train("random", &random_dir);
     // nf-Q explores until T has decayed (halving every 40 trials), so the

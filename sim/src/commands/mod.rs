@@ -2,6 +2,7 @@
 //! the command line and dispatches here.
 
 pub mod brains;
+pub mod outputs;
 pub mod render;
 pub mod reproduce;
 pub mod share;

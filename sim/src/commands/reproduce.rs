@@ -40,7 +40,7 @@ pub struct ReproduceArgs {
     #[arg(long, value_delimiter = ',', default_value = "nfq,discrete,random")]
     pub methods: Vec<Method>,
     /// Greedy evaluation episodes per start and run, at least 1.
-    #[arg(long, default_value_t = 50)]
+    #[arg(long, default_value_t = SPEC_EVAL_EPISODES)]
     pub eval_episodes: u32,
     /// Worker threads (default: the number of cores; with --remote four
     /// per core, since a remote run mostly waits for its round trips).
@@ -66,11 +66,23 @@ pub struct ReproduceArgs {
     pub brain_configs: Option<PathBuf>,
 }
 
+/// Greedy episodes per start and run behind each success rate of
+/// `summary.json`, at least, by SPEC.md section 4 (and the default).
+pub const SPEC_EVAL_EPISODES: u32 = 50;
+
 pub fn run(args: ReproduceArgs) -> anyhow::Result<()> {
     super::check_count("--runs", args.runs, 1, super::MAX_RUNS)?;
     super::check_count("--trials", args.trials, 1, super::MAX_TRIALS)?;
     super::check_eval_episodes(args.eval_episodes)?;
     check_methods(&args.methods)?;
+    if args.eval_episodes < SPEC_EVAL_EPISODES {
+        // summary.json has no key to say so, and its readers expect SPEC's.
+        eprintln!(
+            "note: summary.json's success rates will come from {} greedy episodes per start and \
+             run, fewer than the {SPEC_EVAL_EPISODES} that SPEC.md asks for",
+            args.eval_episodes
+        );
+    }
     let cfg = super::load_experiment_config(args.config.as_deref())?;
     let seed = args.seed.unwrap_or(cfg.learner.seed);
     let jobs = job_list(&args, seed);
@@ -84,13 +96,13 @@ pub fn run(args: ReproduceArgs) -> anyhow::Result<()> {
     )? {
         return Ok(());
     }
-    let out = super::out_dir(&args.out)?;
+    let out = super::outputs::Outputs::new(&args.out)?;
     let started = std::time::Instant::now();
     let results = run_all(&cfg, &args, &jobs)?;
     let seconds = started.elapsed().as_secs_f64();
 
-    fig8(&out, &results)?;
-    fig9(&out, &results)?;
+    fig8(out.staging(), &results)?;
+    fig9(out.staging(), &results)?;
     let summary = Summary {
         runs: args.runs as usize,
         trials: args.trials as usize,
@@ -100,9 +112,10 @@ pub fn run(args: ReproduceArgs) -> anyhow::Result<()> {
             .collect::<BTreeMap<_, _>>(),
     };
     write_file(
-        &out.join("summary.json"),
+        &out.staging().join("summary.json"),
         serde_json::to_string_pretty(&summary)?,
     )?;
+    out.commit(&[])?;
     print_report(&summary, &results, seconds, &cfg.learner.qlearn);
     for f in [
         "fig8.csv",
@@ -111,7 +124,7 @@ pub fn run(args: ReproduceArgs) -> anyhow::Result<()> {
         "fig9.png",
         "summary.json",
     ] {
-        println!("wrote {}", out.join(f).display());
+        println!("wrote {}", args.out.join(f).display());
     }
     Ok(())
 }

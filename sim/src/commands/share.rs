@@ -166,9 +166,9 @@ pub fn run(args: ShareArgs) -> anyhow::Result<()> {
     if args.arena == ArenaArg::One {
         check_room(&cfg.sim, args.robots)?;
     }
-    let out = super::out_dir(&args.out)?;
+    let out = super::outputs::Outputs::new(&args.out)?;
     if let Some(endpoint) = &args.daemon.remote {
-        return share_remote(&args, &cfg, seed, endpoint, &out);
+        return share_remote(&args, &cfg, seed, endpoint, out);
     }
     let started = std::time::Instant::now();
     let jobs: Vec<(usize, u64)> = [1, args.robots]
@@ -220,36 +220,30 @@ pub fn run(args: ShareArgs) -> anyhow::Result<()> {
         speed_up,
     };
     write_file(
-        &out.join("share.json"),
+        &out.staging().join("share.json"),
         serde_json::to_string_pretty(&summary)?,
     )?;
     let (la, ls) = (label(1), label(args.robots));
-    arms_chart(&out, "share", "per robot trial", &[(&la, ca), (&ls, cs)])?;
-    // Last, after the results are safe: a team trained in separate arenas
-    // may not all fit in the one arena of the picture.
+    arms_chart(
+        out.staging(),
+        "share",
+        "per robot trial",
+        &[(&la, ca), (&ls, cs)],
+    )?;
+    // Last: a team trained in separate arenas may not all fit in the one
+    // arena of the picture, and the results stand without it.
+    let picture = out.staging().join("share_arena.png");
     let shown = match team_brain {
-        Some(mut brain) => arena_picture(
-            &mut brain,
-            &cfg.sim,
-            seed,
-            args.robots,
-            &out.join("share_arena.png"),
-        )?,
-        None => 0,
+        Some(mut brain) => arena_picture(&mut brain, &cfg.sim, seed, args.robots, &picture),
+        None => Ok(0),
     };
-    if shown == 0 {
-        // Not drawn this time: a picture from an earlier run in this
-        // folder would pass for this one's.
-        let stale = out.join("share_arena.png");
-        match std::fs::remove_file(&stale) {
-            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
-                return Err(
-                    anyhow::Error::from(e).context(format!("removing the old {}", stale.display()))
-                );
-            }
-            _ => {}
-        }
+    if !matches!(shown, Ok(n) if n > 0) {
+        let _ = std::fs::remove_file(&picture);
     }
+    // Not drawn this time, a picture from an earlier run in this folder
+    // would pass for this one's: it goes.
+    out.commit(&["share_arena.png"])?;
+    let shown = shown?;
 
     let never = |t: Option<usize>| t.map_or("never".into(), |t| t.to_string());
     println!();
@@ -306,7 +300,7 @@ pub fn run(args: ShareArgs) -> anyhow::Result<()> {
         wrote.push("share_arena.png");
     }
     for f in wrote {
-        println!("wrote {}", out.join(f).display());
+        println!("wrote {}", args.out.join(f).display());
     }
     if shown == 0 {
         println!("share_arena.png not drawn: not one robot found room in one arena at its starts");
@@ -360,7 +354,7 @@ fn share_remote(
     cfg: &crate::experiment::ExperimentConfig,
     seed: u64,
     endpoint: &str,
-    out: &std::path::Path,
+    out: super::outputs::Outputs,
 ) -> anyhow::Result<()> {
     use std::fmt::Write as _;
     let mut lcfg = cfg.learner.clone();
@@ -384,7 +378,7 @@ fn share_remote(
     )?;
     bar.finish();
     team.close()?;
-    let mut csv = String::from("robot,trial,steps,return,docked,geometric_docked,temperature\n");
+    let mut csv = String::from("robot,trial,steps,return,docked,geometric_docked,explored_t\n");
     for (r, list) in trials.iter().enumerate() {
         for (t, e) in list.iter().enumerate() {
             writeln!(
@@ -399,8 +393,8 @@ fn share_remote(
             )?;
         }
     }
-    let path = out.join("share_remote.csv");
-    write_file(&path, csv)?;
+    write_file(&out.staging().join("share_remote.csv"), csv)?;
+    out.commit(&[])?;
     println!();
     println!(
         "{} robots on brain {} at {endpoint}, {} trials each",
@@ -422,7 +416,7 @@ fn share_remote(
         println!("| robot-{r} | {} |", blocks.join(", "));
     }
     println!();
-    println!("wrote {}", path.display());
+    println!("wrote {}", args.out.join("share_remote.csv").display());
     Ok(())
 }
 
@@ -432,7 +426,7 @@ fn share_remote(
     _: &crate::experiment::ExperimentConfig,
     _: u64,
     _: &str,
-    _: &std::path::Path,
+    _: super::outputs::Outputs,
 ) -> anyhow::Result<()> {
     Err(super::no_remote())
 }

@@ -193,7 +193,7 @@ pub fn run(args: TeachArgs) -> anyhow::Result<()> {
     )? {
         return Ok(());
     }
-    let out = super::out_dir(&args.out)?;
+    let out = super::outputs::Outputs::new(&args.out)?;
 
     let started = std::time::Instant::now();
     let bar = super::runs_bar(jobs.len() as u64 * args.trials as u64)?;
@@ -267,18 +267,19 @@ pub fn run(args: TeachArgs) -> anyhow::Result<()> {
     };
     // Through a Value, whose keys are sorted, as teach.json always was.
     write_file(
-        &out.join("teach.json"),
+        &out.staging().join("teach.json"),
         serde_json::to_string_pretty(&serde_json::to_value(&summary)?)?,
     )?;
     arms_chart(
-        &out,
+        out.staging(),
         "teach",
         &format!("teacher in trials 1-{}", args.taught),
         &[(WITH, mean_curves(&with)), (WITHOUT, mean_curves(&without))],
     )?;
+    out.commit(&[])?;
     print_report(&summary, seconds);
     for f in ["teach.json", "teach.csv", "teach.png"] {
-        println!("wrote {}", out.join(f).display());
+        println!("wrote {}", args.out.join(f).display());
     }
     Ok(())
 }

@@ -76,7 +76,7 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
         cfg.learner.seed = seed;
     }
     let (method, seed) = (cfg.learner.method, cfg.learner.seed);
-    let out = super::out_dir(&args.out)?;
+    let out = super::outputs::Outputs::new(&args.out)?;
 
     let bar = ProgressBar::new(args.trials as u64);
     bar.set_style(
@@ -103,16 +103,22 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
             let (result, mut learner) =
                 train_run(&cfg, seed, args.trials, args.eval_episodes, progress)?;
             bar.finish();
-            write_outputs(&cfg, &result, &mut Embedded::new(&mut learner), &out)?;
+            write_outputs(
+                &cfg,
+                &result,
+                &mut Embedded::new(&mut learner),
+                out.staging(),
+            )?;
             result
         }
         Some(endpoint) => {
-            let result = train_remote(&args, &cfg, endpoint, &out, progress)?;
+            let result = train_remote(&args, &cfg, endpoint, out.staging(), progress)?;
             bar.finish();
             result
         }
     };
-    print_summary(method, &cfg.learner.qlearn, &result, &out);
+    out.commit(&[])?;
+    print_summary(method, &cfg.learner.qlearn, &result, &args.out);
     Ok(())
 }
 
