@@ -19,6 +19,7 @@ const S = {
   winner: null,
   tick: 0,
   projection: null,
+  unprojected: null, // the brain whose projection was refused as too wide
 };
 const SVGNS = "http://www.w3.org/2000/svg";
 const $ = (id) => document.getElementById(id);
@@ -445,15 +446,21 @@ async function refresh() {
     // a growing map, or a mistyped one) gives way to the winner.
     if (S.neuron !== null && S.neuron >= S.info.neurons) S.neuron = null;
     if (S.neuron === null) selectNeuronQuiet(S.winner ?? 0);
-    try {
-      S.projection = await api(`/brains/${b}/projection`);
-      drawStateMap(S.projection);
-    } catch (e) {
-      // A brain with too many sensors is not projected (409): say why, and
-      // draw the Q-maps and the field all the same.
-      S.projection = null;
-      clear($("statemap"));
-      $("proj-note").textContent = e.message;
+    // A brain with too many sensors is not projected (409), and stays so:
+    // its refusal is asked again only once a minute (the daemon may have
+    // been restarted with another brain of that name), not every refresh.
+    if (S.unprojected !== S.brain || S.tick % 60 === 0) {
+      try {
+        S.projection = await api(`/brains/${b}/projection`);
+        S.unprojected = null;
+        drawStateMap(S.projection);
+      } catch (e) {
+        // Say why, and draw the Q-maps and the field all the same.
+        S.projection = null;
+        if (e.status === 409) S.unprojected = S.brain;
+        clear($("statemap"));
+        $("proj-note").textContent = e.message;
+      }
     }
     await drawQmap();
     if (S.tick % 5 === 0) await drawHistory();

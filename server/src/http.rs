@@ -253,13 +253,25 @@ fn authorize(st: &AppState, headers: &HeaderMap) -> HttpResult<()> {
         .and_then(|v| v.split_once(' '))
         .filter(|(scheme, _)| scheme.eq_ignore_ascii_case("bearer"))
         .map(|(_, t)| t.trim());
-    if given != Some(token.as_str()) {
+    if !given.is_some_and(|given| same_token(given.as_bytes(), token.as_bytes())) {
         return Err(HttpError(
             StatusCode::UNAUTHORIZED,
             "missing or wrong bearer token".into(),
         ));
     }
     Ok(())
+}
+
+/// Compares a presented token with ours without stopping at the first
+/// byte that differs, so that how long a refusal takes does not tell a
+/// guesser how much of the guess was right (`==` on strings returns at
+/// the first difference). Only the length shows, which says little.
+fn same_token(given: &[u8], token: &[u8]) -> bool {
+    let diff = given
+        .iter()
+        .zip(token)
+        .fold(0u8, |acc, (a, b)| acc | (a ^ b));
+    given.len() == token.len() && std::hint::black_box(diff) == 0
 }
 
 async fn checkpoint(
@@ -499,6 +511,15 @@ mod tests {
         assert_eq!(st, StatusCode::OK, "{}", String::from_utf8_lossy(&body));
         let v: serde_json::Value = serde_json::from_slice(&body).unwrap();
         assert_eq!(v["axes"][0].as_array().unwrap().len(), max);
+    }
+
+    #[test]
+    fn tokens_are_equal_only_when_every_byte_is() {
+        assert!(same_token(b"s3cret", b"s3cret"));
+        assert!(same_token(b"", b""));
+        for wrong in [&b"s3creT"[..], b"S3cret", b"s3cre", b"s3crets", b""] {
+            assert!(!same_token(wrong, b"s3cret"), "{wrong:?}");
+        }
     }
 
     #[tokio::test]

@@ -366,6 +366,21 @@ fn a_brain_too_wide_to_project_still_gets_its_q_maps() {
             note.as_str().is_some_and(|n| n.contains("at most 256")),
             "{note}"
         );
+        // The refusal holds for this brain: later refreshes do not ask
+        // again (each fetch leaves a resource timing entry).
+        cdp.wait_for("Number(document.body.dataset.updates) >= 5")
+            .await;
+        let asked = cdp
+            .eval(
+                "performance.getEntriesByType('resource')\
+                 .filter((e) => e.name.endsWith('/projection')).length",
+            )
+            .await;
+        assert_eq!(asked, json!(1), "projection requests in 5 refreshes");
+        let note = cdp
+            .eval("document.getElementById('proj-note').textContent")
+            .await;
+        assert!(note.as_str().is_some_and(|n| n.contains("at most 256")));
         drop(cdp);
         drop(browser);
         t(d.shutdown()).await.unwrap();
