@@ -12,7 +12,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use tokio::task::JoinHandle;
-use topoq_proto::{codec, keyexpr, ActionEvent, ErrorCode, ErrorReply, Key, ProtoError};
+use topoq_proto::{codec, keyexpr, ActionEvent, BrainId, ErrorCode, ErrorReply, Key, ProtoError};
 use zenoh::bytes::Encoding;
 use zenoh::query::Query;
 use zenoh::sample::{Sample, SampleKind};
@@ -355,25 +355,30 @@ pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Vec<JoinHandle
             // loop is one to refuse, or a wildcard to leave alone.
             while let Some(query) = q.recv_async().await {
                 let key = query.key_expr().as_str();
+                let unknown = |brain: &str| {
+                    ProtoError::new(
+                        ErrorCode::UnknownBrain,
+                        format!(
+                            "no brain named {brain:?} is served here (this daemon serves {})",
+                            c.registry.names(8)
+                        ),
+                    )
+                };
                 let e = match Key::parse(key) {
-                    Ok(k) => {
-                        let brain = k.brain().map(|b| b.as_str()).unwrap_or_default();
-                        ProtoError::new(
-                            ErrorCode::UnknownBrain,
-                            format!(
-                                "no brain named {brain:?} is served here (this daemon \
-                                 serves {})",
-                                c.registry.names(8)
-                            ),
-                        )
-                    }
+                    Ok(k) => unknown(k.brain().map(|b| b.as_str()).unwrap_or_default()),
                     // Wildcard queries name no single brain: not ours to
                     // refuse. A concrete key with a bad brain name is, or
                     // the client would hear nothing at all (one with a bad
                     // agent name under a brain served here never gets here:
                     // that brain's queryable refuses it, once).
                     Err(_) if key.contains(['*', '$']) => continue,
-                    Err(e) => ProtoError::from(e),
+                    // A valid brain name that is not served is the first
+                    // thing wrong, whatever the rest of the key holds: fixing
+                    // the agent's name would only bring this answer next.
+                    Err(e) => match keyexpr::brain_segment(key).map(BrainId::new) {
+                        Some(Ok(brain)) => unknown(brain.as_str()),
+                        _ => ProtoError::from(e),
+                    },
                 };
                 reply_error(&query, &c.metrics, e).await;
             }

@@ -191,6 +191,13 @@ async fn bad_inputs_get_their_code_and_change_nothing() {
             ErrorCode::UnknownBrain,
         ),
         (
+            // The brain is what is wrong first, not the agent's name.
+            "unknown brain, bad agent name",
+            "topoq/v1/nobrain/step/bad.name",
+            enc(&StepRequest::start(1, sensors(0))),
+            ErrorCode::UnknownBrain,
+        ),
+        (
             // An invalid brain name (reserved here) is answered, not ignored.
             "bad brain name",
             "topoq/v1/learners/step/r1",
