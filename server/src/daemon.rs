@@ -184,6 +184,11 @@ pub fn load_brains(o: &Options) -> anyhow::Result<Registry> {
             config: None,
         });
     }
+    if let Some(dir) = &o.state_dir {
+        let names = reg.brains().map(|b| b.id.clone());
+        let names: Vec<BrainId> = names.chain(specs.iter().map(|s| s.name.clone())).collect();
+        check_file_names(dir, &names)?;
+    }
     for spec in specs {
         // The file is read and checked even when saved state wins: a
         // mistyped path or a broken file must not pass unnoticed until the
@@ -222,6 +227,27 @@ pub fn load_brains(o: &Options) -> anyhow::Result<Registry> {
             .map_err(|e| anyhow!("{e}"))?;
     }
     Ok(reg)
+}
+
+/// Refuses two brains whose names differ only in case: on a file system
+/// that ignores case (macOS's and Windows' defaults) their files in the
+/// state directory would be one, and each save would overwrite the other
+/// brain. Brain names themselves stay case-sensitive, as zenoh keys and
+/// URLs are.
+fn check_file_names(dir: &std::path::Path, names: &[BrainId]) -> anyhow::Result<()> {
+    for (i, a) in names.iter().enumerate() {
+        let same = names[..i]
+            .iter()
+            .find(|b| *b != a && b.as_str().eq_ignore_ascii_case(a.as_str()));
+        if let Some(b) = same {
+            bail!(
+                "brains {b} and {a} differ only in case: their files in {} would be one file \
+                 on a file system that ignores case; rename one",
+                dir.display()
+            );
+        }
+    }
+    Ok(())
 }
 
 /// The keys, as dotted paths (`field.beta`, `axes`), where two
@@ -700,6 +726,42 @@ mod tests {
             differing_keys(&saved, &file),
             ["field.beta", "qlearn.gamma", "sensor_dim"]
         );
+    }
+
+    #[test]
+    fn brains_differing_only_in_case_are_refused_with_a_state_dir() {
+        let dir = tempfile::tempdir().unwrap();
+        let o = Options {
+            brains: vec![spec("dock", None), spec("Dock", None)],
+            state_dir: Some(dir.path().to_path_buf()),
+            ..Options::default()
+        };
+        let e = load_brains(&o).err().expect("refused");
+        assert!(
+            e.to_string()
+                .contains("brains dock and Dock differ only in case"),
+            "{e}"
+        );
+        // A saved brain and a new --brain collide the same way.
+        let saved = Options {
+            brains: vec![spec("dock", None)],
+            ..o.clone()
+        };
+        let reg = load_brains(&saved).unwrap();
+        let dock = reg.get("dock").unwrap();
+        crate::persist::save(dir.path(), &dock.id, &dock.document()).unwrap();
+        let again = Options {
+            brains: vec![spec("DOCK", None)],
+            ..o.clone()
+        };
+        let e = load_brains(&again).err().expect("refused");
+        assert!(e.to_string().contains("dock and DOCK"), "{e}");
+        // Without a state directory there are no files to collide.
+        let memory = Options {
+            state_dir: None,
+            ..o
+        };
+        assert_eq!(load_brains(&memory).unwrap().brains().count(), 2);
     }
 
     #[test]
