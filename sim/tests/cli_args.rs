@@ -581,3 +581,18 @@ fn reproduce_says_when_its_rates_come_from_fewer_than_50_episodes() {
     assert!(out.join("summary.json").exists());
     let _ = std::fs::remove_dir_all(out);
 }
+
+/// `share --remote` runs one team on the daemon's brain: a --runs or
+/// --jobs given with it would be ignored, so it is refused.
+#[test]
+fn share_remote_refuses_runs_and_jobs() {
+    for flag in [["--runs", "3"], ["--jobs", "2"]] {
+        let mut args = vec!["share", "--remote", "tcp/127.0.0.1:9"];
+        args.extend(flag);
+        let err = refused(&topoq_sim(&args, None));
+        assert!(
+            err.contains("cannot be used with") && err.contains(flag[0]),
+            "{err}"
+        );
+    }
+}

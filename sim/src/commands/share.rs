@@ -28,8 +28,9 @@ pub struct ShareArgs {
     /// the command says how many fit before it starts.
     #[arg(long, default_value_t = 2)]
     pub robots: usize,
-    /// Runs per arm, at least 1.
-    #[arg(long, default_value_t = 7)]
+    /// Runs per arm, at least 1 (not with --remote, which runs one team
+    /// on the daemon's brain).
+    #[arg(long, default_value_t = 7, conflicts_with = "remote")]
     pub runs: u32,
     /// Trials per robot, at least 1.
     #[arg(long, default_value_t = 300)]
@@ -46,8 +47,9 @@ pub struct ShareArgs {
     /// learner.seed is S unless --seed is given.
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Worker threads (default: the number of cores).
-    #[arg(long, value_parser = super::jobs_parser())]
+    /// Worker threads (default: the number of cores; not with --remote,
+    /// whose robots step in turn).
+    #[arg(long, value_parser = super::jobs_parser(), conflicts_with = "remote")]
     pub jobs: Option<usize>,
     /// `one`: the robots share one arena; `separate`: each has its own copy.
     #[arg(long, value_enum, default_value_t = ArenaArg::One)]
