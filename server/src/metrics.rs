@@ -195,7 +195,7 @@ impl Metrics {
         let _ = writeln!(
             o,
             "# HELP topoq_dropped_total Requests and messages dropped unanswered because their \
-             queue was full (the oldest waiting one goes).\n# TYPE topoq_dropped_total counter"
+             queue was full (the oldest waiting one goes) or the queues' bytes were spent.\n# TYPE topoq_dropped_total counter"
         );
         for q in Queue::ALL {
             let _ = writeln!(

@@ -10,9 +10,13 @@
 //! (once every other local queryable that got the query has let it go),
 //! so its asker sees the query end without a reply instead of waiting for
 //! its timeout.
+//!
+//! Rings are bounded by count and, together, by bytes ([`Budget`]): a
+//! step ring holds thousands of slots, and a flood of large messages
+//! would otherwise hold gigabytes across a daemon's brains.
 
 use std::collections::VecDeque;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 
 use tokio::sync::Notify;
@@ -20,6 +24,66 @@ use zenoh::handlers::{Callback, IntoHandler};
 
 /// Which messages a ring queues (see [`DropOldest::only`]).
 type Wanted<T> = Box<dyn Fn(&T) -> bool + Send + Sync>;
+
+/// What a queued message costs a [`Budget`], in bytes.
+pub trait Weighed {
+    fn weight(&self) -> usize;
+}
+
+/// Bookkeeping per message besides its payload and key (zenoh's query or
+/// sample and our slot), roughly.
+const OVERHEAD: usize = 256;
+
+impl Weighed for zenoh::query::Query {
+    fn weight(&self) -> usize {
+        let payload = self.payload().map_or(0, |p| p.len());
+        OVERHEAD + payload + self.key_expr().as_str().len()
+    }
+}
+
+impl Weighed for zenoh::sample::Sample {
+    fn weight(&self) -> usize {
+        OVERHEAD + self.payload().len() + self.key_expr().as_str().len()
+    }
+}
+
+/// The bytes that every ring of a daemon may hold together. A ring that a
+/// new message would take over the budget makes room from its own oldest
+/// messages, never another ring's; when it has none left, the new message
+/// is dropped. So a flood on one brain's key costs at most the budget, and
+/// other brains' waiting messages stay.
+#[derive(Debug)]
+pub struct Budget {
+    max: usize,
+    used: AtomicUsize,
+}
+
+impl Budget {
+    pub fn new(max: usize) -> Arc<Budget> {
+        Arc::new(Budget {
+            max,
+            used: AtomicUsize::new(0),
+        })
+    }
+
+    /// Bytes held now.
+    pub fn used(&self) -> usize {
+        self.used.load(Ordering::Relaxed)
+    }
+
+    /// Takes `w` bytes if they fit.
+    fn take(&self, w: usize) -> bool {
+        self.used
+            .fetch_update(Ordering::AcqRel, Ordering::Acquire, |u| {
+                u.checked_add(w).filter(|n| *n <= self.max)
+            })
+            .is_ok()
+    }
+
+    fn give(&self, w: usize) {
+        self.used.fetch_sub(w, Ordering::AcqRel);
+    }
+}
 
 /// A handler for `declare_queryable(..).with(..)` and
 /// `declare_subscriber(..).with(..)`: at most `capacity` messages wait,
@@ -29,14 +93,21 @@ pub struct DropOldest<T> {
     capacity: usize,
     on_drop: Box<dyn Fn() + Send + Sync>,
     wanted: Option<Wanted<T>>,
+    budget: Arc<Budget>,
 }
 
 impl<T> DropOldest<T> {
-    pub fn new(capacity: usize, on_drop: impl Fn() + Send + Sync + 'static) -> DropOldest<T> {
+    /// At most `capacity` messages, taking their bytes from `budget`.
+    pub fn new(
+        capacity: usize,
+        budget: Arc<Budget>,
+        on_drop: impl Fn() + Send + Sync + 'static,
+    ) -> DropOldest<T> {
         DropOldest {
             capacity: capacity.max(1),
             on_drop: Box::new(on_drop),
             wanted: None,
+            budget,
         }
     }
 
@@ -54,17 +125,27 @@ impl<T> DropOldest<T> {
 
 struct Shared<T> {
     // Grows on demand rather than being allocated up front: a step ring
-    // holds thousands of slots and is almost always near empty.
-    queue: Mutex<VecDeque<T>>,
+    // holds thousands of slots and is almost always near empty. Each
+    // message with the bytes it took from the budget.
+    queue: Mutex<VecDeque<(T, usize)>>,
     not_empty: Notify,
     closed: AtomicBool,
+    budget: Arc<Budget>,
 }
 
 impl<T> Shared<T> {
     /// The queue stays usable after a panic elsewhere: its contents are
     /// whole messages either way.
-    fn lock(&self) -> MutexGuard<'_, VecDeque<T>> {
+    fn lock(&self) -> MutexGuard<'_, VecDeque<(T, usize)>> {
         self.queue.lock().unwrap_or_else(|p| p.into_inner())
+    }
+}
+
+/// Messages still queued when both ends are gone give their bytes back.
+impl<T> Drop for Shared<T> {
+    fn drop(&mut self) {
+        let q = self.queue.get_mut().unwrap_or_else(|p| p.into_inner());
+        self.budget.give(q.iter().map(|(_, w)| w).sum());
     }
 }
 
@@ -76,29 +157,50 @@ struct Sender<T> {
     wanted: Option<Wanted<T>>,
 }
 
-impl<T> Sender<T> {
+impl<T: Weighed> Sender<T> {
     fn send(&self, t: T) {
         if self.wanted.as_ref().is_some_and(|w| !w(&t)) {
             return;
         }
-        let evicted = {
+        let w = t.weight();
+        let budget = &self.shared.budget;
+        let mut evicted = Vec::new();
+        let refused = {
             let mut q = self.shared.lock();
-            let evicted = if q.len() >= self.capacity {
-                q.pop_front()
-            } else {
+            if q.len() >= self.capacity {
+                if let Some((old, ow)) = q.pop_front() {
+                    budget.give(ow);
+                    evicted.push(old);
+                }
+            }
+            // Room in bytes from this ring's own oldest, if need be.
+            let mut fits = budget.take(w);
+            while !fits {
+                let Some((old, ow)) = q.pop_front() else {
+                    break;
+                };
+                budget.give(ow);
+                evicted.push(old);
+                fits = budget.take(w);
+            }
+            if fits {
+                q.push_back((t, w));
                 None
-            };
-            q.push_back(t);
-            evicted
+            } else {
+                Some(t)
+            }
         };
-        self.shared.not_empty.notify_one();
-        if let Some(old) = evicted {
-            // Counted before the drop, which sends zenoh's final message
-            // for a query: whoever sees its query end unanswered finds it
-            // counted. Both outside the lock.
-            (self.on_drop)();
-            drop(old);
+        if refused.is_none() {
+            self.shared.not_empty.notify_one();
         }
+        // Counted before the drop, which sends zenoh's final message for a
+        // query: whoever sees its query end unanswered finds it counted.
+        // Both outside the lock.
+        for _ in 0..evicted.len() + usize::from(refused.is_some()) {
+            (self.on_drop)();
+        }
+        drop(evicted);
+        drop(refused);
     }
 }
 
@@ -136,7 +238,9 @@ impl<T> Receiver<T> {
 
     /// The oldest waiting message, if any, without waiting.
     pub fn try_recv(&self) -> Option<T> {
-        self.shared.lock().pop_front()
+        let (t, w) = self.shared.lock().pop_front()?;
+        self.shared.budget.give(w);
+        Some(t)
     }
 }
 
@@ -145,6 +249,7 @@ fn channel<T>(ring: DropOldest<T>) -> (Sender<T>, Receiver<T>) {
         queue: Mutex::new(VecDeque::new()),
         not_empty: Notify::new(),
         closed: AtomicBool::new(false),
+        budget: ring.budget,
     });
     let sender = Sender {
         shared: shared.clone(),
@@ -155,7 +260,7 @@ fn channel<T>(ring: DropOldest<T>) -> (Sender<T>, Receiver<T>) {
     (sender, Receiver { shared })
 }
 
-impl<T: Send + 'static> IntoHandler<T> for DropOldest<T> {
+impl<T: Weighed + Send + 'static> IntoHandler<T> for DropOldest<T> {
     type Handler = Receiver<T>;
 
     fn into_handler(self) -> (Callback<T>, Receiver<T>) {
@@ -170,13 +275,87 @@ mod tests {
     use std::sync::atomic::AtomicU64;
     use std::time::Duration;
 
-    fn counted(capacity: usize) -> (Sender<u32>, Receiver<u32>, Arc<AtomicU64>) {
+    impl Weighed for u32 {
+        fn weight(&self) -> usize {
+            1
+        }
+    }
+
+    /// A message `.0` of `.1` bytes.
+    #[derive(Debug, PartialEq)]
+    struct M(u32, usize);
+
+    impl Weighed for M {
+        fn weight(&self) -> usize {
+            self.1
+        }
+    }
+
+    fn ring_in<T>(
+        capacity: usize,
+        budget: &Arc<Budget>,
+    ) -> (Sender<T>, Receiver<T>, Arc<AtomicU64>) {
         let drops = Arc::new(AtomicU64::new(0));
         let d = drops.clone();
-        let (s, r) = channel(DropOldest::new(capacity, move || {
+        let (s, r) = channel(DropOldest::new(capacity, budget.clone(), move || {
             d.fetch_add(1, Ordering::Relaxed);
         }));
         (s, r, drops)
+    }
+
+    fn counted(capacity: usize) -> (Sender<u32>, Receiver<u32>, Arc<AtomicU64>) {
+        ring_in(capacity, &Budget::new(usize::MAX))
+    }
+
+    #[test]
+    fn a_ring_makes_room_in_bytes_from_its_own_oldest() {
+        let budget = Budget::new(100);
+        let (s, r, drops) = ring_in(10, &budget);
+        for i in 0..3 {
+            s.send(M(i, 40));
+        }
+        assert_eq!(drops.load(Ordering::Relaxed), 1);
+        assert_eq!(budget.used(), 80);
+        // One message as large as the budget takes the room of all.
+        s.send(M(3, 100));
+        assert_eq!(drops.load(Ordering::Relaxed), 3);
+        assert_eq!((r.try_recv(), r.try_recv()), (Some(M(3, 100)), None));
+        assert_eq!(budget.used(), 0);
+        // One larger than the budget cannot be queued at all.
+        s.send(M(4, 101));
+        assert_eq!(drops.load(Ordering::Relaxed), 4);
+        assert_eq!(r.try_recv(), None);
+    }
+
+    #[test]
+    fn a_flood_on_one_ring_does_not_take_another_rings_messages() {
+        let budget = Budget::new(100);
+        let (a, ra, drops_a) = ring_in(10, &budget);
+        let (b, rb, drops_b) = ring_in(10, &budget);
+        a.send(M(1, 60));
+        for i in 2..6 {
+            b.send(M(i, 50));
+        }
+        // b had no bytes of its own to give: its messages were refused.
+        assert_eq!(drops_b.load(Ordering::Relaxed), 4);
+        assert_eq!(drops_a.load(Ordering::Relaxed), 0);
+        assert_eq!(rb.try_recv(), None);
+        // Once a's message is taken, b has room again.
+        assert_eq!(ra.try_recv(), Some(M(1, 60)));
+        b.send(M(6, 50));
+        assert_eq!(rb.try_recv(), Some(M(6, 50)));
+        assert_eq!(drops_b.load(Ordering::Relaxed), 4);
+    }
+
+    #[test]
+    fn a_ring_gone_with_messages_in_it_gives_their_bytes_back() {
+        let budget = Budget::new(100);
+        let (s, r, _) = ring_in(10, &budget);
+        s.send(M(1, 30));
+        s.send(M(2, 30));
+        assert_eq!(budget.used(), 60);
+        drop((s, r));
+        assert_eq!(budget.used(), 0);
     }
 
     #[tokio::test]
@@ -200,7 +379,7 @@ mod tests {
     async fn unwanted_messages_are_let_go_and_are_not_drops() {
         let drops = Arc::new(AtomicU64::new(0));
         let d = drops.clone();
-        let ring = DropOldest::new(2, move || {
+        let ring = DropOldest::new(2, Budget::new(usize::MAX), move || {
             d.fetch_add(1, Ordering::Relaxed);
         })
         .only(|i: &u32| i.is_multiple_of(10));

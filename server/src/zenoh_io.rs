@@ -21,7 +21,7 @@ use zenoh::Session;
 use crate::brain::{Brain, Registry};
 use crate::log_limit::LogLimit;
 use crate::metrics::{Metrics, Queue};
-use crate::ring::DropOldest;
+use crate::ring::{Budget, DropOldest};
 
 /// What the zenoh tasks share.
 #[derive(Clone)]
@@ -32,20 +32,33 @@ pub struct Ctx {
     pub refused_suggestions: Arc<LogLimit>,
     /// So are messages dropped from a full queue.
     pub dropped: Arc<LogLimit>,
+    /// The bytes every queue of the daemon holds together.
+    pub budget: Arc<Budget>,
+}
+
+/// The bytes all of a daemon's queues may hold together: a thousand
+/// messages of the largest payload a brain takes, and at least 64 MiB
+/// (every agent of 64 brains at the default limits with a step waiting
+/// takes about that).
+pub(crate) fn queue_budget(max_payload: usize) -> usize {
+    max_payload.saturating_mul(1024).max(64 << 20)
 }
 
 impl Ctx {
     pub fn new(registry: Arc<Registry>, metrics: Arc<Metrics>) -> Ctx {
+        let budget = Budget::new(queue_budget(registry.limits.max_payload_bytes));
         Ctx {
             registry,
             metrics,
             refused_suggestions: Arc::new(LogLimit::new(Duration::from_secs(1))),
             dropped: Arc::new(LogLimit::new(Duration::from_secs(1))),
+            budget,
         }
     }
 
-    /// A queue of `capacity` for `queue` (of brain `brain`, if one) that
-    /// counts what it drops in `/metrics` and says so in the log.
+    /// A queue of `capacity` for `queue` (of brain `brain`, if one),
+    /// within the daemon's byte budget, that counts what it drops in
+    /// `/metrics` and says so in the log.
     pub(crate) fn ring<T>(
         &self,
         capacity: usize,
@@ -54,7 +67,7 @@ impl Ctx {
     ) -> DropOldest<T> {
         let (metrics, log) = (self.metrics.clone(), self.dropped.clone());
         let brain = brain.unwrap_or("*").to_owned();
-        DropOldest::new(capacity, move || {
+        DropOldest::new(capacity, self.budget.clone(), move || {
             metrics.dropped(queue);
             if let Some(suppressed) = log.admit(Instant::now()) {
                 // `suppressed`: drops since the last line, not logged.
@@ -62,8 +75,9 @@ impl Ctx {
                     %brain,
                     queue = queue.label(),
                     suppressed,
-                    "queue full: the oldest waiting message was dropped unanswered \
-                     (counted in topoq_dropped_total)"
+                    "queue full: a waiting message was dropped unanswered, the oldest \
+                     (or, when the queues' bytes are spent, the new one; counted in \
+                     topoq_dropped_total)"
                 );
             }
         })

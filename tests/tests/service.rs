@@ -218,6 +218,32 @@ async fn bad_inputs_get_their_code_and_change_nothing() {
         assert!(b.document() == doc, "{name} changed the brain");
         assert_eq!(d.metrics.errors(code), before + 1, "{name} counted once");
     }
+    // Far over --max-payload but within zenoh's limit for us (16 x, at
+    // least 1 MiB): answered too_large. Over that limit zenoh drops it
+    // before it is whole in memory, so it ends unanswered.
+    let e = raw(&c, key, vec![b' '; 1000 << 10])
+        .await
+        .expect_err("1000 KiB");
+    assert_eq!(e.error.code, ErrorCode::TooLarge);
+    let replies = t(c
+        .session()
+        .get(key)
+        .payload(vec![b' '; 2 << 20])
+        .timeout(Duration::from_secs(2)))
+    .await
+    .unwrap();
+    // The query's own timeout is all that ends it (zenoh's local error
+    // reply, not an ErrorReply of the daemon's).
+    while let Ok(r) = t(replies.recv_async()).await {
+        let e = r.result().expect_err("a 2 MiB step was answered");
+        let body = e.payload().to_bytes();
+        assert!(
+            serde_json::from_slice::<ErrorReply>(&body).is_err(),
+            "the daemon answered a 2 MiB step: {}",
+            String::from_utf8_lossy(&body)
+        );
+    }
+    assert!(b.document() == doc, "the 2 MiB step changed the brain");
     assert_eq!(
         raw(&c, "topoq/v1/default/maps", vec![]).await.unwrap(),
         maps
