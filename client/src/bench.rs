@@ -2,12 +2,19 @@
 //! (`topoq bench`).
 //!
 //! Each simulated agent runs its own episode loop against one brain, as a
-//! robot would, and times every query from `get` to its first reply. The
-//! loop talks to zenoh directly rather than through [`crate::Agent`],
-//! because it must see what the library hides: a second reply to one query
-//! (duplicated), a reply for another (episode, seq) (wrong), and a query
-//! that got nothing in time (lost, then resent with the same bytes, which
-//! the daemon answers from its cache).
+//! robot would, and times every step from its first query to its answer,
+//! resends included (a resend is answered from the daemon's cache, so
+//! timing only the last try would hide the wait and report a cheap
+//! answer). The loop talks to zenoh directly rather than through
+//! [`crate::Agent`], because it must see what the library hides: a second
+//! reply to one query (duplicated), a reply for another (episode, seq)
+//! (wrong), and a query that ended without any reply (lost, then resent
+//! with the same bytes).
+//!
+//! Queries go to the best matching queryable, as the library's do, so a
+//! second daemon serving the same brain is not asked, and its replies
+//! cannot show as duplicates here: the daemon's claim check at start is
+//! what catches it.
 
 use std::time::{Duration, Instant};
 
@@ -66,7 +73,9 @@ pub struct BenchReport {
     pub p99_us: u64,
     pub max_us: u64,
     pub steps_per_s: f64,
-    /// Queries that got no reply within the timeout.
+    /// Queries that ended without any reply: none within the timeout, or
+    /// the query ended early (no route to the brain, or the daemon's
+    /// queue dropped it).
     pub lost: u64,
     /// Replies beyond the first to one query.
     pub duplicated: u64,
@@ -114,8 +123,12 @@ struct Tally {
 
 /// How one query went.
 enum Answer {
-    Reply(StepReply, Duration),
-    Lost,
+    Reply(StepReply),
+    /// Only replies for another (episode, seq), or undecodable ones
+    /// (counted as wrong): asked again, but not lost.
+    Wrong,
+    /// No reply at all, after `Duration`.
+    Lost(Duration),
     Refused(String),
 }
 
@@ -139,14 +152,15 @@ async fn ask(
         .timeout(timeout)
         .await
         .map_err(zerr)?;
-    let mut first: Option<(StepReply, Duration)> = None;
+    let mut first: Option<StepReply> = None;
     let mut refused = None;
+    let mut any = false;
     // The channel closes when every queryable has finished, so draining it
-    // is what reveals duplicates; the clock stops at the first reply.
+    // is what reveals duplicates.
     while let Ok(reply) = replies.recv_async().await {
         match reply.result() {
             Ok(sample) => {
-                let rtt = t0.elapsed();
+                any = true;
                 // A reply that is no StepReply is a wrong one to count, not
                 // the end of the run.
                 let Ok(r) = serde_json::from_slice::<StepReply>(&sample.payload().to_bytes())
@@ -159,7 +173,7 @@ async fn ask(
                 } else if first.is_some() {
                     t.duplicated += 1;
                 } else {
-                    first = Some((r, rtt));
+                    first = Some(r);
                 }
             }
             Err(e) => {
@@ -176,11 +190,16 @@ async fn ask(
         }
     }
     Ok(match (first, refused) {
-        (Some((r, rtt)), _) => Answer::Reply(r, rtt),
+        (Some(r), _) => Answer::Reply(r),
         (None, Some(e)) => Answer::Refused(e),
-        (None, None) => Answer::Lost,
+        (None, None) if any => Answer::Wrong,
+        (None, None) => Answer::Lost(t0.elapsed()),
     })
 }
+
+/// The pause before resending a query that ended without a reply before
+/// its timeout.
+const RETRY_PAUSE: Duration = Duration::from_millis(100);
 
 /// Round trips reserved for up front, per agent and in all.
 const RESERVE: u64 = 1 << 20;
@@ -233,18 +252,27 @@ async fn agent_loop(
         req.mode = o.mode;
         let body = codec::encode(&req)?;
         let mut answered = false;
+        let t0 = Instant::now();
         for _ in 0..5 {
             match ask(&session, &key, &body, (episode, seq), o.timeout, &mut t).await? {
-                Answer::Reply(r, rtt) => {
+                Answer::Reply(r) => {
                     // A step must bring an action, and an ending none.
                     if r.action.is_some() == req.done.is_some() {
                         t.wrong += 1;
                     }
-                    t.rtt_us.push(rtt.as_micros() as u64);
+                    t.rtt_us.push(t0.elapsed().as_micros() as u64);
                     answered = true;
                     break;
                 }
-                Answer::Lost => t.lost += 1,
+                Answer::Wrong => {}
+                Answer::Lost(after) => {
+                    t.lost += 1;
+                    // Ended at once (no route yet, a restarting daemon):
+                    // five tries back to back would all meet the same.
+                    if after < o.timeout {
+                        tokio::time::sleep(RETRY_PAUSE.min(o.timeout)).await;
+                    }
+                }
                 Answer::Refused(e) => {
                     t.error = Some(e);
                     return Ok(t);

@@ -447,7 +447,7 @@ impl Brain {
         let first = first_episode();
         // Declared once, so that every step carries a numeric id for the
         // key instead of the string, and neither side parses or routes the
-        // string again (about a tenth more steps/s with 64 agents).
+        // string again (about 5 % more steps/s with 64 agents).
         let key = self
             .session
             .declare_keyexpr(keyexpr::step(&self.id, &id))

@@ -8,8 +8,10 @@
 //! SM2, adaptation) plus an O(N) selection of the neurons the Neural Gas
 //! still moves and a sort of those; the field
 //! input O(k M) with SM2 over the k = 4 nearest neurons; the relaxation
-//! O(M d R) per dense iteration and O(c (2R+1)^d) per sparse one, where c
-//! cells changed, for about 25 iterations.
+//! O(M d R) per dense iteration and, per sparse one, O(c (2R+1)) along
+//! the rows plus O(rows (2R+1)) across them on a 2-D field (separably),
+//! O(c (2R+1)^d) in other dimensions, where c cells changed, for about 17
+//! iterations at the 2-D defaults.
 
 use criterion::{black_box, criterion_group, criterion_main, BenchmarkId, Criterion};
 use rand::{Rng, SeedableRng};

@@ -3,7 +3,7 @@
 //! watched (trace on) and not, so drift in the machine's load hits both.
 //!
 //! ```sh
-//! cargo run --profile test -p topoq-server --example trace_cost
+//! cargo run --release -p topoq-server --example trace_cost
 //! ```
 
 use std::time::{Duration, Instant};

@@ -715,6 +715,12 @@ pub fn raise_open_files_limit() -> Option<u64> {
     }
 }
 
+/// The tests' shared helpers (free ports), declared here rather than in
+/// `tests` so that the path is relative to this file's folder.
+#[cfg(test)]
+#[path = "../../tests/tests/common/support.rs"]
+mod test_support;
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -928,10 +934,9 @@ mod tests {
             state_dir: Some(dir.path().to_owned()),
             ..Options::default()
         };
-        let free = || {
-            let l = std::net::TcpListener::bind("127.0.0.1:0").unwrap();
-            l.local_addr().unwrap().port()
-        };
+        // Not bind(0): that port, once released, any outgoing connection
+        // of the tests running beside this one could take.
+        let free = super::test_support::free_port;
         let first = start(on(free())).await.unwrap();
         let e = start(on(free())).await.err().expect("refused");
         assert!(

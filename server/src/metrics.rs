@@ -205,7 +205,7 @@ impl Metrics {
                 self.dropped_from(q)
             );
         }
-        let _ = writeln!(o, "# HELP topoq_step_latency_seconds Time to answer a step, in the daemon.\n# TYPE topoq_step_latency_seconds histogram");
+        let _ = writeln!(o, "# HELP topoq_step_latency_seconds Time to answer a step in the daemon, from its task taking the query to the encoded reply.\n# TYPE topoq_step_latency_seconds histogram");
         // A step raises its buckets, smallest first, and then the count,
         // so a scrape in between could read a bucket above the count or
         // above a wider bucket. The count is read first and each bucket

@@ -179,18 +179,20 @@ async fn handle_step(session: &Session, ctx: &Ctx, brain: &Brain, query: Query) 
                 Ok(b) => b,
                 Err(e) => return reply_error(&query, &ctx.metrics, e).await,
             };
-            let key = query.key_expr().to_string();
-            reply_ok(&query, &key, body).await;
-            // Dropping the query sends its final message now, so a client
-            // that waits for the end of the query is not held up by the
-            // ActionEvent below.
-            drop(query);
+            // Counted before the reply (its latency up to here): whoever
+            // has the reply finds the step in /metrics.
             ctx.metrics.step(
                 out.fresh,
                 out.ended.is_some(),
                 out.reply.iterations,
                 t0.elapsed(),
             );
+            let key = query.key_expr().to_string();
+            reply_ok(&query, &key, body).await;
+            // Dropping the query sends its final message now, so a client
+            // that waits for the end of the query is not held up by the
+            // ActionEvent below.
+            drop(query);
             if out.fresh {
                 let ev = ActionEvent::from_reply(agent.clone(), &out.reply);
                 if let Ok(b) = codec::encode(&ev) {

@@ -62,14 +62,53 @@ async fn trained(dir: &std::path::Path, extra: &[&str]) -> (Child, Client, topoq
 /// it for ever. (It must be the connection's first request: with a whole
 /// request answered first, to know the connection was taken, the daemon
 /// closed it at shutdown like an idle kept-alive one, half request and
-/// all. Nothing from outside tells when the daemon has read these bytes,
-/// so this sleep is the one wait here that hopes; were it too short, the
-/// second-signal test would fail, with exit 0 instead of 130.)
+/// all.) Returns once the daemon has read the half request, as the
+/// kernel's socket table shows: before that, a shutdown would find the
+/// connection idle and not wait for it.
 fn stall(http: &str) -> std::net::TcpStream {
     let mut stalled = std::net::TcpStream::connect(http).unwrap();
     stalled.write_all(b"GET /brains HTTP/1.1\r\n").unwrap();
-    std::thread::sleep(Duration::from_millis(300));
+    let ours = stalled.local_addr().unwrap().port();
+    let theirs = stalled.peer_addr().unwrap().port();
+    let start = Instant::now();
+    while !read_by_the_daemon(ours, theirs) {
+        assert!(
+            start.elapsed() < HANG,
+            "the daemon never read the half request"
+        );
+        std::thread::sleep(Duration::from_millis(10));
+    }
     stalled
+}
+
+/// Whether everything sent on the loopback connection from port `ours`
+/// to port `theirs` was read: in /proc/net/tcp our end has nothing left
+/// unacknowledged (tx_queue) and the daemon's end nothing unread
+/// (rx_queue).
+fn read_by_the_daemon(ours: u16, theirs: u16) -> bool {
+    let table = std::fs::read_to_string("/proc/net/tcp").expect("/proc/net/tcp");
+    let port = |address: &str| {
+        let hex = address.rsplit(':').next()?;
+        u16::from_str_radix(hex, 16).ok()
+    };
+    // (tx_queue, rx_queue) of the socket from `local` to `remote`.
+    let queues = |local: u16, remote: u16| {
+        table.lines().skip(1).find_map(|line| {
+            let f: Vec<&str> = line.split_whitespace().collect();
+            if f.len() < 5 || port(f[1]) != Some(local) || port(f[2]) != Some(remote) {
+                return None;
+            }
+            let (tx, rx) = f[4].split_once(':')?;
+            Some((
+                usize::from_str_radix(tx, 16).ok()?,
+                usize::from_str_radix(rx, 16).ok()?,
+            ))
+        })
+    };
+    matches!(
+        (queues(ours, theirs), queues(theirs, ours)),
+        (Some((0, _)), Some((_, 0)))
+    )
 }
 
 fn saved_steps(dir: &std::path::Path) -> u64 {
@@ -108,11 +147,18 @@ async fn an_inherited_ignored_sighup_stays_ignored() {
     let mut child = cmd.spawn().unwrap();
     let c = t(Client::connect(&ep)).await.unwrap();
     ready(&c).await;
+    // Ignored, not caught: the kernel discards a hangup before it reaches
+    // the daemon (SIGHUP is bit 0 of the masks).
+    let status = std::fs::read_to_string(format!("/proc/{}/status", child.id())).unwrap();
+    let mask = |name: &str| {
+        let line = status.lines().find(|l| l.starts_with(name)).unwrap();
+        u64::from_str_radix(line[name.len()..].trim(), 16).unwrap()
+    };
+    assert_eq!(mask("SigIgn:") & 1, 1, "SIGHUP is not ignored");
+    assert_eq!(mask("SigCgt:") & 1, 0, "SIGHUP is caught");
     signal(&child, "HUP");
-    // A shutdown without HTTP takes milliseconds; a second is far more.
-    std::thread::sleep(Duration::from_secs(1));
-    assert!(child.try_wait().unwrap().is_none(), "the hangup stopped it");
     assert!(t(c.brain("default").unwrap().info()).await.is_ok());
+    assert!(child.try_wait().unwrap().is_none(), "the hangup stopped it");
     signal(&child, "TERM");
     let status = wait_bounded(&mut child);
     assert!(status.success(), "exit status {status}");

@@ -8,8 +8,10 @@
 //! cargo run --release -p topoq-sim --example scaling_plot [target/criterion] [docs/scaling.png]
 //! ```
 //!
-//! Each panel is log-log with a dashed reference line of the slope we
-//! expect, through the smallest measured point.
+//! Each panel is log-log with a grey reference curve of the form we
+//! expect, a fixed cost plus one linear in N (or M), through the smallest
+//! and the largest measured point: a pure slope 1 through the smallest
+//! would ignore the field's fixed cost, which dominates at small N.
 
 use std::path::{Path, PathBuf};
 
@@ -29,7 +31,6 @@ struct Panel {
     x_label: &'static str,
     /// (x, label, median us)
     points: Vec<(f64, String, f64)>,
-    slope: f64,
     slope_label: &'static str,
 }
 
@@ -63,6 +64,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         )
         .into());
     }
+    // The README's table is laid out from these lines.
     println!("| benchmark | median per decide+learn |");
     println!("| --- | --- |");
     for (_, label, t) in neurons.iter().chain(&fields) {
@@ -73,15 +75,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             title: "state map size (21 x 21 field)",
             x_label: "neurons N",
             points: neurons,
-            slope: 1.0,
-            slope_label: "slope 1: the state map's O(N D)",
+            slope_label: "a + b N: the field, plus the state map's O(N D)",
         },
         Panel {
             title: "field size (N = 128)",
             x_label: "cells M",
             points: fields,
-            slope: 1.0,
-            slope_label: "slope 1: O(M d R) per dense iteration",
+            slope_label: "a + b M: O(M d R) per dense iteration",
         },
     ];
     plotters::style::register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular())
@@ -115,11 +115,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .y_label_formatter(&|y| format!("{y:.0}"))
             .label_style(("sans-serif", 14))
             .draw()?;
-        let (px, _, pt) = &panel.points[0];
-        let reference = |x: f64| pt * (x / px).powf(panel.slope);
+        let (first, last) = (&panel.points[0], &panel.points[panel.points.len() - 1]);
+        let b = if last.0 > first.0 {
+            (last.2 - first.2) / (last.0 - first.0)
+        } else {
+            0.0
+        };
+        let a = first.2 - b * first.0;
+        let reference = |x: f64| a + b * x;
+        // A curve on log-log axes: drawn through many points.
+        let xs = (0..=64).map(|i| x0 * (x1 / x0).powf(f64::from(i) / 64.0));
         chart
             .draw_series(LineSeries::new(
-                [x0, x1].map(|x| (x, reference(x))),
+                xs.map(|x| (x, reference(x))).filter(|p| p.1 > 0.0),
                 ShapeStyle::from(&RGBColor(150, 150, 150)).stroke_width(2),
             ))?
             .label(panel.slope_label)

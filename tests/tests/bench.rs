@@ -117,7 +117,8 @@ async fn the_bench_counts_duplicated_wrong_and_lost_replies() {
         while let Ok(q) = step_q.recv_async().await {
             let bytes = q.payload().unwrap().to_bytes().into_owned();
             let req: StepRequest = codec::decode(&bytes, 1 << 16).unwrap();
-            if req.seq == 7 && asked.insert((req.episode, req.seq)) {
+            let first_ask = asked.insert((req.episode, req.seq));
+            if req.seq == 7 && first_ask {
                 continue; // lost: dropping the query ends it unanswered
             }
             let reply = |seq| StepReply {
@@ -135,6 +136,14 @@ async fn the_bench_counts_duplicated_wrong_and_lost_replies() {
                 suggested: false,
             };
             let key = q.key_expr().clone();
+            if req.seq == 13 && first_ask {
+                // Only a reply for another seq: wrong, asked again, not lost.
+                let r = reply(req.seq + 100);
+                q.reply(key.clone(), codec::encode(&r).unwrap())
+                    .await
+                    .unwrap();
+                continue;
+            }
             if req.seq == 11 {
                 // Not a StepReply at all: counted wrong, not the run's end.
                 q.reply(key.clone(), b"not json".to_vec()).await.unwrap();
@@ -158,21 +167,25 @@ async fn the_bench_counts_duplicated_wrong_and_lost_replies() {
         agents: 1,
         steps: 20,
         episode_len: 20,
-        // The fake's one lost reply costs this wait; the answered ones
-        // must not be counted lost on a loaded machine.
-        timeout: Duration::from_secs(5),
+        // The fake's lost query ends at once (it is dropped); only a hang
+        // of an answered one reaches this.
+        timeout: Duration::from_secs(30),
         ..BenchOptions::default()
     };
     let r = t(bench::run(&c.brain("fake").unwrap(), &o)).await.unwrap();
     // seq 0..19: multiples of 3 (7 of them) duplicated; wrong: multiples
-    // of 5 (4), seq 11's undecodable reply and the ending's action (6).
+    // of 5 (4), seq 11's undecodable reply, seq 13's first answer and the
+    // ending's action (7); lost: seq 7's first query.
     assert_eq!(r.steps, 20, "{}", r.lines());
     assert_eq!(
         (r.duplicated, r.wrong, r.lost, r.errors),
-        (7, 6, 1, 0),
+        (7, 7, 1, 0),
         "{}",
         r.lines()
     );
+    // Seq 7's time is from its first query: it holds the pause before the
+    // resend (a lower bound that a sleep sets, not a speed).
+    assert!(r.max_us >= 100_000, "{}", r.lines());
 
     serve_info.abort();
     serve_steps.abort();

@@ -448,7 +448,15 @@ fn the_dashboard_draws_what_the_api_serves() {
             http(addr, "GET", "/brains/dock/agents", None).await,
             "agents",
         );
-        let winner = agents["agents"][0]["winner_neuron"].as_u64().unwrap();
+        // By name: the simulator's agent may still be listed (its session
+        // goes when the daemon sees its liveliness token go).
+        let watcher = agents["agents"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|a| a["agent"] == "watcher")
+            .expect("the watcher is listed");
+        let winner = watcher["winner_neuron"].as_u64().unwrap();
         assert_eq!(Some(winner), f["winner_neuron"].as_u64());
         let maps = get_json(http(addr, "GET", "/brains/dock/maps", None).await, "maps");
         let neurons = maps["neurons"].as_array().unwrap();

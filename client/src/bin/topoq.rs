@@ -128,8 +128,8 @@ enum Cmd {
         /// Greedy steps: no exploration, no learning, the brain unchanged.
         #[arg(long)]
         greedy: bool,
-        /// Seed of the agents' random sensors, rewards and episode ids
-        /// (agent i uses seed + i).
+        /// Seed of the agents' random sensors and rewards (agent i uses
+        /// seed + i); episode ids come from the clock.
         #[arg(long, default_value_t = 1)]
         seed: u64,
         /// Reply timeout before a query counts as lost, ms.

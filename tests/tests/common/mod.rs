@@ -166,7 +166,8 @@ pub async fn raw(c: &Client, key: &str, body: Vec<u8>) -> Result<Vec<u8>, ErrorR
         .session()
         .get(key)
         .payload(body)
-        .timeout(Duration::from_secs(5)))
+        // Only a hang reaches this; the guard below fires just after.
+        .timeout(HANG - Duration::from_secs(1)))
     .await
     .unwrap();
     let mut err = None;
