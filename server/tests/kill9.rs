@@ -1,7 +1,9 @@
 //! The real binary: train over zenoh, `kill -9`, restart. Every episode
 //! of a checkpoint written before the kill must be back, with the maps of
 //! the last checkpoint, even when the kill lands while a checkpoint is
-//! being written. (That the saver writes an ended episode within SPEC.md
+//! being written. Where the kill lands is chance, so the test also leaves
+//! what a kill mid-save leaves, a half-written temporary file beside the
+//! last checkpoint, before the restart. (That the saver writes an ended episode within SPEC.md
 //! section 7's second is a unit test of its rule, in persist.rs: a
 //! clock-bound assertion here would fail on a slow disk, not on a bug.)
 
@@ -67,6 +69,9 @@ async fn kill_9_keeps_every_saved_episode_even_mid_save() {
 
     let file = std::fs::read(&file).expect("a checkpoint exists");
     let saved = topoq_server::learn::state::from_document(&file).unwrap();
+    // The next checkpoint, cut off where the kill would have cut it.
+    let tmp = dir.path().join(".default.brain.json.tmp");
+    std::fs::write(&tmp, &file[..file.len() / 2]).unwrap();
 
     let mut child = spawn(&ep, dir.path(), &["--no-http"]);
     let info = ready(&c).await;

@@ -546,6 +546,7 @@ fn axes_that_differ_from_the_robot_are_noted() {
     );
     succeeded(&o);
     assert!(!String::from_utf8_lossy(&o.stderr).contains("note: learner.axes"));
+    let _ = std::fs::remove_dir_all(dir);
 }
 
 /// summary.json has no key for its evaluation count, and SPEC.md asks for
