@@ -10,7 +10,7 @@
 //!
 //! Each panel is log-log with a grey reference curve of the form we
 //! expect, a fixed cost plus one linear in N (or M), through the smallest
-//! and the largest measured point: a pure slope 1 through the smallest
+//! and the largest measured point (the largest 2-D field for M): a pure slope 1 through the smallest
 //! would ignore the field's fixed cost, which dominates at small N.
 
 use std::path::{Path, PathBuf};
@@ -32,6 +32,9 @@ struct Panel {
     /// (x, label, median us)
     points: Vec<(f64, String, f64)>,
     slope_label: &'static str,
+    /// The reference is fitted through the first and the `fit`-th point
+    /// (the 3-D field is another regime: its own kernel and constants).
+    fit: usize,
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -76,12 +79,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             x_label: "neurons N",
             points: neurons,
             slope_label: "a + b N: the field, plus the state map's O(N D)",
+            fit: usize::MAX,
         },
         Panel {
             title: "field size (N = 128)",
             x_label: "cells M",
             points: fields,
-            slope_label: "a + b M: O(M d R) per dense iteration",
+            slope_label: "a + b M through the 2-D fields: O(M d R) per iteration",
+            fit: 3,
         },
     ];
     plotters::style::register_font("sans-serif", FontStyle::Normal, dejavu::sans::regular())
@@ -115,7 +120,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .y_label_formatter(&|y| format!("{y:.0}"))
             .label_style(("sans-serif", 14))
             .draw()?;
-        let (first, last) = (&panel.points[0], &panel.points[panel.points.len() - 1]);
+        let last = panel.fit.min(panel.points.len()) - 1;
+        let (first, last) = (&panel.points[0], &panel.points[last]);
         let b = if last.0 > first.0 {
             (last.2 - first.2) / (last.0 - first.0)
         } else {
