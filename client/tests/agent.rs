@@ -114,6 +114,18 @@ async fn a_step_after_an_unanswered_one_gets_its_own_seq() {
     assert!(matches!(err, Error::Timeout { .. }), "{err}");
     assert_eq!(agent.position(), Some((episode, 0)));
     let dropped = f.asked.lock().unwrap().last().unwrap().clone();
+    // The client resent the dropped request until its timeout (a query
+    // that ends at once allows that), and the last resend may still be on
+    // its way. A probe on the same session arrives after all of them.
+    let probe = codec::encode(&StepRequest::start(999, vec![0.0])).unwrap();
+    let replies = t(c.session().get("topoq/v1/fake/step/probe").payload(probe))
+        .await
+        .unwrap();
+    while t(replies.recv_async()).await.is_ok() {}
+    assert_eq!(
+        decoded(f.asked.lock().unwrap().last().unwrap()).episode,
+        999
+    );
 
     // The daemon may have learned from seq 1: it is sent again, byte for
     // byte, and this step goes out as seq 2 with its own sensors.
@@ -122,18 +134,10 @@ async fn a_step_after_an_unanswered_one_gets_its_own_seq() {
     let r = t(agent.step(&[0.7], Some(0.2))).await.unwrap();
     assert_eq!((r.episode, r.seq, r.action), (episode, 2, Some(vec![0.7])));
     assert_eq!(agent.position(), Some((episode, 2)));
-    // The old request, then the new one. (The client resent the dropped
-    // request until its timeout, as a query that ends at once allows, so
-    // the last of those can reach the fake after `before` was read: more
-    // copies of it may come first.)
     let asked = f.asked.lock().unwrap()[before..].to_vec();
-    let (new, old) = asked.split_last().expect("asked again");
-    assert!(!old.is_empty(), "the old request was not resent");
-    assert!(
-        old.iter().all(|a| *a == dropped),
-        "only the old request first"
-    );
-    let new = decoded(new);
+    assert_eq!(asked.len(), 2, "the old request, then the new one");
+    assert_eq!(asked[0], dropped);
+    let new = decoded(&asked[1]);
     assert_eq!(
         (new.seq, new.sensors, new.reward),
         (2, vec![0.7], Some(0.2))

@@ -20,6 +20,7 @@ const S = {
   tick: 0,
   projection: null,
   unprojected: null, // the brain whose projection was refused as too wide
+  unprojectedAt: 0, // when (ms)
 };
 const SVGNS = "http://www.w3.org/2000/svg";
 const $ = (id) => document.getElementById(id);
@@ -449,7 +450,7 @@ async function refresh() {
     // A brain with too many sensors is not projected (409), and stays so:
     // its refusal is asked again only once a minute (the daemon may have
     // been restarted with another brain of that name), not every refresh.
-    if (S.unprojected !== S.brain || S.tick % 60 === 0) {
+    if (S.unprojected !== S.brain || Date.now() - S.unprojectedAt >= 60000) {
       try {
         S.projection = await api(`/brains/${b}/projection`);
         S.unprojected = null;
@@ -457,7 +458,10 @@ async function refresh() {
       } catch (e) {
         // Say why, and draw the Q-maps and the field all the same.
         S.projection = null;
-        if (e.status === 409) S.unprojected = S.brain;
+        if (e.status === 409) {
+          S.unprojected = S.brain;
+          S.unprojectedAt = Date.now();
+        }
         clear($("statemap"));
         $("proj-note").textContent = e.message;
       }

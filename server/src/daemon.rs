@@ -99,9 +99,13 @@ pub fn zenoh_config(o: &Options) -> anyhow::Result<zenoh::Config> {
                 if o.multicast { "true" } else { "false" },
             )
             .map_err(z)?;
-            let most = max_message_size(o.limits.max_payload_bytes);
-            c.insert_json5("transport/link/rx/max_message_size", &most.to_string())
-                .map_err(z)?;
+            // A router passes on other sessions' messages, maps replies of
+            // any size among them: it keeps zenoh's limit.
+            if o.mode != Some(ZenohMode::Router) {
+                let most = max_message_size(o.limits.max_payload_bytes);
+                c.insert_json5("transport/link/rx/max_message_size", &most.to_string())
+                    .map_err(z)?;
+            }
             c
         }
     };
@@ -123,14 +127,15 @@ pub fn zenoh_config(o: &Options) -> anyhow::Result<zenoh::Config> {
     Ok(c)
 }
 
-/// The largest message zenoh takes in for us, when no `--zenoh-config`
-/// file says otherwise: zenoh's own default is 1 GiB, all of it in memory
-/// before the daemon can see that a step's payload is over
-/// `--max-payload`. Sixteen times that (and at least 1 MiB) still reaches
-/// the daemon and is answered `too_large`; anything larger zenoh drops
-/// unanswered.
+/// The largest message zenoh takes in for a peer or client daemon, when
+/// no `--zenoh-config` file says otherwise: zenoh's own default is 1 GiB,
+/// all of it in memory before the daemon can see that a step's payload is
+/// over `--max-payload`. Up to this (16 times `--max-payload`, and at
+/// least 64 MiB, so that a peer brokering for others still passes a large
+/// brain's maps reply) a message reaches the daemon and is answered
+/// `too_large`; anything larger zenoh drops unanswered.
 pub fn max_message_size(max_payload: usize) -> usize {
-    max_payload.saturating_mul(16).max(1 << 20)
+    max_payload.saturating_mul(16).max(64 << 20)
 }
 
 /// A zenoh error as a user should read it: without zenoh's source paths.

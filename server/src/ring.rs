@@ -47,26 +47,31 @@ impl Weighed for zenoh::sample::Sample {
     }
 }
 
-/// The bytes that every ring of a daemon may hold together. A ring that a
-/// new message would take over the budget makes room from its own oldest
-/// messages, never another ring's; when it has none left, the new message
-/// is dropped. So a flood on one brain's key costs at most the budget, and
-/// other brains' waiting messages stay.
+/// The bytes the rings of a daemon may hold. Each ring holds up to
+/// `reserve` bytes of its own, whatever the others do, and beyond that
+/// draws on a pool of `max` bytes that all rings share. A ring that a new
+/// message would take over makes room from its own oldest messages, never
+/// another ring's, and drops the new message when even that would not do.
+/// So a flood on one key costs at most its reserve and the pool, and every
+/// other ring still takes up to its reserve: a flood of large `maps`
+/// queries on one brain cannot refuse another brain's steps.
 #[derive(Debug)]
 pub struct Budget {
     max: usize,
+    reserve: usize,
     used: AtomicUsize,
 }
 
 impl Budget {
-    pub fn new(max: usize) -> Arc<Budget> {
+    pub fn new(max: usize, reserve: usize) -> Arc<Budget> {
         Arc::new(Budget {
             max,
+            reserve,
             used: AtomicUsize::new(0),
         })
     }
 
-    /// Bytes held now.
+    /// Bytes of the shared pool held now.
     pub fn used(&self) -> usize {
         self.used.load(Ordering::Relaxed)
     }
@@ -123,11 +128,33 @@ impl<T> DropOldest<T> {
     }
 }
 
-struct Shared<T> {
+/// A ring's messages, each with its weight, and its bytes: `held` in all,
+/// `charged` of them to the shared pool (those beyond the reserve).
+struct Queue<T> {
     // Grows on demand rather than being allocated up front: a step ring
-    // holds thousands of slots and is almost always near empty. Each
-    // message with the bytes it took from the budget.
-    queue: Mutex<VecDeque<(T, usize)>>,
+    // holds thousands of slots and is almost always near empty.
+    items: VecDeque<(T, usize)>,
+    held: usize,
+    charged: usize,
+}
+
+impl<T> Queue<T> {
+    /// Takes the oldest message out, giving back to the pool what the ring
+    /// no longer needs from it.
+    fn pop(&mut self, budget: &Budget) -> Option<T> {
+        let (t, w) = self.items.pop_front()?;
+        self.held -= w;
+        let charge = self.held.saturating_sub(budget.reserve);
+        if charge < self.charged {
+            budget.give(self.charged - charge);
+            self.charged = charge;
+        }
+        Some(t)
+    }
+}
+
+struct Shared<T> {
+    queue: Mutex<Queue<T>>,
     not_empty: Notify,
     closed: AtomicBool,
     budget: Arc<Budget>,
@@ -136,7 +163,7 @@ struct Shared<T> {
 impl<T> Shared<T> {
     /// The queue stays usable after a panic elsewhere: its contents are
     /// whole messages either way.
-    fn lock(&self) -> MutexGuard<'_, VecDeque<(T, usize)>> {
+    fn lock(&self) -> MutexGuard<'_, Queue<T>> {
         self.queue.lock().unwrap_or_else(|p| p.into_inner())
     }
 }
@@ -145,7 +172,7 @@ impl<T> Shared<T> {
 impl<T> Drop for Shared<T> {
     fn drop(&mut self) {
         let q = self.queue.get_mut().unwrap_or_else(|p| p.into_inner());
-        self.budget.give(q.iter().map(|(_, w)| w).sum());
+        self.budget.give(q.charged);
     }
 }
 
@@ -163,31 +190,36 @@ impl<T: Weighed> Sender<T> {
             return;
         }
         let w = t.weight();
-        let budget = &self.shared.budget;
+        let budget = &*self.shared.budget;
         let mut evicted = Vec::new();
         let refused = {
             let mut q = self.shared.lock();
-            if q.len() >= self.capacity {
-                if let Some((old, ow)) = q.pop_front() {
-                    budget.give(ow);
-                    evicted.push(old);
-                }
-            }
-            // Room in bytes from this ring's own oldest, if need be.
-            let mut fits = budget.take(w);
-            while !fits {
-                let Some((old, ow)) = q.pop_front() else {
-                    break;
-                };
-                budget.give(ow);
-                evicted.push(old);
-                fits = budget.take(w);
-            }
-            if fits {
-                q.push_back((t, w));
-                None
-            } else {
+            // Even with this ring emptied, the message alone would take
+            // more of the pool than the other rings leave: refused at once,
+            // rather than after dropping every message waiting here.
+            let alone = w.saturating_sub(budget.reserve);
+            let others = budget.used().saturating_sub(q.charged);
+            if alone > budget.max.saturating_sub(others) {
                 Some(t)
+            } else {
+                if q.items.len() >= self.capacity {
+                    evicted.extend(q.pop(budget));
+                }
+                // Room in bytes from this ring's own oldest, if need be.
+                loop {
+                    let charge = (q.held + w).saturating_sub(budget.reserve);
+                    let more = charge.saturating_sub(q.charged);
+                    if more == 0 || budget.take(more) {
+                        q.charged += more;
+                        q.held += w;
+                        q.items.push_back((t, w));
+                        break None;
+                    }
+                    match q.pop(budget) {
+                        Some(old) => evicted.push(old),
+                        None => break Some(t),
+                    }
+                }
             }
         };
         if refused.is_none() {
@@ -238,15 +270,17 @@ impl<T> Receiver<T> {
 
     /// The oldest waiting message, if any, without waiting.
     pub fn try_recv(&self) -> Option<T> {
-        let (t, w) = self.shared.lock().pop_front()?;
-        self.shared.budget.give(w);
-        Some(t)
+        self.shared.lock().pop(&self.shared.budget)
     }
 }
 
 fn channel<T>(ring: DropOldest<T>) -> (Sender<T>, Receiver<T>) {
     let shared = Arc::new(Shared {
-        queue: Mutex::new(VecDeque::new()),
+        queue: Mutex::new(Queue {
+            items: VecDeque::new(),
+            held: 0,
+            charged: 0,
+        }),
         not_empty: Notify::new(),
         closed: AtomicBool::new(false),
         budget: ring.budget,
@@ -304,12 +338,12 @@ mod tests {
     }
 
     fn counted(capacity: usize) -> (Sender<u32>, Receiver<u32>, Arc<AtomicU64>) {
-        ring_in(capacity, &Budget::new(usize::MAX))
+        ring_in(capacity, &Budget::new(usize::MAX, 0))
     }
 
     #[test]
     fn a_ring_makes_room_in_bytes_from_its_own_oldest() {
-        let budget = Budget::new(100);
+        let budget = Budget::new(100, 0);
         let (s, r, drops) = ring_in(10, &budget);
         for i in 0..3 {
             s.send(M(i, 40));
@@ -328,32 +362,58 @@ mod tests {
     }
 
     #[test]
-    fn a_flood_on_one_ring_does_not_take_another_rings_messages() {
-        let budget = Budget::new(100);
+    fn a_flood_on_one_ring_leaves_the_others_their_reserve() {
+        let budget = Budget::new(100, 50);
         let (a, ra, drops_a) = ring_in(10, &budget);
         let (b, rb, drops_b) = ring_in(10, &budget);
-        a.send(M(1, 60));
-        for i in 2..6 {
-            b.send(M(i, 50));
+        // a: 50 of its reserve and 70 of the pool, then it makes room from
+        // its own oldest.
+        for i in 0..3 {
+            a.send(M(i, 60));
         }
-        // b had no bytes of its own to give: its messages were refused.
-        assert_eq!(drops_b.load(Ordering::Relaxed), 4);
-        assert_eq!(drops_a.load(Ordering::Relaxed), 0);
-        assert_eq!(rb.try_recv(), None);
-        // Once a's message is taken, b has room again.
-        assert_eq!(ra.try_recv(), Some(M(1, 60)));
-        b.send(M(6, 50));
-        assert_eq!(rb.try_recv(), Some(M(6, 50)));
-        assert_eq!(drops_b.load(Ordering::Relaxed), 4);
+        assert_eq!((drops_a.load(Ordering::Relaxed), budget.used()), (1, 70));
+        // b still takes its reserve, then draws on what the pool has left,
+        // then makes room from its own oldest; a keeps its messages.
+        for i in 10..13 {
+            b.send(M(i, 40));
+        }
+        assert_eq!((drops_b.load(Ordering::Relaxed), budget.used()), (1, 100));
+        assert_eq!(drops_a.load(Ordering::Relaxed), 1);
+        assert_eq!(
+            (ra.try_recv(), ra.try_recv()),
+            (Some(M(1, 60)), Some(M(2, 60)))
+        );
+        assert_eq!(
+            (rb.try_recv(), rb.try_recv()),
+            (Some(M(11, 40)), Some(M(12, 40)))
+        );
+        assert_eq!(budget.used(), 0);
+    }
+
+    #[test]
+    fn a_message_that_cannot_fit_is_refused_without_emptying_its_ring() {
+        let budget = Budget::new(100, 0);
+        let (a, _ra, _) = ring_in(10, &budget);
+        let (b, rb, drops_b) = ring_in(10, &budget);
+        a.send(M(1, 90));
+        b.send(M(2, 5));
+        // Emptying b would free 5, and 50 would still not fit.
+        b.send(M(3, 50));
+        assert_eq!(drops_b.load(Ordering::Relaxed), 1);
+        assert_eq!((rb.try_recv(), rb.try_recv()), (Some(M(2, 5)), None));
     }
 
     #[test]
     fn a_ring_gone_with_messages_in_it_gives_their_bytes_back() {
-        let budget = Budget::new(100);
+        let budget = Budget::new(100, 10);
         let (s, r, _) = ring_in(10, &budget);
         s.send(M(1, 30));
         s.send(M(2, 30));
-        assert_eq!(budget.used(), 60);
+        assert_eq!(
+            budget.used(),
+            50,
+            "the 10 of its reserve are not the pool's"
+        );
         drop((s, r));
         assert_eq!(budget.used(), 0);
     }
@@ -379,7 +439,7 @@ mod tests {
     async fn unwanted_messages_are_let_go_and_are_not_drops() {
         let drops = Arc::new(AtomicU64::new(0));
         let d = drops.clone();
-        let ring = DropOldest::new(2, Budget::new(usize::MAX), move || {
+        let ring = DropOldest::new(2, Budget::new(usize::MAX, 0), move || {
             d.fetch_add(1, Ordering::Relaxed);
         })
         .only(|i: &u32| i.is_multiple_of(10));

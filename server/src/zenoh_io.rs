@@ -36,17 +36,25 @@ pub struct Ctx {
     pub budget: Arc<Budget>,
 }
 
-/// The bytes all of a daemon's queues may hold together: a thousand
-/// messages of the largest payload a brain takes, and at least 64 MiB
-/// (every agent of 64 brains at the default limits with a step waiting
-/// takes about that).
+/// The pool of bytes a daemon's queues share beyond their reserves: a
+/// thousand messages of the largest payload a brain takes, and at least
+/// 64 MiB (every agent of 64 brains at the default limits with a step
+/// waiting takes about that).
 pub(crate) fn queue_budget(max_payload: usize) -> usize {
     max_payload.saturating_mul(1024).max(64 << 20)
 }
 
+/// The bytes each queue holds of its own, whatever the others hold: about
+/// a thousand steps of the default 8 sensors, so that a flood on one key
+/// never refuses another brain's traffic.
+pub(crate) const QUEUE_RESERVE: usize = 512 << 10;
+
 impl Ctx {
     pub fn new(registry: Arc<Registry>, metrics: Arc<Metrics>) -> Ctx {
-        let budget = Budget::new(queue_budget(registry.limits.max_payload_bytes));
+        let budget = Budget::new(
+            queue_budget(registry.limits.max_payload_bytes),
+            QUEUE_RESERVE,
+        );
         Ctx {
             registry,
             metrics,

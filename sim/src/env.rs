@@ -297,6 +297,10 @@ impl DockingEnv {
         let jitter = self.config.camera.brightness_jitter;
         self.gain = (1.0 + symmetric(&mut self.rng, jitter)) as f32;
         let max_attempts = self.config.starts.max_attempts;
+        // A reset that finds no start leaves the robot as it was (a shared
+        // arena's waiting robot stays at its station, where the others see
+        // it), not at the last candidate it drew.
+        let before = (self.world.clone(), self.pose, self.fits, self.image.clone());
         for _ in 0..max_attempts {
             let Some(station) = self.sample_station() else {
                 continue;
@@ -325,6 +329,7 @@ impl DockingEnv {
             return Ok(self.observation());
         }
         self.done = true;
+        (self.world, self.pose, self.fits, self.image) = before;
         Err(EnvError::NoValidStart(max_attempts))
     }
 

@@ -435,3 +435,19 @@ fn impossible_arena_fails_reset_instead_of_hanging() {
     assert!(env.is_done());
     assert!(matches!(env.step(&[0.0, 1.0]), Err(EnvError::EpisodeOver)));
 }
+
+/// A robot of a shared arena waits where it is when its reset finds no
+/// start: a failed reset must not leave it at the last candidate drawn
+/// (each candidate passes the clearance checks before the view is tested).
+#[test]
+fn a_reset_that_finds_no_start_leaves_the_robot_where_it_was() {
+    let mut cfg = SimConfig::default();
+    // The back is never in view enough: every candidate fails the view.
+    cfg.reward.theta_b2 = 1.0;
+    cfg.starts.max_attempts = 50;
+    let mut env = DockingEnv::new(cfg).unwrap();
+    let (pose, station) = (env.pose(), env.station());
+    assert_eq!(env.reset(3, Start::Random), Err(EnvError::NoValidStart(50)));
+    assert_eq!(env.pose(), pose);
+    assert_eq!(env.station(), station);
+}

@@ -219,7 +219,7 @@ async fn bad_inputs_get_their_code_and_change_nothing() {
         assert_eq!(d.metrics.errors(code), before + 1, "{name} counted once");
     }
     // Far over --max-payload but within zenoh's limit for us (16 x, at
-    // least 1 MiB): answered too_large. Over that limit zenoh drops it
+    // least 64 MiB): answered too_large. Over that limit zenoh drops it
     // before it is whole in memory, so it ends unanswered.
     let e = raw(&c, key, vec![b' '; 1000 << 10])
         .await
@@ -228,22 +228,22 @@ async fn bad_inputs_get_their_code_and_change_nothing() {
     let replies = t(c
         .session()
         .get(key)
-        .payload(vec![b' '; 2 << 20])
-        .timeout(Duration::from_secs(2)))
+        .payload(vec![b' '; 65 << 20])
+        .timeout(Duration::from_secs(5)))
     .await
     .unwrap();
     // The query's own timeout is all that ends it (zenoh's local error
     // reply, not an ErrorReply of the daemon's).
     while let Ok(r) = t(replies.recv_async()).await {
-        let e = r.result().expect_err("a 2 MiB step was answered");
+        let e = r.result().expect_err("a 65 MiB step was answered");
         let body = e.payload().to_bytes();
         assert!(
             serde_json::from_slice::<ErrorReply>(&body).is_err(),
-            "the daemon answered a 2 MiB step: {}",
+            "the daemon answered a 65 MiB step: {}",
             String::from_utf8_lossy(&body)
         );
     }
-    assert!(b.document() == doc, "the 2 MiB step changed the brain");
+    assert!(b.document() == doc, "the 65 MiB step changed the brain");
     assert_eq!(
         raw(&c, "topoq/v1/default/maps", vec![]).await.unwrap(),
         maps

@@ -6,7 +6,10 @@
 //! files beside an earlier run's others, which read as one result. So the
 //! files go into a staging folder inside the output folder, on the same
 //! file system, and only once every one is written are they renamed into
-//! place; a failure before that leaves the old outputs as they were.
+//! place; a failure before that leaves the old outputs as they were. The
+//! staging folder is made only once the results are computed, just before
+//! they are written, so that an interrupted run (minutes of computing)
+//! leaves none; one left by a process that is gone is removed.
 
 use std::path::{Path, PathBuf};
 
@@ -24,7 +27,8 @@ impl Outputs {
     pub fn new(dir: &Path) -> anyhow::Result<Self> {
         std::fs::create_dir_all(dir)
             .map_err(|e| anyhow::anyhow!("cannot create {}: {e}", dir.display()))?;
-        let staging = dir.join(format!(".topoq-sim-staging-{}", std::process::id()));
+        let staging = dir.join(format!("{STAGING}{}", std::process::id()));
+        remove_stale_staging(dir);
         // One left by a killed run of the same process id is stale.
         if staging.exists() {
             let _ = std::fs::remove_dir_all(&staging);
@@ -56,10 +60,21 @@ impl Outputs {
             names.push(entry.file_name());
         }
         names.sort();
-        for name in &names {
+        for (i, name) in names.iter().enumerate() {
             let (from, to) = (self.staging.join(name), self.dir.join(name));
-            std::fs::rename(&from, &to)
-                .map_err(|e| anyhow::anyhow!("cannot move {} into place: {e}", to.display()))?;
+            if let Err(e) = std::fs::rename(&from, &to) {
+                // Some new files are in place already: the rest stay in the
+                // staging folder, for the user to see, not deleted.
+                self.committed = true;
+                anyhow::bail!(
+                    "cannot move {} into place: {e}; {} of this run's files are in place, the \
+                     other {} are left in {}",
+                    to.display(),
+                    i,
+                    names.len() - i,
+                    self.staging.display()
+                );
+            }
         }
         for name in stale {
             if names.iter().any(|n| n == *name) {
@@ -76,6 +91,33 @@ impl Outputs {
         self.committed = true;
         std::fs::remove_dir(&self.staging)
             .map_err(|e| anyhow::anyhow!("cannot remove {}: {e}", self.staging.display()))
+    }
+}
+
+/// The prefix of a staging folder's name; the process id follows.
+const STAGING: &str = ".topoq-sim-staging-";
+
+/// Removes the staging folders in `dir` whose process is gone (where
+/// `/proc` tells): an interrupted commit, or a kill between staging and
+/// commit.
+fn remove_stale_staging(dir: &Path) {
+    if !Path::new("/proc/self").exists() {
+        return;
+    }
+    let Ok(listing) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for entry in listing.flatten() {
+        let name = entry.file_name();
+        let Some(pid) = name.to_str().and_then(|n| n.strip_prefix(STAGING)) else {
+            continue;
+        };
+        let gone = pid
+            .parse::<u32>()
+            .is_ok_and(|p| p != std::process::id() && !Path::new(&format!("/proc/{p}")).exists());
+        if gone {
+            let _ = std::fs::remove_dir_all(entry.path());
+        }
     }
 }
 
@@ -137,6 +179,20 @@ mod tests {
         }
         assert_eq!(listing(&dir), ["a.csv"]);
         assert_eq!(std::fs::read_to_string(dir.join("a.csv")).unwrap(), "old");
+        let _ = std::fs::remove_dir_all(dir);
+    }
+
+    #[test]
+    fn a_staging_folder_of_a_process_that_is_gone_is_removed() {
+        let dir = scratch("stale");
+        // No process has this id (above the kernel's largest).
+        let stale = dir.join(format!("{STAGING}4294967294"));
+        std::fs::create_dir_all(&stale).unwrap();
+        std::fs::write(stale.join("a.csv"), "half").unwrap();
+        let out = Outputs::new(&dir).unwrap();
+        assert!(!stale.exists());
+        out.commit(&[]).unwrap();
+        assert!(listing(&dir).is_empty());
         let _ = std::fs::remove_dir_all(dir);
     }
 

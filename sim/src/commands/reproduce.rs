@@ -96,10 +96,13 @@ pub fn run(args: ReproduceArgs) -> anyhow::Result<()> {
     )? {
         return Ok(());
     }
-    let out = super::outputs::Outputs::new(&args.out)?;
+    // Now, so that an unwritable --out fails before the runs; the files
+    // are staged once the results are there.
+    super::out_dir(&args.out)?;
     let started = std::time::Instant::now();
     let results = run_all(&cfg, &args, &jobs)?;
     let seconds = started.elapsed().as_secs_f64();
+    let out = super::outputs::Outputs::new(&args.out)?;
 
     fig8(out.staging(), &results)?;
     fig9(out.staging(), &results)?;

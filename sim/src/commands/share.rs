@@ -168,9 +168,11 @@ pub fn run(args: ShareArgs) -> anyhow::Result<()> {
     if args.arena == ArenaArg::One {
         check_room(&cfg.sim, args.robots)?;
     }
-    let out = super::outputs::Outputs::new(&args.out)?;
+    // Now, so that an unwritable --out fails before the runs; the files
+    // are staged once the results are there.
+    super::out_dir(&args.out)?;
     if let Some(endpoint) = &args.daemon.remote {
-        return share_remote(&args, &cfg, seed, endpoint, out);
+        return share_remote(&args, &cfg, seed, endpoint);
     }
     let started = std::time::Instant::now();
     let jobs: Vec<(usize, u64)> = [1, args.robots]
@@ -221,6 +223,7 @@ pub fn run(args: ShareArgs) -> anyhow::Result<()> {
         shared: ts,
         speed_up,
     };
+    let out = super::outputs::Outputs::new(&args.out)?;
     write_file(
         &out.staging().join("share.json"),
         serde_json::to_string_pretty(&summary)?,
@@ -356,7 +359,6 @@ fn share_remote(
     cfg: &crate::experiment::ExperimentConfig,
     seed: u64,
     endpoint: &str,
-    out: super::outputs::Outputs,
 ) -> anyhow::Result<()> {
     use std::fmt::Write as _;
     let mut lcfg = cfg.learner.clone();
@@ -395,6 +397,7 @@ fn share_remote(
             )?;
         }
     }
+    let out = super::outputs::Outputs::new(&args.out)?;
     write_file(&out.staging().join("share_remote.csv"), csv)?;
     out.commit(&[])?;
     println!();
@@ -428,7 +431,6 @@ fn share_remote(
     _: &crate::experiment::ExperimentConfig,
     _: u64,
     _: &str,
-    _: super::outputs::Outputs,
 ) -> anyhow::Result<()> {
     Err(super::no_remote())
 }

@@ -193,7 +193,9 @@ pub fn run(args: TeachArgs) -> anyhow::Result<()> {
     )? {
         return Ok(());
     }
-    let out = super::outputs::Outputs::new(&args.out)?;
+    // Now, so that an unwritable --out fails before the runs; the files
+    // are staged once the results are there.
+    super::out_dir(&args.out)?;
 
     let started = std::time::Instant::now();
     let bar = super::runs_bar(jobs.len() as u64 * args.trials as u64)?;
@@ -265,6 +267,7 @@ pub fn run(args: TeachArgs) -> anyhow::Result<()> {
         with_teacher: arm(&with),
         without_teacher: arm(&without),
     };
+    let out = super::outputs::Outputs::new(&args.out)?;
     // Through a Value, whose keys are sorted, as teach.json always was.
     write_file(
         &out.staging().join("teach.json"),

@@ -14,6 +14,7 @@
 
 use std::path::PathBuf;
 
+use super::outputs::Outputs;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use topoq_server::learn::config::{Method, QLearnConfig};
@@ -76,7 +77,9 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
         cfg.learner.seed = seed;
     }
     let (method, seed) = (cfg.learner.method, cfg.learner.seed);
-    let out = super::outputs::Outputs::new(&args.out)?;
+    // Now, so that an unwritable --out fails before the run; the files are
+    // staged once the results are there.
+    super::out_dir(&args.out)?;
 
     let bar = ProgressBar::new(args.trials as u64);
     bar.set_style(
@@ -103,21 +106,22 @@ pub fn run(args: TrainArgs) -> anyhow::Result<()> {
             let (result, mut learner) =
                 train_run(&cfg, seed, args.trials, args.eval_episodes, progress)?;
             bar.finish();
+            let out = Outputs::new(&args.out)?;
             write_outputs(
                 &cfg,
                 &result,
                 &mut Embedded::new(&mut learner),
                 out.staging(),
             )?;
+            out.commit(&[])?;
             result
         }
         Some(endpoint) => {
-            let result = train_remote(&args, &cfg, endpoint, out.staging(), progress)?;
+            let result = train_remote(&args, &cfg, endpoint, progress)?;
             bar.finish();
             result
         }
     };
-    out.commit(&[])?;
     print_summary(method, &cfg.learner.qlearn, &result, &args.out);
     Ok(())
 }
@@ -127,7 +131,6 @@ fn train_remote(
     args: &TrainArgs,
     cfg: &ExperimentConfig,
     endpoint: &str,
-    out: &std::path::Path,
     progress: impl FnMut(u32, &Episode),
 ) -> anyhow::Result<RunResult> {
     let seed = cfg.learner.seed;
@@ -141,8 +144,10 @@ fn train_remote(
         args.eval_episodes,
         progress,
     )?;
-    write_outputs(cfg, &result, &mut remote, out)?;
+    let out = Outputs::new(&args.out)?;
+    write_outputs(cfg, &result, &mut remote, out.staging())?;
     remote.close()?;
+    out.commit(&[])?;
     Ok(result)
 }
 
@@ -151,7 +156,6 @@ fn train_remote(
     _args: &TrainArgs,
     _cfg: &ExperimentConfig,
     _endpoint: &str,
-    _out: &std::path::Path,
     _progress: impl FnMut(u32, &Episode),
 ) -> anyhow::Result<RunResult> {
     Err(super::no_remote())
