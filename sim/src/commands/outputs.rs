@@ -25,8 +25,7 @@ impl Outputs {
     /// Creates the output folder (and its parents) if missing, and an
     /// empty staging folder in it.
     pub fn new(dir: &Path) -> anyhow::Result<Self> {
-        std::fs::create_dir_all(dir)
-            .map_err(|e| anyhow::anyhow!("cannot create {}: {e}", dir.display()))?;
+        let dir = &super::out_dir(dir)?;
         let staging = dir.join(format!("{STAGING}{}", std::process::id()));
         remove_stale_staging(dir);
         // One left by a killed run of the same process id is stale.
