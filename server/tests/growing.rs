@@ -309,6 +309,10 @@ fn inconsistent_growing_documents_are_refused() {
             }),
         ),
         (
+            "topology version about to overflow",
+            Box::new(|v| v["growth"]["version"] = u64::MAX.into()),
+        ),
+        (
             "more neurons than the maximum",
             Box::new(|v| {
                 // Every per-neuron list grown consistently to 41 of 40.

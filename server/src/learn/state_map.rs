@@ -65,6 +65,14 @@ struct Growth {
     version: u64,
 }
 
+/// The highest topology version a loaded document may hold. The version
+/// grows by one per insertion or removal, at most a few per step, so no
+/// run reaches this; a document beyond it was edited, and its next
+/// increments would wrap the version below the neurons' stamps (writing a
+/// checkpoint its own loader refuses) or, in a debug build, panic half
+/// way through a removal.
+const MAX_TOPOLOGY_VERSION: u64 = u64::MAX / 2;
+
 /// An edge of the Growing Neural Gas between neurons `a < b`, `age` steps
 /// since it was last refreshed by an input whose two nearest neurons these
 /// were.
@@ -253,7 +261,8 @@ impl StateMap {
     /// two distinct existing neurons once and is no older than the age
     /// limit, the counts are within the limits (at least the two neurons
     /// Fritzke's step 2 needs, at most `neurons`), the errors are finite,
-    /// no index is newer than the topology version, and a map still being
+    /// no index is newer than the topology version (itself far from
+    /// overflowing, [`MAX_TOPOLOGY_VERSION`]), and a map still being
     /// placed from its first inputs has not grown yet.
     fn growth_is_consistent(&self, g: &Growth) -> bool {
         let c = &self.schedule.growing;
@@ -267,6 +276,7 @@ impl StateMap {
             && g.error.len() == n
             && g.since.len() == n
             && g.error.iter().all(|e| e.is_finite() && *e >= 0.0)
+            && g.version <= MAX_TOPOLOGY_VERSION
             && g.since.iter().all(|v| *v <= g.version)
             && pairs.len() == g.edges.len()
             && g.edges
