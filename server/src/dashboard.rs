@@ -175,7 +175,17 @@ async fn projection(
     })?;
     // The eigen-decomposition runs outside the brain's lock, and off the
     // threads that serve zenoh and the other requests.
-    let p = off_the_workers(move || Ok(pca2(&rows))).await?;
+    let p = off_the_workers(move || Ok(pca2(&rows)))
+        .await?
+        .ok_or_else(|| {
+            HttpError(
+                StatusCode::CONFLICT,
+                format!(
+                    "brain {name}: the principal axes of its state map did not converge \
+                 (the eigen-decomposition gave up after its iteration limit)"
+                ),
+            )
+        })?;
     Ok(Json(json!({
         "brain": b.id,
         "method": "pca",
@@ -208,8 +218,25 @@ pub struct Pca {
 /// PCA by the eigen-decomposition of the covariance matrix (dimension
 /// d x d, small: the sensors). Each axis's sign is chosen so its largest
 /// component is positive; eigenvectors have no sign of their own, and
-/// without the rule the picture could flip between two refreshes.
-pub fn pca2(rows: &[Vec<f64>]) -> Pca {
+/// without the rule the picture could flip between two refreshes. None if
+/// the decomposition does not converge within [`eigen_iterations`].
+pub fn pca2(rows: &[Vec<f64>]) -> Option<Pca> {
+    let d = rows.first().map_or(0, Vec::len);
+    pca2_within(rows, eigen_iterations(d))
+}
+
+/// The most QR iterations the projection's eigen-decomposition may take
+/// for `d` sensors, in all. nalgebra's `SymmetricEigen::new` has no limit,
+/// and on some matrices with zero rows and columns (a constant sensor
+/// gives one) it can loop for ever (dimforge/nalgebra#1025), holding a
+/// thread at full speed while the page asks again every second. A few
+/// iterations per eigenvalue is usual; this allows a hundred each.
+pub fn eigen_iterations(d: usize) -> usize {
+    d.saturating_mul(100).saturating_add(1000)
+}
+
+/// [`pca2`] with at most `max_iterations` QR iterations.
+fn pca2_within(rows: &[Vec<f64>], max_iterations: usize) -> Option<Pca> {
     let n = rows.len();
     let d = rows.first().map_or(0, Vec::len);
     let empty = Pca {
@@ -218,18 +245,19 @@ pub fn pca2(rows: &[Vec<f64>]) -> Pca {
         points: vec![[0.0, 0.0]; n],
     };
     if n < 2 || d == 0 || rows.iter().any(|r| r.len() != d) {
-        return empty;
+        return Some(empty);
     }
     let x = DMatrix::from_fn(n, d, |i, j| rows[i][j]);
     let mean = x.row_mean();
     let centred = DMatrix::from_fn(n, d, |i, j| x[(i, j)] - mean[j]);
     let cov = centred.transpose() * &centred / (n as f64 - 1.0);
-    let eig = SymmetricEigen::new(cov);
+    // eps as SymmetricEigen::new uses; 0 iterations would mean no limit.
+    let eig = SymmetricEigen::try_new(cov, f64::EPSILON, max_iterations.max(1))?;
     let mut order: Vec<usize> = (0..d).collect();
     order.sort_by(|a, b| eig.eigenvalues[*b].total_cmp(&eig.eigenvalues[*a]));
     let total: f64 = eig.eigenvalues.iter().map(|v| v.max(0.0)).sum();
     if total <= 0.0 || !total.is_finite() {
-        return empty;
+        return Some(empty);
     }
     let axis = |k: usize| -> (Vec<f64>, f64) {
         let Some(&j) = order.get(k) else {
@@ -254,11 +282,11 @@ pub fn pca2(rows: &[Vec<f64>]) -> Pca {
             [dot(&a0), dot(&a1)]
         })
         .collect();
-    Pca {
+    Some(Pca {
         axes: [a0, a1],
         explained: [e0, e1],
         points,
-    }
+    })
 }
 
 #[cfg(test)]
@@ -276,7 +304,7 @@ mod tests {
                 vec![t + 3.0, t - 1.0, z]
             })
             .collect();
-        let p = pca2(&rows);
+        let p = pca2(&rows).unwrap();
         let s = std::f64::consts::FRAC_1_SQRT_2;
         for (got, want) in p.axes[0].iter().zip([s, s, 0.0]) {
             assert!((got - want).abs() < 1e-9, "{:?}", p.axes[0]);
@@ -293,9 +321,27 @@ mod tests {
     #[test]
     fn pca_of_degenerate_input_is_zeros_not_nan() {
         for rows in [vec![], vec![vec![1.0, 2.0]], vec![vec![1.0, 2.0]; 5]] {
-            let p = pca2(&rows);
+            let p = pca2(&rows).unwrap();
             assert_eq!(p.points.len(), rows.len());
             assert!(p.points.iter().flatten().all(|v| *v == 0.0));
         }
+    }
+
+    /// A decomposition that does not converge within its limit is None
+    /// (the handler's 409), not a loop without end; the default limit
+    /// leaves room for sensors the iterations usually need.
+    #[test]
+    fn a_projection_that_does_not_converge_gives_up() {
+        let rows: Vec<Vec<f64>> = (0..30)
+            .map(|i| {
+                let t = f64::from(i);
+                vec![t.sin(), (0.7 * t).cos(), 0.5, (1.3 * t).sin() * t]
+            })
+            .collect();
+        assert_eq!(pca2_within(&rows, 1), None);
+        let p = pca2(&rows).expect("converges within the default limit");
+        assert!(p.explained[0] >= p.explained[1] && p.explained[1] > 0.0);
+        // A limit of 0 means none to nalgebra: it is taken as 1.
+        assert_eq!(pca2_within(&rows, 0), None);
     }
 }
