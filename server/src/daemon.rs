@@ -565,6 +565,7 @@ async fn start_with(
             token: o.http_token.clone(),
             persister: persister.as_ref().map(|(p, _)| p.clone()),
             presence: presence.clone(),
+            heavy: http::HeavyWork::default(),
         });
         let (tx, rx) = oneshot::channel::<()>();
         let conns = o.http_conns;

@@ -167,25 +167,29 @@ async fn projection(
             ),
         ));
     }
-    let rows = b.weighted_prototypes().ok_or_else(|| {
+    // The reference vectors are copied, and the eigen-decomposition runs,
+    // in a heavy job: off the threads that serve zenoh and the other
+    // requests, and with the brain's lock held only for the copy.
+    let state_map = b.clone();
+    let p = off_the_workers(&st.heavy, move || {
+        Ok(state_map.weighted_prototypes().map(|rows| pca2(&rows)))
+    })
+    .await?
+    .ok_or_else(|| {
         HttpError(
             StatusCode::CONFLICT,
             format!("brain {name} is a random learner: it has no state map"),
         )
-    })?;
-    // The eigen-decomposition runs outside the brain's lock, and off the
-    // threads that serve zenoh and the other requests.
-    let p = off_the_workers(move || Ok(pca2(&rows)))
-        .await?
-        .ok_or_else(|| {
-            HttpError(
-                StatusCode::CONFLICT,
-                format!(
-                    "brain {name}: the principal axes of its state map did not converge \
+    })?
+    .ok_or_else(|| {
+        HttpError(
+            StatusCode::CONFLICT,
+            format!(
+                "brain {name}: the principal axes of its state map did not converge \
                  (the eigen-decomposition gave up after its iteration limit)"
-                ),
-            )
-        })?;
+            ),
+        )
+    })?;
     Ok(Json(json!({
         "brain": b.id,
         "method": "pca",

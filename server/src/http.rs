@@ -31,6 +31,24 @@ pub struct AppState {
     /// `None`: no state directory, so checkpoint has nothing to write to.
     pub persister: Option<Arc<Persister>>,
     pub presence: Arc<Presence>,
+    pub heavy: HeavyWork,
+}
+
+/// How many HTTP requests may do heavy work (see [`off_the_workers`]) at
+/// once; the others wait their turn. Each holds a copy of a brain's maps
+/// or the nested JSON built from it, a few hundred MB for the largest
+/// brain the limits allow, so 256 connections asking at once could
+/// otherwise take tens of GB.
+pub const HEAVY_JOBS: usize = 4;
+
+/// The permits of [`HEAVY_JOBS`], shared by every request of one daemon.
+#[derive(Clone, Debug)]
+pub struct HeavyWork(Arc<tokio::sync::Semaphore>);
+
+impl Default for HeavyWork {
+    fn default() -> Self {
+        HeavyWork(Arc::new(tokio::sync::Semaphore::new(HEAVY_JOBS)))
+    }
 }
 
 /// A JSON error `{"error": message}` with a status.
@@ -117,18 +135,31 @@ async fn brains(State(st): State<AppState>) -> Json<serde_json::Value> {
 /// Runs `work` on tokio's blocking pool: nesting and serialising a large
 /// brain's maps, drawing its picture, projecting its state map or writing
 /// its file takes long enough to hold up the async workers, which also
-/// serve the robots' steps. An error of `work` is a 500.
+/// serve the robots' steps. At most [`HEAVY_JOBS`] run at once: `work`
+/// holds its permit until it ends, even if its client has gone (the
+/// blocking pool cannot stop it, and its memory is what the bound is
+/// for). An error of `work` is a 500.
 pub async fn off_the_workers<T: Send + 'static>(
+    heavy: &HeavyWork,
     work: impl FnOnce() -> Result<T, String> + Send + 'static,
 ) -> HttpResult<T> {
-    tokio::task::spawn_blocking(work)
+    let permit = heavy
+        .0
+        .clone()
+        .acquire_owned()
         .await
-        .map_err(|e| HttpError(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()))?
-        .map_err(|e| HttpError(StatusCode::INTERNAL_SERVER_ERROR, e))
+        .map_err(|e| HttpError(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()))?;
+    tokio::task::spawn_blocking(move || {
+        let _permit = permit;
+        work()
+    })
+    .await
+    .map_err(|e| HttpError(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()))?
+    .map_err(|e| HttpError(StatusCode::INTERNAL_SERVER_ERROR, e))
 }
 
-async fn snapshot_response(b: Arc<Brain>) -> HttpResult<Response> {
-    let body = off_the_workers(move || {
+async fn snapshot_response(st: &AppState, b: Arc<Brain>) -> HttpResult<Response> {
+    let body = off_the_workers(&st.heavy, move || {
         let snap = b.snapshot().map_err(|e| e.to_string())?;
         serde_json::to_vec(&snap).map_err(|e| e.to_string())
     })
@@ -137,14 +168,14 @@ async fn snapshot_response(b: Arc<Brain>) -> HttpResult<Response> {
 }
 
 async fn default_maps(State(st): State<AppState>) -> HttpResult<Response> {
-    snapshot_response(brain(&st, "default")?.clone()).await
+    snapshot_response(&st, brain(&st, "default")?.clone()).await
 }
 
 async fn maps(
     State(st): State<AppState>,
     PathParams(name): PathParams<String>,
 ) -> HttpResult<Response> {
-    snapshot_response(brain(&st, &name)?.clone()).await
+    snapshot_response(&st, brain(&st, &name)?.clone()).await
 }
 
 async fn neuron(
@@ -171,7 +202,7 @@ async fn neuron(
         .ok_or_else(|| not_found(format!("brain {name} has no neuron {s}")))?;
     if png {
         // The neuron exists; only its picture may not be drawable (400).
-        let drawn = off_the_workers(move || Ok(heatmap(&q, &cells))).await?;
+        let drawn = off_the_workers(&st.heavy, move || Ok(heatmap(&q, &cells))).await?;
         let bytes = drawn.map_err(|e| HttpError(StatusCode::BAD_REQUEST, e))?;
         return Ok(([(header::CONTENT_TYPE, "image/png")], bytes).into_response());
     }
@@ -287,7 +318,7 @@ async fn checkpoint(
             "the daemon runs without a state directory".into(),
         )
     })?;
-    let path = off_the_workers(move || p.save(&b).map_err(|e| format!("{e:#}"))).await?;
+    let path = off_the_workers(&st.heavy, move || p.save(&b).map_err(|e| format!("{e:#}"))).await?;
     Ok(Json(json!({ "brain": name, "saved": path.display().to_string() })).into_response())
 }
 
@@ -434,6 +465,64 @@ mod tests {
         }
     }
 
+    /// At most [`HEAVY_JOBS`] heavy jobs hold a permit, and a job whose
+    /// request is dropped keeps its permit until the job itself ends (the
+    /// blocking pool still runs it, with its memory); then the next waiting
+    /// job starts.
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn heavy_jobs_are_bounded_and_an_abandoned_one_keeps_its_permit() {
+        use std::sync::mpsc;
+        // Only a bound on a hang: every wait below ends as soon as its
+        // event happens.
+        const HANG: std::time::Duration = std::time::Duration::from_secs(60);
+        let heavy = HeavyWork::default();
+        let job = |i: usize| {
+            let (started, started_rx) = mpsc::channel();
+            let (release, release_rx) = mpsc::channel::<()>();
+            let h = heavy.clone();
+            let task = tokio::spawn(async move {
+                off_the_workers(&h, move || {
+                    started.send(()).unwrap();
+                    release_rx.recv().map_err(|e| e.to_string())?;
+                    Ok(i)
+                })
+                .await
+                .map_err(|e| e.1)
+            });
+            (task, started_rx, release)
+        };
+        let mut jobs: Vec<_> = (0..HEAVY_JOBS).map(job).collect();
+        for (_, started, _) in &jobs {
+            started
+                .recv_timeout(HANG)
+                .expect("a job within the bound starts");
+        }
+        assert_eq!(heavy.0.available_permits(), 0);
+
+        // The first job's request goes away; its work still runs.
+        let (first, _first_started, first_release) = jobs.remove(0);
+        first.abort();
+        assert!(first.await.unwrap_err().is_cancelled());
+        assert_eq!(
+            heavy.0.available_permits(),
+            0,
+            "the abandoned job's permit was freed"
+        );
+
+        let (extra, extra_started, extra_release) = job(HEAVY_JOBS);
+        assert!(extra_started.try_recv().is_err());
+        first_release.send(()).unwrap();
+        extra_started
+            .recv_timeout(HANG)
+            .expect("the waiting job starts once the abandoned one ends");
+        extra_release.send(()).unwrap();
+        assert_eq!(extra.await.unwrap(), Ok(HEAVY_JOBS));
+        for (i, (task, _, release)) in jobs.into_iter().enumerate() {
+            release.send(()).unwrap();
+            assert_eq!(task.await.unwrap(), Ok(i + 1));
+        }
+    }
+
     /// The router over one brain `name` built from `cfg`.
     fn serving(name: &str, cfg: LearnerConfig) -> Router {
         serving_with(name, cfg, None)
@@ -451,6 +540,7 @@ mod tests {
             token: token.map(str::to_owned),
             persister: None,
             presence: Arc::default(),
+            heavy: HeavyWork::default(),
         })
     }
 
