@@ -328,8 +328,10 @@ impl<M: ActionModel> Tabular<M> {
         self.state_map.fits(&c.state_map, c.sensor_dim) && self.model.fits(c)
     }
 
-    /// Steps 11 to 13 for x(t+1): SM2 activity and the values over the
-    /// action cells, into the scratch buffers.
+    /// Steps 12 and 13 for x(t+1): SM2 activity and the values over the
+    /// action cells, into the scratch buffers. Step 11's SM1 ranking
+    /// (eq. 2) is needed only by step 14, so the state map's `adapt` does
+    /// it there.
     fn perceive(&mut self, x: &[f64]) {
         self.state_map
             .activity(x, self.config.state_map.sm2_nearest, &mut self.activity);
