@@ -47,7 +47,7 @@ pub fn step_error(e: StepError) -> ProtoError {
             ErrorCode::BadDimension
         }
         StepError::NonFinite { .. } => ErrorCode::NonFinite,
-        StepError::BadSuggestion(_) => ErrorCode::Malformed,
+        StepError::BadSuggestion(_) | StepError::BadAgentState(_) => ErrorCode::Malformed,
     };
     ProtoError::new(code, e.to_string())
 }

@@ -484,6 +484,77 @@ fn bad_input_is_refused_and_changes_nothing() {
     assert_eq!(agent.active_suggestions(), 0);
 }
 
+/// An agent state deserialised to resume an episode is checked against
+/// the learner it is used with: one from a learner with a larger field
+/// and more neurons, or one edited, is refused (its gate, traces or
+/// suggestions would index past the maps, or count a lifetime down from 0)
+/// and changes nothing; its own learner takes it.
+#[test]
+fn an_agent_state_that_does_not_fit_the_learner_is_refused() {
+    let cfg = LearnerConfig {
+        seed: 3,
+        ..LearnerConfig::default()
+    };
+    let mut own = AnyLearner::new(cfg.clone()).unwrap();
+    let mut agent = AgentState::default();
+    drive(&mut own, &mut agent, &mut ChaCha8Rng::seed_from_u64(4), 30);
+    own.step(&mut agent, &[0.5; 8], None, Mode::Learn).unwrap();
+    own.step(&mut agent, &[0.4; 8], Some(0.1), Mode::Learn)
+        .unwrap();
+    own.suggest(
+        &mut agent,
+        Suggestion {
+            center: vec![0.0, 1.0],
+            width: vec![0.1],
+            gain: 1.0,
+            ttl_steps: 5,
+        },
+    )
+    .unwrap();
+    let doc: serde_json::Value = serde_json::to_value(&agent).unwrap();
+    assert!(!doc["pending"]["gate"].as_array().unwrap().is_empty());
+    assert!(!doc["eligibility"]["traces"].as_array().unwrap().is_empty());
+
+    // A learner with a 5 x 5 field and 4 neurons: the gate's cells and
+    // the traces' Q indices lie beyond its maps.
+    let mut small_cfg = cfg.clone();
+    small_cfg.axes.iter_mut().for_each(|a| a.cells = 5);
+    small_cfg.state_map.neurons = 4;
+    let mut small = AnyLearner::new(small_cfg).unwrap();
+    let mut edited_ttl = doc.clone();
+    edited_ttl["suggestions"]["active"][0]["ttl_steps"] = 0.into();
+    let mut edited_order = doc.clone();
+    edited_order["eligibility"]["traces"]
+        .as_array_mut()
+        .unwrap()
+        .reverse();
+    let cases = [
+        ("another learner's", true, doc.clone(), "cell"),
+        ("a lifetime of 0", false, edited_ttl, "suggestions"),
+        ("traces out of order", false, edited_order, "increasing"),
+    ];
+    for (what, other, doc, why) in cases {
+        let l = if other { &mut small } else { &mut own };
+        let before = to_document(l);
+        let mut resumed: AgentState = serde_json::from_value(doc.clone()).unwrap();
+        let e = l
+            .step(&mut resumed, &[0.5; 8], Some(0.2), Mode::Learn)
+            .expect_err(what)
+            .to_string();
+        assert!(
+            e.contains("agent state does not fit") && e.contains(why),
+            "{what}: {e}"
+        );
+        let e = l.end(&mut resumed, &[0.5; 8], 0.2, End::Terminated);
+        assert!(e.is_err(), "{what}");
+        assert_eq!(to_document(l), before, "{what} changed the learner");
+        assert_eq!(serde_json::to_value(&resumed).unwrap(), doc, "{what}");
+    }
+    let mut resumed: AgentState = serde_json::from_value(doc).unwrap();
+    own.step(&mut resumed, &[0.5; 8], Some(0.2), Mode::Learn)
+        .unwrap();
+}
+
 #[test]
 fn suggestions_live_for_their_lifetime() {
     let mut cfg = toy_config(Method::Nfq, 3);

@@ -33,6 +33,11 @@ pub enum StepError {
     BadSuggestionDimension { expected: usize, got: usize },
     #[error("invalid suggestion: {0}")]
     BadSuggestion(String),
+    /// An [`AgentState`](super::learner::AgentState) that was not made by
+    /// this learner's own steps (one deserialised to resume an episode)
+    /// and does not fit its maps.
+    #[error("agent state does not fit this learner: {0}")]
+    BadAgentState(String),
 }
 
 /// A learner document that cannot be loaded.

@@ -114,6 +114,15 @@ pub struct AgentState {
     /// `trace` holds a decision (not just an empty buffer).
     #[serde(skip)]
     traced: bool,
+    /// Deserialised, and not yet checked against the learner it is used
+    /// with ([`check_agent`]): its indices could lie past that learner's
+    /// maps. A state made by steps is never this.
+    #[serde(skip, default = "yes")]
+    unchecked: bool,
+}
+
+fn yes() -> bool {
+    true
 }
 
 impl AgentState {
@@ -620,6 +629,83 @@ impl Learner for RandomLearner {
     }
 }
 
+/// Checks, once, an agent state that was deserialised (to resume an
+/// episode across a save, say) against the learner it is now used with:
+/// its pending transition, traces and suggestions index that learner's
+/// maps, and one from another learner or an edited file would index past
+/// them, or feed them values no step could have made. A state made by
+/// steps is not checked, so this costs a step nothing. Refused, the state
+/// stays as it was, and unchecked.
+fn check_agent(l: &AnyLearner, agent: &mut AgentState) -> Result<(), StepError> {
+    if !agent.unchecked {
+        return Ok(());
+    }
+    let bad = |m: String| Err(StepError::BadAgentState(m));
+    let cells = l.action_space().cells();
+    let (topology, q_len) = match (l.state_map(), l.q_maps()) {
+        (Some(map), Some(q)) => (map.topology(), q.neurons().saturating_mul(q.cells())),
+        _ => (0, 0),
+    };
+    if let Some(p) = &agent.pending {
+        if l.state_map().is_none() {
+            return bad("a pending transition, but a random learner learns nothing".into());
+        }
+        check_sensors(&p.x, l.config().sensor_dim)
+            .map_err(|e| StepError::BadAgentState(format!("its pending sensors: {e}")))?;
+        if !p.value.is_finite() || p.value.abs() > MAX_INPUT_MAGNITUDE {
+            return bad(format!("its pending value is {:e}", p.value));
+        }
+        if let Some(w) = p.sm2.iter().find(|w| !(0.0..=1.0).contains(*w)) {
+            return bad(format!("an SM2 weight of {w:e}, outside [0, 1]"));
+        }
+        if let Some((r, g)) = p
+            .gate
+            .iter()
+            .find(|(r, g)| *r >= cells || !(0.0..=1.0).contains(g))
+        {
+            return bad(format!(
+                "a gate of {g:e} at cell {r}, of {cells} cells with gates in [0, 1]"
+            ));
+        }
+        if p.topology > topology {
+            return bad(format!(
+                "its transition is at topology version {}, past the state map's {topology}",
+                p.topology
+            ));
+        }
+    }
+    let e = &agent.eligibility;
+    if e.topology() > topology {
+        return bad(format!(
+            "its traces are at topology version {}, past the state map's {topology}",
+            e.topology()
+        ));
+    }
+    let mut last = None;
+    for &(i, v) in e.traces() {
+        if i >= q_len || last.is_some_and(|j| j >= i) || !(0.0..=1.0).contains(&v) {
+            return bad(format!(
+                "a trace of {v:e} at Q-value {i}: traces must be in [0, 1], in increasing \
+                 order of index, below the {q_len} Q-values"
+            ));
+        }
+        last = Some(i);
+    }
+    let max = l.config().explore.max_suggestions;
+    if agent.suggestions.len() > max {
+        return bad(format!(
+            "{} suggestions, of at most {max}",
+            agent.suggestions.len()
+        ));
+    }
+    for s in agent.suggestions.iter() {
+        l.check_suggestion(s.clone())
+            .map_err(|e| StepError::BadAgentState(format!("one of its suggestions: {e}")))?;
+    }
+    agent.unchecked = false;
+    Ok(())
+}
+
 /// Any of the three learners, chosen by the configuration's method. This is
 /// what a brain holds and what a state document stores.
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -690,6 +776,7 @@ impl Learner for AnyLearner {
         reward: Option<f64>,
         mode: Mode,
     ) -> Result<Decision, StepError> {
+        check_agent(self, agent)?;
         self.inner_mut().step(agent, sensors, reward, mode)
     }
 
@@ -700,6 +787,7 @@ impl Learner for AnyLearner {
         reward: f64,
         end: End,
     ) -> Result<(), StepError> {
+        check_agent(self, agent)?;
         self.inner_mut().end(agent, sensors, reward, end)
     }
 

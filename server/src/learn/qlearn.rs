@@ -109,6 +109,16 @@ impl Eligibility {
         self.traces.is_empty()
     }
 
+    /// The traces, sorted by index into the Q array.
+    pub fn traces(&self) -> &[(usize, f64)] {
+        &self.traces
+    }
+
+    /// The state map's topology version the traces are valid at.
+    pub fn topology(&self) -> u64 {
+        self.topology
+    }
+
     /// Brings the traces to a growing state map's topology version `now`:
     /// those of neurons that `same(s, stamp)` says are not the ones they
     /// were at the traces' version are dropped, so that a later TD error

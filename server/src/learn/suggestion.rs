@@ -123,6 +123,10 @@ impl Suggestions {
         self.active.is_empty()
     }
 
+    pub fn iter(&self) -> impl Iterator<Item = &Suggestion> {
+        self.active.iter()
+    }
+
     /// Superimposes every active suggestion on `u` and spends one step of
     /// each lifetime. Returns whether any acted.
     pub fn apply_and_age(&mut self, space: &ActionSpace, u: &mut [f64]) -> bool {
