@@ -38,6 +38,7 @@ impl Default for FollowOptions {
 
 /// A running relay from a leader's ActionEvents to a follower's field.
 /// Dropping it (or [`Follow::stop`]) ends the relay.
+#[must_use = "dropping the Follow ends the relay at once; keep it for as long as it should run"]
 pub struct Follow {
     task: JoinHandle<()>,
     relayed: Arc<AtomicU64>,

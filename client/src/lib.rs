@@ -165,6 +165,16 @@ impl Client {
 
     /// Opens a session from a full zenoh configuration (TLS, usrpwd, ...).
     pub async fn with_config(config: zenoh::Config) -> Result<Client> {
+        // Checked here, not where the timer is first needed: that is only
+        // once a daemon has gone silent, where a robot on another executor
+        // would find out by a panic ("no reactor running").
+        if tokio::runtime::Handle::try_current().is_err() {
+            return Err(Error::Usage(
+                "topoq_client runs inside a Tokio runtime (its re-asks and relays use \
+                 Tokio's timer and tasks): call it from one, such as #[tokio::main]"
+                    .into(),
+            ));
+        }
         let session = zenoh::open(config).await.map_err(zerr)?;
         Ok(Client {
             session,
@@ -525,6 +535,7 @@ pub struct Agent {
 }
 
 /// A step request as it went out.
+#[derive(Clone)]
 struct Sent {
     episode: u64,
     seq: u64,
@@ -571,15 +582,35 @@ impl Agent {
     /// request's. If the daemon answers `stale_seq` (it no longer holds the
     /// episode: a restart, or the idle timeout), the episode is over on
     /// this side too; start a new one with `reward: None`.
+    ///
+    /// A new episode (`reward: None`) abandons the old one's unanswered
+    /// step, but first resends an unanswered end, whose reward the daemon
+    /// must not miss. A refused start leaves no episode in progress.
+    ///
+    /// Cancel-safe: a step or end whose future is dropped before its
+    /// answer (a deadline around the call) counts as unanswered, so the
+    /// next call resends its bytes before it uses the next seq.
     pub async fn step(&mut self, sensors: &[f64], reward: Option<f64>) -> Result<StepReply> {
         if reward.is_none() {
-            // A new episode abandons whatever the old one left open.
+            // A new episode abandons whatever the old one left open, but
+            // an end is the episode's last reward: it goes first.
+            if self.unresolved.as_ref().is_some_and(|s| s.ends) {
+                // Answered, or refused (`stale_seq`: the daemon no longer
+                // holds the episode), the start goes ahead; unreachable, it
+                // could not go out either.
+                if let Err(e @ (Error::Timeout { .. } | Error::Zenoh(_))) = self.resolve().await {
+                    return Err(e);
+                }
+            }
             self.unresolved = None;
         } else {
             self.resolve().await?;
         }
         let req = match (reward, self.current) {
             (None, _) => {
+                // Abandoned here whatever the daemon answers: a refused
+                // start must not leave the old episode to continue.
+                self.current = None;
                 let e = self.next_episode;
                 self.next_episode = e.wrapping_add(1);
                 StepRequest::start(e, sensors.to_vec())
@@ -595,7 +626,14 @@ impl Agent {
     }
 
     /// Ends the episode with the last reward and the final sensors.
+    ///
+    /// After an end that got no answer, calling `end` again resends that
+    /// end's bytes (the same seq must carry the same request) and returns
+    /// its reply; these `sensors`, `reward` and `done` are not used.
     pub async fn end(&mut self, sensors: &[f64], reward: f64, done: Done) -> Result<StepReply> {
+        if let Some(sent) = self.unresolved.clone().filter(|s| s.ends) {
+            return self.exchange(sent).await;
+        }
         self.resolve().await?;
         let Some((e, seq)) = self.current else {
             return Err(Error::Usage("no episode in progress".into()));
@@ -608,7 +646,7 @@ impl Agent {
     /// Resends the request that got no answer, if one did (see
     /// [`Agent::step`]); its reply only moves the bookkeeping on.
     async fn resolve(&mut self) -> Result<()> {
-        let Some(sent) = self.unresolved.take() else {
+        let Some(sent) = self.unresolved.clone() else {
             return Ok(());
         };
         self.exchange(sent).await.map(drop)
@@ -631,14 +669,22 @@ impl Agent {
     /// (the daemon changed nothing), `stale_seq` ends it, and anything else
     /// leaves the request unresolved.
     async fn exchange(&mut self, sent: Sent) -> Result<StepReply> {
+        // Unresolved from before the first await: if the caller drops this
+        // future (a deadline), the daemon may have the request, and the
+        // next call must resend these bytes, not reuse the seq for others.
+        self.unresolved = Some(sent.clone());
         let outcome = self.ask(&sent).await;
         match &outcome {
             Ok(_) => {
+                self.unresolved = None;
                 self.current = (!sent.ends).then_some((sent.episode, sent.seq));
             }
-            Err(e) if e.code() == Some(ErrorCode::StaleSeq) => self.current = None,
-            Err(Error::Server { .. } | Error::Usage(_)) => {}
-            Err(_) => self.unresolved = Some(sent),
+            Err(e) if e.code() == Some(ErrorCode::StaleSeq) => {
+                self.unresolved = None;
+                self.current = None;
+            }
+            Err(Error::Server { .. } | Error::Usage(_)) => self.unresolved = None,
+            Err(_) => {}
         }
         outcome
     }

@@ -20,6 +20,11 @@ use support::{free_endpoint, listening_peer, t};
 const DROP_UNTIL_ALLOWED: f64 = 0.5;
 const WRONG_SEQ: f64 = 0.3;
 const STALE: f64 = 0.4;
+/// The first such step is held unanswered (its query kept open) and
+/// `held` notified; later ones are answered.
+const HOLD_ONCE: f64 = 0.6;
+/// Refused as `bad_dimension`.
+const REFUSE: f64 = 0.9;
 
 struct Fake {
     _session: zenoh::Session,
@@ -28,6 +33,8 @@ struct Fake {
     asked: Arc<Mutex<Vec<Vec<u8>>>>,
     /// Until set, steps with sensor DROP_UNTIL_ALLOWED go unanswered.
     allow: Arc<AtomicBool>,
+    /// Notified when the HOLD_ONCE step is held.
+    held: Arc<tokio::sync::Notify>,
 }
 
 async fn fake(ep: &str) -> Fake {
@@ -37,8 +44,10 @@ async fn fake(ep: &str) -> Fake {
         .unwrap();
     let asked = Arc::new(Mutex::new(Vec::new()));
     let allow = Arc::new(AtomicBool::new(false));
-    let (log, allowed) = (asked.clone(), allow.clone());
+    let held = Arc::new(tokio::sync::Notify::new());
+    let (log, allowed, holding) = (asked.clone(), allow.clone(), held.clone());
     let serve = tokio::spawn(async move {
+        let mut kept = Vec::new();
         while let Ok(q) = q.recv_async().await {
             let bytes = q.payload().unwrap().to_bytes().into_owned();
             log.lock().unwrap().push(bytes.clone());
@@ -47,7 +56,18 @@ async fn fake(ep: &str) -> Fake {
             if first == DROP_UNTIL_ALLOWED && !allowed.load(Ordering::SeqCst) {
                 continue; // dropped: the query ends unanswered
             }
+            if first == HOLD_ONCE && kept.is_empty() {
+                kept.push(q);
+                holding.notify_one();
+                continue;
+            }
             let key = q.key_expr().clone();
+            if first == REFUSE {
+                let e = ProtoError::new(ErrorCode::BadDimension, "refused on purpose");
+                let body = serde_json::to_vec(&ErrorReply::from(e)).unwrap();
+                q.reply_err(body).await.unwrap();
+                continue;
+            }
             if first == STALE {
                 let e = ProtoError::new(ErrorCode::StaleSeq, "no such episode here");
                 let body = serde_json::to_vec(&ErrorReply::from(e)).unwrap();
@@ -80,6 +100,7 @@ async fn fake(ep: &str) -> Fake {
         serve,
         asked,
         allow,
+        held,
     }
 }
 
@@ -94,6 +115,22 @@ async fn started(ep: &str) -> (Client, Agent) {
     agent.set_attempts(1);
     t(async { while agent.step(&[0.0], None).await.is_err() {} }).await;
     (c, agent)
+}
+
+/// The client resends a dropped request until its timeout (a query that
+/// ends at once allows that), and the last resend may still be on its way
+/// when the call returns. A probe on the same session arrives after all of
+/// them: once the fake has it, nothing more of the old request comes.
+async fn settle(c: &Client, f: &Fake) {
+    let probe = codec::encode(&StepRequest::start(999, vec![0.0])).unwrap();
+    let replies = t(c.session().get("topoq/v1/fake/step/probe").payload(probe))
+        .await
+        .unwrap();
+    while t(replies.recv_async()).await.is_ok() {}
+    assert_eq!(
+        decoded(f.asked.lock().unwrap().last().unwrap()).episode,
+        999
+    );
 }
 
 fn decoded(bytes: &[u8]) -> StepRequest {
@@ -114,18 +151,7 @@ async fn a_step_after_an_unanswered_one_gets_its_own_seq() {
     assert!(matches!(err, Error::Timeout { .. }), "{err}");
     assert_eq!(agent.position(), Some((episode, 0)));
     let dropped = f.asked.lock().unwrap().last().unwrap().clone();
-    // The client resent the dropped request until its timeout (a query
-    // that ends at once allows that), and the last resend may still be on
-    // its way. A probe on the same session arrives after all of them.
-    let probe = codec::encode(&StepRequest::start(999, vec![0.0])).unwrap();
-    let replies = t(c.session().get("topoq/v1/fake/step/probe").payload(probe))
-        .await
-        .unwrap();
-    while t(replies.recv_async()).await.is_ok() {}
-    assert_eq!(
-        decoded(f.asked.lock().unwrap().last().unwrap()).episode,
-        999
-    );
+    settle(&c, &f).await;
 
     // The daemon may have learned from seq 1: it is sent again, byte for
     // byte, and this step goes out as seq 2 with its own sensors.
@@ -198,4 +224,125 @@ async fn stale_seq_ends_the_episode_on_this_side_too() {
     assert_eq!(r.seq, 0);
     f.serve.abort();
     t(c.close()).await.unwrap();
+}
+
+/// The requests the fake was asked from `from` on, decoded.
+fn asked_since(f: &Fake, from: usize) -> Vec<Vec<u8>> {
+    f.asked.lock().unwrap()[from..].to_vec()
+}
+
+/// A caller that gives up on a step while the daemon has it (a control
+/// loop's deadline, here a select on the fake's word that it holds the
+/// request) drops the step's future: the next step resends that request
+/// byte for byte and then goes out with the next seq. Before, the dropped
+/// future took its record with it, and the next step reused the seq with
+/// other sensors, which the daemon answers from its cache: the robot
+/// would run an action for the old sensors, and the new reward is lost.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_step_whose_future_is_dropped_is_resent_as_it_was() {
+    let ep = free_endpoint();
+    let f = fake(&ep).await;
+    let (c, mut agent) = started(&ep).await;
+    let (episode, _) = agent.position().unwrap();
+    tokio::select! {
+        r = agent.step(&[HOLD_ONCE], Some(0.1)) => panic!("the fake holds it: {r:?}"),
+        _ = t(f.held.notified()) => {}
+    }
+    let held = f.asked.lock().unwrap().last().unwrap().clone();
+    assert_eq!(decoded(&held).seq, 1);
+    let before = f.asked.lock().unwrap().len();
+    let r = t(agent.step(&[0.7], Some(0.2))).await.unwrap();
+    assert_eq!((r.episode, r.seq, r.action), (episode, 2, Some(vec![0.7])));
+    let asked = asked_since(&f, before);
+    assert_eq!(asked.len(), 2, "the held request, then the new one");
+    assert_eq!(asked[0], held);
+    let new = decoded(&asked[1]);
+    assert_eq!(
+        (new.seq, new.sensors, new.reward),
+        (2, vec![0.7], Some(0.2))
+    );
+    f.serve.abort();
+    t(c.close()).await.unwrap();
+}
+
+/// An end that went unanswered carries the episode's last reward: calling
+/// `end` again resends it and returns its reply (it used to answer "no
+/// episode in progress" after the resend went through), and a new episode
+/// sends it before its start (it used to be dropped unsent).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_unanswered_end_is_resent_by_end_and_before_a_new_episode() {
+    let ep = free_endpoint();
+    let f = fake(&ep).await;
+    let (c, mut agent) = started(&ep).await;
+    for retry_by_end in [true, false] {
+        let (episode, seq) = agent.position().unwrap();
+        let err = t(agent.end(&[DROP_UNTIL_ALLOWED], 1.0, Done::Terminated))
+            .await
+            .expect_err("the fake drops it");
+        assert!(matches!(err, Error::Timeout { .. }), "{err}");
+        let dropped = f.asked.lock().unwrap().last().unwrap().clone();
+        settle(&c, &f).await;
+        f.allow.store(true, Ordering::SeqCst);
+        let before = f.asked.lock().unwrap().len();
+        let asked = if retry_by_end {
+            let r = t(agent.end(&[0.2], 0.0, Done::Truncated)).await.unwrap();
+            assert_eq!((r.episode, r.seq, r.action), (episode, seq + 1, None));
+            assert_eq!(agent.position(), None);
+            let asked = asked_since(&f, before);
+            assert_eq!(asked.len(), 1, "only the old end");
+            // A new episode for the second round.
+            t(agent.step(&[0.0], None)).await.unwrap();
+            asked
+        } else {
+            let r = t(agent.step(&[0.0], None)).await.unwrap();
+            assert_eq!(r.seq, 0);
+            assert_ne!(r.episode, episode);
+            let asked = asked_since(&f, before);
+            assert_eq!(asked.len(), 2, "the old end, then the start");
+            assert_eq!(decoded(&asked[1]).seq, 0);
+            asked
+        };
+        assert_eq!(asked[0], dropped, "retry by end: {retry_by_end}");
+        f.allow.store(false, Ordering::SeqCst);
+    }
+    f.serve.abort();
+    t(c.close()).await.unwrap();
+}
+
+/// A start the daemon refuses still abandons the old episode here: a
+/// following `step(.., Some(r))` is a usage error, not a silent
+/// continuation of the episode the caller meant to leave.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_refused_start_leaves_no_episode_to_continue() {
+    let ep = free_endpoint();
+    let f = fake(&ep).await;
+    let (c, mut agent) = started(&ep).await;
+    let err = t(agent.step(&[REFUSE], None)).await.expect_err("refused");
+    assert_eq!(err.code(), Some(ErrorCode::BadDimension), "{err}");
+    assert_eq!(agent.position(), None);
+    let before = f.asked.lock().unwrap().len();
+    let err = t(agent.step(&[0.0], Some(0.1)))
+        .await
+        .expect_err("no episode in progress");
+    assert!(matches!(err, Error::Usage(_)), "{err}");
+    assert_eq!(f.asked.lock().unwrap().len(), before, "nothing was sent");
+    f.serve.abort();
+    t(c.close()).await.unwrap();
+}
+
+/// Outside a Tokio runtime, connecting says what is needed instead of
+/// working until the first re-ask, which would panic for want of Tokio's
+/// timer.
+#[test]
+fn connecting_outside_a_tokio_runtime_is_a_usage_error() {
+    use std::future::Future;
+    use std::task::{Context, Poll, Waker};
+    let mut connect = std::pin::pin!(Client::connect("tcp/127.0.0.1:9"));
+    let mut cx = Context::from_waker(Waker::noop());
+    match connect.as_mut().poll(&mut cx) {
+        Poll::Ready(Err(Error::Usage(m))) => assert!(m.contains("Tokio runtime"), "{m}"),
+        Poll::Ready(Err(e)) => panic!("another error: {e}"),
+        Poll::Ready(Ok(_)) => panic!("connected outside a runtime"),
+        Poll::Pending => panic!("pending outside a runtime"),
+    }
 }
