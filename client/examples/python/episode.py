@@ -6,7 +6,11 @@ Usage: python3 episode.py [ENDPOINT [BRAIN]]
   BRAIN: or TOPOQ_BRAIN; default "default"
 Exits non-zero when no daemon gives an OK reply (an error reply, or none in
 time) or on a bad reply. With several daemons, each may answer: an OK reply
-wins over the others' unknown_brain.
+wins over the others' unknown_brain. Like the Rust client, it declares the
+agent's liveliness token (so the daemon drops the agent's session when the
+script ends) and asks again, within the timeout, a query that got nothing
+or only unknown_brain (zenoh ends a query at once while no route to the
+daemon is up yet).
 """
 import json
 import os
@@ -19,6 +23,9 @@ import zenoh
 AGENT = "python-example"
 STEPS = 10
 TIMEOUT_S = 5.0
+# First pause before asking again; it doubles up to the second.
+REASK_PAUSE_S = 0.025
+REASK_PAUSE_MAX_S = 0.4
 
 
 def error_code(text):
@@ -30,27 +37,41 @@ def error_code(text):
 
 
 def query(session, key, payload=None):
-    """One zenoh get; returns the JSON of an OK reply, or exits on an error or no reply.
+    """A zenoh get; returns the JSON of an OK reply, or exits on an error or no reply.
 
     Every daemon on the network may answer: one that does not serve the brain
     replies "unknown_brain" beside the OK reply of the one that does. So all
-    replies are read and an OK reply wins; without one, an error other than
-    unknown_brain is reported before unknown_brain.
+    replies are read and an OK reply wins; an error other than unknown_brain
+    is reported at once. Nothing, or only unknown_brain, is asked again (the
+    same bytes: a step retried with its own episode and seq is answered from
+    the daemon's cache) until TIMEOUT_S is up.
     """
-    kwargs = {"timeout": TIMEOUT_S}
+    kwargs = {}
     if payload is not None:
         kwargs["payload"] = json.dumps(payload)
         kwargs["encoding"] = zenoh.Encoding.APPLICATION_JSON
-    errors = []
-    for reply in session.get(key, **kwargs):
-        if reply.ok is not None:
-            return json.loads(reply.ok.payload.to_string())
-        text = reply.err.payload.to_string()
-        if text != "Timeout":  # zenoh's own: no answer in time, not a refusal
-            errors.append(text)
-    errors.sort(key=lambda e: error_code(e) == "unknown_brain")  # stable: others first
-    if errors:
-        sys.exit(f"error reply from {key}: {errors[0]}")
+    deadline = time.monotonic() + TIMEOUT_S
+    pause = REASK_PAUSE_S
+    unknown = None
+    while True:
+        left = deadline - time.monotonic()
+        if left <= 0:
+            break
+        errors = []
+        for reply in session.get(key, timeout=left, **kwargs):
+            if reply.ok is not None:
+                return json.loads(reply.ok.payload.to_string())
+            text = reply.err.payload.to_string()
+            if text != "Timeout":  # zenoh's own: no answer in time, not a refusal
+                errors.append(text)
+        refusals = [e for e in errors if error_code(e) != "unknown_brain"]
+        if refusals:
+            sys.exit(f"error reply from {key}: {refusals[0]}")
+        unknown = errors[0] if errors else unknown
+        time.sleep(min(pause, max(0.0, deadline - time.monotonic())))
+        pause = min(2 * pause, REASK_PAUSE_MAX_S)
+    if unknown is not None:
+        sys.exit(f"error reply from {key}: {unknown}")
     sys.exit(f"no reply from {key} within {TIMEOUT_S} s (is the daemon up?)")
 
 
@@ -64,6 +85,9 @@ def main():
     config.insert_json5("scouting/multicast/enabled", "false")
 
     with zenoh.open(config) as session:
+        # The agent's presence, as SPEC.md section 5 has the client declare:
+        # the daemon drops the agent's session when the token goes.
+        token = session.liveliness().declare_token(f"topoq/v1/{brain}/agents/{AGENT}")
         info = query(session, f"topoq/v1/{brain}/info")
         print(f"brain {info['brain']}: method {info['method']}, "
               f"sensor_dim {info['sensor_dim']}, learner_steps {info['learner_steps']}")
@@ -93,6 +117,7 @@ def main():
                 print(f"seq {seq:2}: action {action} cell {reply['cell']} "
                       f"q {reply['q']:.3f} explored {reply['explored']}")
             reward = 0.1  # what the made-up world pays for the action just taken
+        token.undeclare()
 
 
 if __name__ == "__main__":
