@@ -8,7 +8,7 @@ mod drive;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use topoq_server::learn::config::{AxisConfig, LearnerConfig, Method};
-use topoq_server::learn::learner::{AgentState, AnyLearner, Decision, Learner, Mode};
+use topoq_server::learn::learner::{AgentState, AnyLearner, Decision, Learner, Mode, NfqLearner};
 use topoq_server::learn::qlearn::End;
 use topoq_server::learn::state::{from_document, to_document};
 use topoq_server::learn::suggestion::Suggestion;
@@ -550,8 +550,36 @@ fn an_agent_state_that_does_not_fit_the_learner_is_refused() {
         assert_eq!(to_document(l), before, "{what} changed the learner");
         assert_eq!(serde_json::to_value(&resumed).unwrap(), doc, "{what}");
     }
+    // The learner types themselves check too, not only AnyLearner.
+    let mut small_nfq = NfqLearner::new(small.config().clone()).unwrap();
+    let mut resumed: AgentState = serde_json::from_value(doc.clone()).unwrap();
+    let e = small_nfq
+        .step(&mut resumed, &[0.5; 8], Some(0.2), Mode::Learn)
+        .expect_err("the nf-Q learner's own step");
+    assert!(e.to_string().contains("agent state does not fit"), "{e}");
+
+    // Its own learner takes it, and steps from it exactly as from the
+    // state it was saved from.
     let mut resumed: AgentState = serde_json::from_value(doc).unwrap();
-    own.step(&mut resumed, &[0.5; 8], Some(0.2), Mode::Learn)
+    let mut twin = agent.clone();
+    let mut own_twin = from_document(&to_document(&own)).unwrap();
+    assert_eq!(
+        own.step(&mut resumed, &[0.5; 8], Some(0.2), Mode::Learn),
+        own_twin.step(&mut twin, &[0.5; 8], Some(0.2), Mode::Learn)
+    );
+    assert_eq!(resumed, twin);
+
+    // Values as large as the configuration allows are no misfit: Q-maps
+    // that start at 1e9 give pending values of about 1e9.
+    let mut big = cfg.clone();
+    big.motor_map.q0 = 1e9;
+    let mut l = AnyLearner::new(big).unwrap();
+    let mut agent = AgentState::default();
+    l.step(&mut agent, &[0.5; 8], None, Mode::Learn).unwrap();
+    let doc = serde_json::to_value(&agent).unwrap();
+    assert!(doc["pending"]["value"].as_f64().unwrap() > 5e8);
+    let mut resumed: AgentState = serde_json::from_value(doc).unwrap();
+    l.step(&mut resumed, &[0.4; 8], Some(0.1), Mode::Learn)
         .unwrap();
 }
 

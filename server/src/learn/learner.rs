@@ -117,12 +117,26 @@ pub struct AgentState {
     /// Deserialised, and not yet checked against the learner it is used
     /// with ([`check_agent`]): its indices could lie past that learner's
     /// maps. A state made by steps is never this.
-    #[serde(skip, default = "yes")]
-    unchecked: bool,
+    #[serde(skip, default = "Unchecked::yes")]
+    unchecked: Unchecked,
 }
 
-fn yes() -> bool {
-    true
+/// Whether an [`AgentState`] still needs [`check_agent`]. Not part of the
+/// state: two states are equal whatever it says (a state deserialised
+/// from another equals it before and after its check).
+#[derive(Clone, Copy, Debug, Default)]
+struct Unchecked(bool);
+
+impl Unchecked {
+    fn yes() -> Self {
+        Unchecked(true)
+    }
+}
+
+impl PartialEq for Unchecked {
+    fn eq(&self, _: &Self) -> bool {
+        true
+    }
 }
 
 impl AgentState {
@@ -438,6 +452,7 @@ impl<M: ActionModel> Learner for Tabular<M> {
         mode: Mode,
     ) -> Result<Decision, StepError> {
         check_step(sensors, reward, self.config.sensor_dim)?;
+        check_agent(self, agent)?;
         self.perceive(sensors);
         let learned = match (agent.pending.take(), reward) {
             (Some(p), Some(r)) => {
@@ -491,6 +506,7 @@ impl<M: ActionModel> Learner for Tabular<M> {
         end: End,
     ) -> Result<(), StepError> {
         check_step(sensors, Some(reward), self.config.sensor_dim)?;
+        check_agent(self, agent)?;
         if let Some(p) = agent.pending.take() {
             let next = match end {
                 End::Terminated => None,
@@ -566,6 +582,7 @@ impl Learner for RandomLearner {
         mode: Mode,
     ) -> Result<Decision, StepError> {
         check_step(sensors, reward, self.config.sensor_dim)?;
+        check_agent(self, agent)?;
         let action: Vec<f64> = self
             .config
             .axes
@@ -596,6 +613,7 @@ impl Learner for RandomLearner {
         _end: End,
     ) -> Result<(), StepError> {
         check_step(sensors, Some(reward), self.config.sensor_dim)?;
+        check_agent(self, agent)?;
         count_episode(&mut self.counters, agent);
         Ok(())
     }
@@ -636,8 +654,8 @@ impl Learner for RandomLearner {
 /// them, or feed them values no step could have made. A state made by
 /// steps is not checked, so this costs a step nothing. Refused, the state
 /// stays as it was, and unchecked.
-fn check_agent(l: &AnyLearner, agent: &mut AgentState) -> Result<(), StepError> {
-    if !agent.unchecked {
+fn check_agent(l: &impl Learner, agent: &mut AgentState) -> Result<(), StepError> {
+    if !agent.unchecked.0 {
         return Ok(());
     }
     let bad = |m: String| Err(StepError::BadAgentState(m));
@@ -652,7 +670,7 @@ fn check_agent(l: &AnyLearner, agent: &mut AgentState) -> Result<(), StepError> 
         }
         check_sensors(&p.x, l.config().sensor_dim)
             .map_err(|e| StepError::BadAgentState(format!("its pending sensors: {e}")))?;
-        if !p.value.is_finite() || p.value.abs() > MAX_INPUT_MAGNITUDE {
+        if !(p.value.is_finite() && p.value.abs() <= super::motor_map::MAX_Q) {
             return bad(format!("its pending value is {:e}", p.value));
         }
         if let Some(w) = p.sm2.iter().find(|w| !(0.0..=1.0).contains(*w)) {
@@ -702,7 +720,7 @@ fn check_agent(l: &AnyLearner, agent: &mut AgentState) -> Result<(), StepError> 
         l.check_suggestion(s.clone())
             .map_err(|e| StepError::BadAgentState(format!("one of its suggestions: {e}")))?;
     }
-    agent.unchecked = false;
+    agent.unchecked = Unchecked(false);
     Ok(())
 }
 
@@ -776,7 +794,6 @@ impl Learner for AnyLearner {
         reward: Option<f64>,
         mode: Mode,
     ) -> Result<Decision, StepError> {
-        check_agent(self, agent)?;
         self.inner_mut().step(agent, sensors, reward, mode)
     }
 
@@ -787,7 +804,6 @@ impl Learner for AnyLearner {
         reward: f64,
         end: End,
     ) -> Result<(), StepError> {
-        check_agent(self, agent)?;
         self.inner_mut().end(agent, sensors, reward, end)
     }
 
