@@ -182,7 +182,8 @@ impl Client {
         })
     }
 
-    /// Wraps an open session.
+    /// Wraps an open session. Unlike [`Client::connect`] it cannot refuse
+    /// to run outside a Tokio runtime: use it from one, with its timer.
     pub fn from_session(session: Session) -> Client {
         Client {
             session,
@@ -667,7 +668,8 @@ impl Agent {
     /// Sends `sent` until an answer, and keeps the bookkeeping: an OK
     /// reply for it moves the episode on, a refusal leaves it where it was
     /// (the daemon changed nothing), `stale_seq` ends it, and anything else
-    /// leaves the request unresolved.
+    /// (`unknown_brain` and `internal` included) leaves the request
+    /// unresolved.
     async fn exchange(&mut self, sent: Sent) -> Result<StepReply> {
         // Unresolved from before the first await: if the caller drops this
         // future (a deadline), the daemon may have the request, and the
@@ -683,6 +685,14 @@ impl Agent {
                 self.unresolved = None;
                 self.current = None;
             }
+            // `unknown_brain` is what came by the deadline, not a refusal
+            // by the daemon that has the brain: that one may yet have had
+            // the request, and be slow. `internal` may be a reply that was
+            // not ours to read. Both stay unresolved, as a timeout does.
+            Err(Error::Server {
+                code: ErrorCode::UnknownBrain | ErrorCode::Internal,
+                ..
+            }) => {}
             Err(Error::Server { .. } | Error::Usage(_)) => self.unresolved = None,
             Err(_) => {}
         }
@@ -731,10 +741,17 @@ impl Agent {
 
     /// Undeclares the liveliness token (the daemon drops the session)
     /// and the step's key expression (which dropping the agent would
-    /// also undeclare, silently).
-    pub async fn close(self) -> Result<()> {
+    /// also undeclare, silently). An end that got no answer is sent once
+    /// more first, as the episode's last reward; if that fails too, the
+    /// agent still closes and the error is returned.
+    pub async fn close(mut self) -> Result<()> {
+        let resent = match self.unresolved.clone().filter(|s| s.ends) {
+            Some(sent) => self.exchange(sent).await.map(drop),
+            None => Ok(()),
+        };
         self._token.undeclare().await.map_err(zerr)?;
-        self.brain.session.undeclare(self.key).await.map_err(zerr)
+        self.brain.session.undeclare(self.key).await.map_err(zerr)?;
+        resent
     }
 }
 

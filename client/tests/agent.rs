@@ -25,6 +25,9 @@ const STALE: f64 = 0.4;
 const HOLD_ONCE: f64 = 0.6;
 /// Refused as `bad_dimension`.
 const REFUSE: f64 = 0.9;
+/// Answered `unknown_brain` until `allow` is set, as by a daemon that
+/// does not serve the brain while the one that does stays silent.
+const UNKNOWN_UNTIL_ALLOWED: f64 = 0.2;
 
 struct Fake {
     _session: zenoh::Session,
@@ -62,6 +65,12 @@ async fn fake(ep: &str) -> Fake {
                 continue;
             }
             let key = q.key_expr().clone();
+            if first == UNKNOWN_UNTIL_ALLOWED && !allowed.load(Ordering::SeqCst) {
+                let e = ProtoError::new(ErrorCode::UnknownBrain, "not served here");
+                let body = serde_json::to_vec(&ErrorReply::from(e)).unwrap();
+                q.reply_err(body).await.unwrap();
+                continue;
+            }
             if first == REFUSE {
                 let e = ProtoError::new(ErrorCode::BadDimension, "refused on purpose");
                 let body = serde_json::to_vec(&ErrorReply::from(e)).unwrap();
@@ -305,6 +314,55 @@ async fn an_unanswered_end_is_resent_by_end_and_before_a_new_episode() {
         assert_eq!(asked[0], dropped, "retry by end: {retry_by_end}");
         f.allow.store(false, Ordering::SeqCst);
     }
+    f.serve.abort();
+    t(c.close()).await.unwrap();
+}
+
+/// A step that got only `unknown_brain` by its deadline may still have
+/// reached the daemon that serves the brain (slow, or the last re-ask
+/// came late): like a timeout, it is resent before the next step, which
+/// then gets its own seq.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_step_answered_only_unknown_brain_is_resent_first() {
+    let ep = free_endpoint();
+    let f = fake(&ep).await;
+    let (c, mut agent) = started(&ep).await;
+    let (episode, _) = agent.position().unwrap();
+    let err = t(agent.step(&[UNKNOWN_UNTIL_ALLOWED], Some(0.1)))
+        .await
+        .expect_err("only unknown_brain");
+    assert_eq!(err.code(), Some(ErrorCode::UnknownBrain), "{err}");
+    let unanswered = f.asked.lock().unwrap().last().unwrap().clone();
+    settle(&c, &f).await;
+    f.allow.store(true, Ordering::SeqCst);
+    let before = f.asked.lock().unwrap().len();
+    let r = t(agent.step(&[0.7], Some(0.2))).await.unwrap();
+    assert_eq!((r.episode, r.seq), (episode, 2));
+    let asked = asked_since(&f, before);
+    assert_eq!(asked.len(), 2, "the unanswered request, then the new one");
+    assert_eq!(asked[0], unanswered);
+    assert_eq!(decoded(&asked[1]).sensors, vec![0.7]);
+    f.serve.abort();
+    t(c.close()).await.unwrap();
+}
+
+/// Closing an agent whose end went unanswered sends that end once more:
+/// it is the episode's last reward.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn close_sends_an_unanswered_end() {
+    let ep = free_endpoint();
+    let f = fake(&ep).await;
+    let (c, mut agent) = started(&ep).await;
+    let err = t(agent.end(&[DROP_UNTIL_ALLOWED], 1.0, Done::Terminated))
+        .await
+        .expect_err("the fake drops it");
+    assert!(matches!(err, Error::Timeout { .. }), "{err}");
+    let dropped = f.asked.lock().unwrap().last().unwrap().clone();
+    settle(&c, &f).await;
+    f.allow.store(true, Ordering::SeqCst);
+    let before = f.asked.lock().unwrap().len();
+    t(agent.close()).await.unwrap();
+    assert_eq!(asked_since(&f, before), vec![dropped]);
     f.serve.abort();
     t(c.close()).await.unwrap();
 }
