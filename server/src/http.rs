@@ -41,13 +41,34 @@ pub struct AppState {
 /// otherwise take tens of GB.
 pub const HEAVY_JOBS: usize = 4;
 
-/// The permits of [`HEAVY_JOBS`], shared by every request of one daemon.
+/// How long a heavy request waits for its turn before it is answered
+/// 503: as long as a connection may stay silent. Without a bound, jobs
+/// that never end (checkpoints on a stalled disk) would leave every later
+/// snapshot waiting, each holding a connection slot, until none is left.
+pub const HEAVY_WAIT: std::time::Duration = std::time::Duration::from_secs(30);
+
+/// The permits of [`HEAVY_JOBS`], shared by every request of one daemon,
+/// and how long a request waits for one.
 #[derive(Clone, Debug)]
-pub struct HeavyWork(Arc<tokio::sync::Semaphore>);
+pub struct HeavyWork {
+    permits: Arc<tokio::sync::Semaphore>,
+    jobs: usize,
+    wait: std::time::Duration,
+}
+
+impl HeavyWork {
+    pub fn new(jobs: usize, wait: std::time::Duration) -> Self {
+        HeavyWork {
+            permits: Arc::new(tokio::sync::Semaphore::new(jobs)),
+            jobs,
+            wait,
+        }
+    }
+}
 
 impl Default for HeavyWork {
     fn default() -> Self {
-        HeavyWork(Arc::new(tokio::sync::Semaphore::new(HEAVY_JOBS)))
+        HeavyWork::new(HEAVY_JOBS, HEAVY_WAIT)
     }
 }
 
@@ -138,16 +159,26 @@ async fn brains(State(st): State<AppState>) -> Json<serde_json::Value> {
 /// serve the robots' steps. At most [`HEAVY_JOBS`] run at once: `work`
 /// holds its permit until it ends, even if its client has gone (the
 /// blocking pool cannot stop it, and its memory is what the bound is
-/// for). An error of `work` is a 500.
+/// for); one that gets no turn within [`HEAVY_WAIT`] is a 503. An error
+/// of `work` is a 500.
 pub async fn off_the_workers<T: Send + 'static>(
     heavy: &HeavyWork,
     work: impl FnOnce() -> Result<T, String> + Send + 'static,
 ) -> HttpResult<T> {
-    let permit = heavy
-        .0
-        .clone()
-        .acquire_owned()
+    let turn = tokio::time::timeout(heavy.wait, heavy.permits.clone().acquire_owned());
+    let permit = turn
         .await
+        .map_err(|_| {
+            HttpError(
+                StatusCode::SERVICE_UNAVAILABLE,
+                format!(
+                    "busy: {} snapshot, picture or checkpoint requests have been running for \
+                     {} s; try again later",
+                    heavy.jobs,
+                    heavy.wait.as_secs_f64()
+                ),
+            )
+        })?
         .map_err(|e| HttpError(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()))?;
     tokio::task::spawn_blocking(move || {
         let _permit = permit;
@@ -497,20 +528,19 @@ mod tests {
                 .recv_timeout(HANG)
                 .expect("a job within the bound starts");
         }
-        assert_eq!(heavy.0.available_permits(), 0);
+        assert_eq!(heavy.permits.available_permits(), 0);
 
         // The first job's request goes away; its work still runs.
         let (first, _first_started, first_release) = jobs.remove(0);
         first.abort();
         assert!(first.await.unwrap_err().is_cancelled());
         assert_eq!(
-            heavy.0.available_permits(),
+            heavy.permits.available_permits(),
             0,
             "the abandoned job's permit was freed"
         );
 
         let (extra, extra_started, extra_release) = job(HEAVY_JOBS);
-        assert!(extra_started.try_recv().is_err());
         first_release.send(()).unwrap();
         extra_started
             .recv_timeout(HANG)
@@ -521,6 +551,42 @@ mod tests {
             release.send(()).unwrap();
             assert_eq!(task.await.unwrap(), Ok(i + 1));
         }
+    }
+
+    /// A heavy request that gets no turn within its wait is answered 503
+    /// and runs nothing; the jobs that hold the permits are not disturbed.
+    #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+    async fn a_heavy_request_without_a_turn_is_answered_busy() {
+        let heavy = HeavyWork::new(1, std::time::Duration::from_millis(50));
+        let (started, started_rx) = std::sync::mpsc::channel();
+        let (release, release_rx) = std::sync::mpsc::channel::<()>();
+        let h = heavy.clone();
+        let holder = tokio::spawn(async move {
+            off_the_workers(&h, move || {
+                started.send(()).unwrap();
+                release_rx.recv().map_err(|e| e.to_string())
+            })
+            .await
+            .map_err(|e| e.1)
+        });
+        started_rx
+            .recv_timeout(std::time::Duration::from_secs(60))
+            .unwrap();
+        let ran = Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let r = ran.clone();
+        let busy = off_the_workers(&heavy, move || {
+            r.store(true, std::sync::atomic::Ordering::SeqCst);
+            Ok(())
+        })
+        .await
+        .map(|_| ())
+        .expect_err("no permit within the wait");
+        assert_eq!(busy.0, StatusCode::SERVICE_UNAVAILABLE);
+        assert!(busy.1.starts_with("busy: 1 "), "{}", busy.1);
+        assert!(!ran.load(std::sync::atomic::Ordering::SeqCst));
+        release.send(()).unwrap();
+        assert_eq!(holder.await.unwrap(), Ok(()));
+        assert_eq!(heavy.permits.available_permits(), 1);
     }
 
     /// The router over one brain `name` built from `cfg`.
