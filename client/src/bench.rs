@@ -302,12 +302,30 @@ fn quantile(sorted: &[u64], q: f64) -> u64 {
     sorted[rank - 1]
 }
 
+/// The most agents a bench runs: each is a task and a zenoh liveliness
+/// token, and a daemon takes at most a few thousand per brain (1024 by
+/// default), so more would only exhaust memory here and flood it there.
+pub const MAX_AGENTS: usize = 4096;
+
 /// Runs the agents at once against `brain` and gathers their figures.
 pub async fn run(brain: &Brain, o: &BenchOptions) -> Result<BenchReport> {
     if o.agents == 0 || o.steps == 0 {
         return Err(Error::Usage(
             "bench needs at least one agent and one step".into(),
         ));
+    }
+    if o.agents > MAX_AGENTS {
+        return Err(Error::Usage(format!(
+            "bench runs at most {MAX_AGENTS} agents, got {}",
+            o.agents
+        )));
+    }
+    if o.steps < o.agents as u64 {
+        return Err(Error::Usage(format!(
+            "{} steps for {} agents: every agent needs a step, or the report would count \
+             agents that never stepped",
+            o.steps, o.agents
+        )));
     }
     if o.episode_len < 2 {
         return Err(Error::Usage(format!(

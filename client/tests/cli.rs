@@ -332,7 +332,7 @@ async fn refusals_are_printed_as_one_error_line() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn bad_numbers_are_refused_before_anything_is_sent() {
     let (d, ep) = start_daemon().await;
-    let cases: [(&[&str], &str); 10] = [
+    let cases: [(&[&str], &str); 11] = [
         (
             &["step", "--agent", "a2", "--sensors", "nan,0,0,0,0,0,0,0"],
             "'nan' for '--sensors <SENSORS>': nan is not a finite number",
@@ -374,6 +374,10 @@ async fn bad_numbers_are_refused_before_anything_is_sent() {
         (
             &["bench", "--agents", "0"],
             "'0' for '--agents <AGENTS>': must be at least 1, got 0",
+        ),
+        (
+            &["bench", "--agents", "100000000"],
+            "'100000000' for '--agents <AGENTS>': must be at most 4096, got 100000000",
         ),
     ];
     for (args, want) in cases {
@@ -424,6 +428,20 @@ async fn bad_numbers_are_refused_before_anything_is_sent() {
     };
     let e = brain.suggest(Some("lib"), &s).await.unwrap_err();
     assert_eq!(e.to_string(), "not sent: gain is NaN");
+    // A bench with more agents than steps, or beyond its bound, starts none.
+    for (agents, steps, want) in [
+        (10, 3, "3 steps for 10 agents"),
+        (4097, 10_000, "at most 4096 agents"),
+    ] {
+        let o = topoq_client::bench::BenchOptions {
+            agents,
+            steps,
+            ..Default::default()
+        };
+        let e = topoq_client::bench::run(&brain, &o).await.unwrap_err();
+        assert!(matches!(e, topoq_client::Error::Usage(_)), "{e:?}");
+        assert!(e.to_string().contains(want), "{e}");
+    }
     assert_eq!(d.metrics.errors(ErrorCode::Malformed), 0);
     assert_eq!(d.metrics.errors(ErrorCode::NonFinite), 0);
     agent.close().await.unwrap();

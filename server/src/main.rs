@@ -35,8 +35,8 @@ struct Args {
     /// is not resolved).
     #[arg(long, default_value = "127.0.0.1:8080", value_parser = http_addr)]
     http: SocketAddr,
-    /// Disable HTTP.
-    #[arg(long)]
+    /// Disable HTTP (so --http cannot be given with it).
+    #[arg(long, conflicts_with = "http")]
     no_http: bool,
     /// Directory with one file per brain.
     #[arg(long, default_value = "topoq-state")]

@@ -36,6 +36,17 @@ fn a_host_name_for_http_is_refused_with_the_form_expected() {
     assert!(!dir.path().join("state").exists());
 }
 
+/// `--no-http` with an `--http` address is a contradiction, not a daemon
+/// that quietly ignores the address.
+#[test]
+fn http_and_no_http_together_are_refused() {
+    let (out, dir) = daemon(&["--http", "127.0.0.1:8080", "--no-http"]);
+    let err = refused(&out);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("cannot be used with"), "{err}");
+    assert!(!dir.path().join("state").exists());
+}
+
 #[test]
 fn a_simulator_config_file_is_refused_with_its_learner_part_named() {
     let dir = tempfile::tempdir().unwrap();

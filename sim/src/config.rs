@@ -360,6 +360,17 @@ impl SimConfig {
         )?;
         in_range("robot.phi_max", r.phi_max, 0.0, std::f64::consts::PI)?;
         positive("robot.step_max", r.step_max)?;
+        // A longer step would cross the whole arena; and the teacher's
+        // suggestions carry it, which the learner bounds too.
+        let diagonal = a.width.hypot(a.depth);
+        check(
+            "robot.step_max",
+            r.step_max <= diagonal,
+            &format!(
+                "must be at most the arena's diagonal, {diagonal:.1} cm, got {}",
+                r.step_max
+            ),
+        )?;
         in_range("robot.motor_noise", r.motor_noise, 0.0, 1.0)?;
 
         let c = &self.camera;

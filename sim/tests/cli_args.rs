@@ -121,7 +121,7 @@ fn render_names_the_file_it_cannot_write_and_the_os_error() {
     assert!(err.contains("No such file or directory"), "{err}");
 
     // A folder where the picture should go: the OS's words, with the path.
-    let dir = scratch("isdir");
+    let dir = scratch("isdir").with_extension("png");
     std::fs::create_dir_all(&dir).unwrap();
     let err = refused(&topoq_sim(&["render"], Some(&dir)));
     assert!(
@@ -165,6 +165,64 @@ fn render_checks_every_argument_before_writing() {
     ));
     assert!(err.contains("cannot write /nonexistent/top.png"), "{err}");
     assert!(!png.exists(), "camera.png written before the refusal");
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+/// An `--out` folder that exists but takes no files is refused before
+/// the run (creating it succeeds whatever its permissions, so this used to
+/// be found only when the results were written). /proc/self takes no new
+/// files even for root, which the tests may run as.
+#[cfg(target_os = "linux")]
+#[test]
+fn an_out_folder_that_takes_no_files_is_refused_before_the_run() {
+    let out = PathBuf::from("/proc/self");
+    for args in [
+        &["train", "--trials", "100000"][..],
+        &["reproduce", "--runs", "1", "--trials", "100000"][..],
+        &["teach", "--runs", "1", "--trials", "100000"][..],
+        &["share", "--runs", "1", "--trials", "100000"][..],
+    ] {
+        let err = refused(&topoq_sim(args, Some(&out)));
+        assert!(
+            err.contains("cannot write into /proc/self"),
+            "{args:?}: {err}"
+        );
+    }
+}
+
+/// A picture name that is not a PNG's, or the same file for both
+/// pictures, is refused before anything is written; before, the first
+/// left an empty file behind (the encoder fails only after the drawing)
+/// and the second overwrote the camera picture.
+#[test]
+fn render_refuses_names_that_are_not_pngs_and_one_file_for_both() {
+    let dir = scratch("render-names");
+    std::fs::create_dir_all(&dir).unwrap();
+    for (out, top) in [("camera", None), ("cam.bmp", None), ("c.png", Some("top"))] {
+        let out = dir.join(out);
+        let mut args = vec!["render".to_string()];
+        if let Some(top) = top {
+            args.extend(["--top-view".into(), dir.join(top).display().to_string()]);
+        }
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let err = refused(&topoq_sim(&args, Some(&out)));
+        assert!(err.contains("give a name ending in .png"), "{err}");
+        assert_eq!(
+            std::fs::read_dir(&dir).unwrap().count(),
+            0,
+            "{out:?}: a file was left"
+        );
+    }
+    let same = dir.join("c.png");
+    let same = same.to_str().unwrap();
+    let err = refused(&topoq_sim(
+        &["render", "--top-view", same],
+        Some(&same.into()),
+    ));
+    assert!(err.contains("would replace the camera picture"), "{err}");
+    assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 0);
+    // Upper-case extensions are PNGs too.
+    succeeded(&topoq_sim(&["render"], Some(&dir.join("C.PNG"))));
     let _ = std::fs::remove_dir_all(dir);
 }
 

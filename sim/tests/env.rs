@@ -378,6 +378,12 @@ fn bad_config_is_rejected_naming_the_field() {
     assert_eq!(cfg.validate().unwrap_err().field, "robot.radius");
     let cfg: SimConfig = serde_json::from_str(r#"{"reward": {"theta_b1": 1.5}}"#).unwrap();
     assert_eq!(cfg.validate().unwrap_err().field, "reward.theta_b1");
+    // A step that crosses the arena (and that the teacher would suggest,
+    // past what the learner takes).
+    let cfg: SimConfig = serde_json::from_str(r#"{"robot": {"step_max": 2e9}}"#).unwrap();
+    let e = cfg.validate().unwrap_err();
+    assert_eq!(e.field, "robot.step_max");
+    assert!(e.to_string().contains("diagonal, 67.1 cm"), "{e}");
     // Partial documents keep the other defaults.
     let cfg: SimConfig = serde_json::from_str(r#"{"arena": {"width": 80.0}}"#).unwrap();
     assert_eq!(cfg.arena.width, 80.0);

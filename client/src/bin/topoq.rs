@@ -179,7 +179,12 @@ fn one_or_more(s: &str) -> Result<u64, String> {
 }
 
 fn agent_count(s: &str) -> Result<usize, String> {
-    usize::try_from(at_least(s, 1)?).map_err(|_| format!("{s} is too large"))
+    let n = at_least(s, 1)?;
+    let max = topoq_client::bench::MAX_AGENTS;
+    usize::try_from(n)
+        .ok()
+        .filter(|n| *n <= max)
+        .ok_or_else(|| format!("must be at most {max}, got {n}"))
 }
 
 fn ttl_steps(s: &str) -> Result<u32, String> {

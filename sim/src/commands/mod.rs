@@ -137,10 +137,17 @@ fn learner_only_hint(text: &str) -> &'static str {
     }
 }
 
-/// Creates the output folder.
+/// Creates the output folder, and checks that files can be made in it:
+/// a folder that exists already is "created" whatever its permissions,
+/// and the commands call this before their run, so that an unwritable
+/// `--out` fails then, not after hours of trials.
 pub fn out_dir(dir: &Path) -> anyhow::Result<PathBuf> {
     std::fs::create_dir_all(dir)
         .map_err(|e| anyhow::anyhow!("cannot create {}: {e}", dir.display()))?;
+    let probe = dir.join(format!(".topoq-write-check-{}", std::process::id()));
+    std::fs::File::create(&probe)
+        .map_err(|e| anyhow::anyhow!("cannot write into {}: {e}", dir.display()))?;
+    let _ = std::fs::remove_file(&probe);
     Ok(dir.to_path_buf())
 }
 

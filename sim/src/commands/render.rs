@@ -58,10 +58,21 @@ fn check_folder(path: &Path) -> anyhow::Result<()> {
     };
     let cannot = |why: String| anyhow::anyhow!("cannot write {}: {why}", path.display());
     match std::fs::metadata(folder) {
-        Ok(m) if m.is_dir() => Ok(()),
-        Ok(_) => Err(cannot(format!("{} is not a folder", folder.display()))),
-        Err(e) => Err(cannot(format!("{}: {e}", folder.display()))),
+        Ok(m) if m.is_dir() => {}
+        Ok(_) => return Err(cannot(format!("{} is not a folder", folder.display()))),
+        Err(e) => return Err(cannot(format!("{}: {e}", folder.display()))),
     }
+    // The pictures are PNGs; another name would fail only after the
+    // drawing, leaving an empty file behind.
+    let png = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("png"));
+    if !png {
+        return Err(cannot(
+            "the pictures are PNG files: give a name ending in .png".into(),
+        ));
+    }
+    Ok(())
 }
 
 pub fn run(args: RenderArgs) -> anyhow::Result<()> {
@@ -69,6 +80,12 @@ pub fn run(args: RenderArgs) -> anyhow::Result<()> {
     check_folder(&args.out)?;
     if let Some(path) = &args.top_view {
         check_folder(path)?;
+        if path == &args.out {
+            anyhow::bail!(
+                "--top-view and --out are both {}: the top view would replace the camera picture",
+                path.display()
+            );
+        }
     }
     let mut env = DockingEnv::new(config.clone())?;
     let obs = env.reset(args.seed, args.start)?;
