@@ -326,6 +326,9 @@ pub const MAX_ARENA_SIDE: f64 = 400.0;
 /// trajectory pictures.
 pub const MAX_EPISODE_STEPS: u32 = 100_000;
 
+/// The most pixels a camera may have (1024 x 1024; the paper's is 64 x 48).
+pub const MAX_CAMERA_PIXELS: usize = 1 << 20;
+
 /// The most tries at a start position that keeps its clearance.
 pub const MAX_START_ATTEMPTS: u32 = 1_000_000;
 
@@ -395,6 +398,18 @@ impl SimConfig {
             "camera.height_px",
             c.height_px >= 2 && c.height_px.is_multiple_of(2) && c.height_px <= 4096,
             "must be even and in [2, 4096] (2x2 reduction)",
+        )?;
+        // Each robot keeps its image (three doubles a pixel) and the fits'
+        // weights; at 4096 x 4096 that was about half a GB a robot, and
+        // `share` runs many robots per team, several teams at once.
+        check(
+            "camera.height_px",
+            c.width_px * c.height_px <= MAX_CAMERA_PIXELS,
+            &format!(
+                "width_px x height_px must be at most {MAX_CAMERA_PIXELS} pixels (about 30 MB \
+                 a robot at that size), got {} x {}",
+                c.width_px, c.height_px
+            ),
         )?;
         in_range("camera.pixel_noise", c.pixel_noise, 0.0, 1.0)?;
         in_range("camera.brightness_jitter", c.brightness_jitter, 0.0, 0.9)?;

@@ -384,6 +384,14 @@ fn bad_config_is_rejected_naming_the_field() {
     let e = cfg.validate().unwrap_err();
     assert_eq!(e.field, "robot.step_max");
     assert!(e.to_string().contains("diagonal, 67.1 cm"), "{e}");
+    let big = r#"{"camera": {"width_px": 4096, "height_px": 4096}}"#;
+    let cfg: SimConfig = serde_json::from_str(big).unwrap();
+    let e = cfg.validate().unwrap_err();
+    assert_eq!(e.field, "camera.height_px");
+    assert!(e.to_string().contains("at most 1048576 pixels"), "{e}");
+    let cfg: SimConfig =
+        serde_json::from_str(r#"{"camera": {"width_px": 1024, "height_px": 1024}}"#).unwrap();
+    assert!(cfg.validate().is_ok());
     // Partial documents keep the other defaults.
     let cfg: SimConfig = serde_json::from_str(r#"{"arena": {"width": 80.0}}"#).unwrap();
     assert_eq!(cfg.arena.width, 80.0);
