@@ -454,6 +454,16 @@ impl SimConfig {
             st.random_distance_max.is_finite() && st.random_distance_max >= st.random_distance_min,
             "must be finite and >= starts.random_distance_min",
         )?;
+        // Farther from the station than the arena's diagonal is outside
+        // the arena: such draws could only fail, one reset after another,
+        // and the run end hours in with "no valid start".
+        let diagonal = a.width.hypot(a.depth);
+        let within = format!("must be at most the arena's diagonal, {diagonal:.1} cm");
+        check(
+            "starts.random_distance_max",
+            st.random_distance_max <= diagonal,
+            &within,
+        )?;
         in_range(
             "starts.random_angle_max",
             st.random_angle_max,
@@ -477,6 +487,7 @@ impl SimConfig {
                     && ang.abs() < std::f64::consts::FRAC_PI_2,
                 "needs a distance > 0 and |angle| < 90 degrees",
             )?;
+            check(field, d <= diagonal, &format!("its distance {within}"))?;
         }
         non_negative("starts.clearance", st.clearance)?;
         check(

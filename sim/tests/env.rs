@@ -384,6 +384,15 @@ fn bad_config_is_rejected_naming_the_field() {
     let e = cfg.validate().unwrap_err();
     assert_eq!(e.field, "robot.step_max");
     assert!(e.to_string().contains("diagonal, 67.1 cm"), "{e}");
+    for (doc, field) in [
+        (r#"{"starts": {"random_distance_max": 1e6}}"#, "starts.random_distance_max"),
+        (r#"{"starts": {"a": [100.0, 0.0]}}"#, "starts.a"),
+    ] {
+        let cfg: SimConfig = serde_json::from_str(doc).unwrap();
+        let e = cfg.validate().unwrap_err();
+        assert_eq!(e.field, field);
+        assert!(e.to_string().contains("diagonal, 67.1 cm"), "{e}");
+    }
     let big = r#"{"camera": {"width_px": 4096, "height_px": 4096}}"#;
     let cfg: SimConfig = serde_json::from_str(big).unwrap();
     let e = cfg.validate().unwrap_err();
@@ -443,6 +452,13 @@ fn impossible_arena_fails_reset_instead_of_hanging() {
     let mut cfg = SimConfig::default();
     cfg.arena.width = 10.0;
     cfg.arena.depth = 10.0;
+    // Starts within the arena's diagonal (14.1 cm), as the configuration
+    // checks: it is the station and the robot that cannot both fit.
+    cfg.starts.random_distance_min = 5.0;
+    cfg.starts.random_distance_max = 10.0;
+    cfg.starts.a.0 = 10.0;
+    cfg.starts.b.0 = 10.0;
+    cfg.starts.c.0 = 10.0;
     cfg.starts.max_attempts = 2000;
     let mut env = DockingEnv::new(cfg).unwrap();
     assert_eq!(env.reset(1, Start::A), Err(EnvError::NoValidStart(2000)));
