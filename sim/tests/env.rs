@@ -385,7 +385,10 @@ fn bad_config_is_rejected_naming_the_field() {
     assert_eq!(e.field, "robot.step_max");
     assert!(e.to_string().contains("diagonal, 67.1 cm"), "{e}");
     for (doc, field) in [
-        (r#"{"starts": {"random_distance_max": 1e6}}"#, "starts.random_distance_max"),
+        (
+            r#"{"starts": {"random_distance_max": 1e6}}"#,
+            "starts.random_distance_max",
+        ),
         (r#"{"starts": {"a": [100.0, 0.0]}}"#, "starts.a"),
     ] {
         let cfg: SimConfig = serde_json::from_str(doc).unwrap();
