@@ -586,7 +586,12 @@ impl Agent {
     ///
     /// A new episode (`reward: None`) abandons the old one's unanswered
     /// step, but first resends an unanswered end, whose reward the daemon
-    /// must not miss. A refused start leaves no episode in progress.
+    /// must not miss (unless that resend is refused, or answered
+    /// `unknown_brain` or `internal`: then the end is given up and the
+    /// episode starts). A refused start leaves no episode in progress.
+    /// A request answered `unknown_brain` or `internal` stays unanswered
+    /// and is resent at the next call like a timed-out one; starting a new
+    /// episode is the way out of a step the daemon keeps answering so.
     ///
     /// Cancel-safe: a step or end whose future is dropped before its
     /// answer (a deadline around the call) counts as unanswered, so the
@@ -742,16 +747,20 @@ impl Agent {
     /// Undeclares the liveliness token (the daemon drops the session)
     /// and the step's key expression (which dropping the agent would
     /// also undeclare, silently). An end that got no answer is sent once
-    /// more first, as the episode's last reward; if that fails too, the
-    /// agent still closes and the error is returned.
+    /// more first (one attempt, so a gone daemon holds the close up one
+    /// timeout at most), as the episode's last reward; if that fails too,
+    /// the agent still closes and that error is returned.
     pub async fn close(mut self) -> Result<()> {
         let resent = match self.unresolved.clone().filter(|s| s.ends) {
-            Some(sent) => self.exchange(sent).await.map(drop),
+            Some(sent) => {
+                self.attempts = 1;
+                self.exchange(sent).await.map(drop)
+            }
             None => Ok(()),
         };
-        self._token.undeclare().await.map_err(zerr)?;
-        self.brain.session.undeclare(self.key).await.map_err(zerr)?;
-        resent
+        let token = self._token.undeclare().await.map_err(zerr);
+        let key = self.brain.session.undeclare(self.key).await.map_err(zerr);
+        resent.and(token).and(key)
     }
 }
 

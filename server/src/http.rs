@@ -42,7 +42,8 @@ pub struct AppState {
 pub const HEAVY_JOBS: usize = 4;
 
 /// How long a heavy request waits for its turn before it is answered
-/// 503: as long as a connection may stay silent. Without a bound, jobs
+/// 503: as long as a connection may stay silent by default. Without a
+/// bound, jobs
 /// that never end (checkpoints on a stalled disk) would leave every later
 /// snapshot waiting, each holding a connection slot, until none is left.
 pub const HEAVY_WAIT: std::time::Duration = std::time::Duration::from_secs(30);
@@ -172,10 +173,10 @@ pub async fn off_the_workers<T: Send + 'static>(
             HttpError(
                 StatusCode::SERVICE_UNAVAILABLE,
                 format!(
-                    "busy: {} snapshot, picture or checkpoint requests have been running for \
-                     {} s; try again later",
-                    heavy.jobs,
-                    heavy.wait.as_secs_f64()
+                    "busy: this request waited {} s while {} snapshot, picture or checkpoint \
+                     requests ran; try again later",
+                    heavy.wait.as_secs_f64(),
+                    heavy.jobs
                 ),
             )
         })?
@@ -582,7 +583,12 @@ mod tests {
         .map(|_| ())
         .expect_err("no permit within the wait");
         assert_eq!(busy.0, StatusCode::SERVICE_UNAVAILABLE);
-        assert!(busy.1.starts_with("busy: 1 "), "{}", busy.1);
+        assert!(
+            busy.1
+                .starts_with("busy: this request waited 0.05 s while 1 "),
+            "{}",
+            busy.1
+        );
         assert!(!ran.load(std::sync::atomic::Ordering::SeqCst));
         release.send(()).unwrap();
         assert_eq!(holder.await.unwrap(), Ok(()));

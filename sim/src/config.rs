@@ -455,13 +455,16 @@ impl SimConfig {
             "must be finite and >= starts.random_distance_min",
         )?;
         // Farther from the station than the arena's diagonal is outside
-        // the arena: such draws could only fail, one reset after another,
-        // and the run end hours in with "no valid start".
+        // the arena. A random range that reaches beyond it still gives
+        // starts (each attempt draws its distance again), but one that
+        // begins beyond it, or a fixed start there, could only fail, one
+        // reset after another, and the run end hours in with "no valid
+        // start".
         let diagonal = a.width.hypot(a.depth);
         let within = format!("must be at most the arena's diagonal, {diagonal:.1} cm");
         check(
-            "starts.random_distance_max",
-            st.random_distance_max <= diagonal,
+            "starts.random_distance_min",
+            st.random_distance_min <= diagonal,
             &within,
         )?;
         in_range(

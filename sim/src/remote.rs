@@ -112,13 +112,17 @@ impl Remote {
     pub fn close(mut self) -> anyhow::Result<()> {
         let (agent, client) = (self.agent.take(), self.client.take());
         self.rt.block_on(async {
-            if let Some(a) = agent {
-                a.close().await?;
-            }
-            if let Some(c) = client {
-                c.close().await?;
-            }
-            anyhow::Ok(())
+            // The session closes even if the agent's close fails (its
+            // unanswered end could not be sent): the first error is told.
+            let agent = match agent {
+                Some(a) => a.close().await.map_err(anyhow::Error::from),
+                None => Ok(()),
+            };
+            let client = match client {
+                Some(c) => c.close().await.map_err(anyhow::Error::from),
+                None => Ok(()),
+            };
+            agent.and(client)
         })
     }
 }

@@ -386,8 +386,8 @@ fn bad_config_is_rejected_naming_the_field() {
     assert!(e.to_string().contains("diagonal, 67.1 cm"), "{e}");
     for (doc, field) in [
         (
-            r#"{"starts": {"random_distance_max": 1e6}}"#,
-            "starts.random_distance_max",
+            r#"{"starts": {"random_distance_min": 100.0, "random_distance_max": 1e6}}"#,
+            "starts.random_distance_min",
         ),
         (r#"{"starts": {"a": [100.0, 0.0]}}"#, "starts.a"),
     ] {
@@ -396,6 +396,10 @@ fn bad_config_is_rejected_naming_the_field() {
         assert_eq!(e.field, field);
         assert!(e.to_string().contains("diagonal, 67.1 cm"), "{e}");
     }
+    // A range that only reaches beyond the diagonal still has starts.
+    let far: SimConfig =
+        serde_json::from_str(r#"{"starts": {"random_distance_max": 1e6}}"#).unwrap();
+    assert!(far.validate().is_ok());
     let big = r#"{"camera": {"width_px": 4096, "height_px": 4096}}"#;
     let cfg: SimConfig = serde_json::from_str(big).unwrap();
     let e = cfg.validate().unwrap_err();
@@ -458,7 +462,6 @@ fn impossible_arena_fails_reset_instead_of_hanging() {
     // Starts within the arena's diagonal (14.1 cm), as the configuration
     // checks: it is the station and the robot that cannot both fit.
     cfg.starts.random_distance_min = 5.0;
-    cfg.starts.random_distance_max = 10.0;
     cfg.starts.a.0 = 10.0;
     cfg.starts.b.0 = 10.0;
     cfg.starts.c.0 = 10.0;
