@@ -136,10 +136,7 @@ async fn settle(c: &Client, f: &Fake) {
         .await
         .unwrap();
     while t(replies.recv_async()).await.is_ok() {}
-    assert_eq!(
-        decoded(f.asked.lock().unwrap().last().unwrap()).episode,
-        999
-    );
+    assert_eq!(decoded(&f.last_asked()).episode, 999);
 }
 
 fn decoded(bytes: &[u8]) -> StepRequest {
@@ -159,24 +156,13 @@ async fn a_step_after_an_unanswered_one_gets_its_own_seq() {
         .expect_err("the fake drops it");
     assert!(matches!(err, Error::Timeout { .. }), "{err}");
     assert_eq!(agent.position(), Some((episode, 0)));
-    let dropped = f.asked.lock().unwrap().last().unwrap().clone();
+    let dropped = f.last_asked();
     settle(&c, &f).await;
 
     // The daemon may have learned from seq 1: it is sent again, byte for
     // byte, and this step goes out as seq 2 with its own sensors.
     f.allow.store(true, Ordering::SeqCst);
-    let before = f.asked.lock().unwrap().len();
-    let r = t(agent.step(&[0.7], Some(0.2))).await.unwrap();
-    assert_eq!((r.episode, r.seq, r.action), (episode, 2, Some(vec![0.7])));
-    assert_eq!(agent.position(), Some((episode, 2)));
-    let asked = f.asked.lock().unwrap()[before..].to_vec();
-    assert_eq!(asked.len(), 2, "the old request, then the new one");
-    assert_eq!(asked[0], dropped);
-    let new = decoded(&asked[1]);
-    assert_eq!(
-        (new.seq, new.sensors, new.reward),
-        (2, vec![0.7], Some(0.2))
-    );
+    next_step_resends_first(&mut agent, &f, &dropped, episode).await;
 
     // An end that went unanswered is resolved the same way, and then the
     // episode is over.
@@ -190,7 +176,7 @@ async fn a_step_after_an_unanswered_one_gets_its_own_seq() {
         .await
         .expect_err("the end went through on resending: no episode");
     assert!(matches!(err, Error::Usage(_)), "{err}");
-    let last = decoded(f.asked.lock().unwrap().last().unwrap());
+    let last = decoded(&f.last_asked());
     assert_eq!((last.seq, last.done), (3, Some(Done::Terminated)));
     assert_eq!(agent.position(), None);
 
@@ -235,9 +221,39 @@ async fn stale_seq_ends_the_episode_on_this_side_too() {
     t(c.close()).await.unwrap();
 }
 
-/// The requests the fake was asked from `from` on, decoded.
-fn asked_since(f: &Fake, from: usize) -> Vec<Vec<u8>> {
-    f.asked.lock().unwrap()[from..].to_vec()
+impl Fake {
+    /// How many requests the fake has been asked.
+    fn asked_len(&self) -> usize {
+        self.asked.lock().unwrap().len()
+    }
+
+    /// The bytes of the latest request.
+    fn last_asked(&self) -> Vec<u8> {
+        self.asked.lock().unwrap().last().unwrap().clone()
+    }
+
+    /// The requests asked from `from` on, as their bytes.
+    fn asked_since(&self, from: usize) -> Vec<Vec<u8>> {
+        self.asked.lock().unwrap()[from..].to_vec()
+    }
+}
+
+/// The step after an unanswered request `old` of `episode` (seq 1): it
+/// sends `old` again, byte for byte, then its own request as seq 2 with
+/// its own sensors and reward, and its reply is that one's.
+async fn next_step_resends_first(agent: &mut Agent, f: &Fake, old: &[u8], episode: u64) {
+    let before = f.asked_len();
+    let r = t(agent.step(&[0.7], Some(0.2))).await.unwrap();
+    assert_eq!((r.episode, r.seq, r.action), (episode, 2, Some(vec![0.7])));
+    assert_eq!(agent.position(), Some((episode, 2)));
+    let asked = f.asked_since(before);
+    assert_eq!(asked.len(), 2, "the old request, then the new one");
+    assert_eq!(asked[0], old);
+    let new = decoded(&asked[1]);
+    assert_eq!(
+        (new.seq, new.sensors, new.reward),
+        (2, vec![0.7], Some(0.2))
+    );
 }
 
 /// A caller that gives up on a step while the daemon has it (a control
@@ -257,19 +273,9 @@ async fn a_step_whose_future_is_dropped_is_resent_as_it_was() {
         r = agent.step(&[HOLD_ONCE], Some(0.1)) => panic!("the fake holds it: {r:?}"),
         _ = t(f.held.notified()) => {}
     }
-    let held = f.asked.lock().unwrap().last().unwrap().clone();
+    let held = f.last_asked();
     assert_eq!(decoded(&held).seq, 1);
-    let before = f.asked.lock().unwrap().len();
-    let r = t(agent.step(&[0.7], Some(0.2))).await.unwrap();
-    assert_eq!((r.episode, r.seq, r.action), (episode, 2, Some(vec![0.7])));
-    let asked = asked_since(&f, before);
-    assert_eq!(asked.len(), 2, "the held request, then the new one");
-    assert_eq!(asked[0], held);
-    let new = decoded(&asked[1]);
-    assert_eq!(
-        (new.seq, new.sensors, new.reward),
-        (2, vec![0.7], Some(0.2))
-    );
+    next_step_resends_first(&mut agent, &f, &held, episode).await;
     f.serve.abort();
     t(c.close()).await.unwrap();
 }
@@ -289,15 +295,15 @@ async fn an_unanswered_end_is_resent_by_end_and_before_a_new_episode() {
             .await
             .expect_err("the fake drops it");
         assert!(matches!(err, Error::Timeout { .. }), "{err}");
-        let dropped = f.asked.lock().unwrap().last().unwrap().clone();
+        let dropped = f.last_asked();
         settle(&c, &f).await;
         f.allow.store(true, Ordering::SeqCst);
-        let before = f.asked.lock().unwrap().len();
+        let before = f.asked_len();
         let asked = if retry_by_end {
             let r = t(agent.end(&[0.2], 0.0, Done::Truncated)).await.unwrap();
             assert_eq!((r.episode, r.seq, r.action), (episode, seq + 1, None));
             assert_eq!(agent.position(), None);
-            let asked = asked_since(&f, before);
+            let asked = f.asked_since(before);
             assert_eq!(asked.len(), 1, "only the old end");
             // A new episode for the second round.
             t(agent.step(&[0.0], None)).await.unwrap();
@@ -306,7 +312,7 @@ async fn an_unanswered_end_is_resent_by_end_and_before_a_new_episode() {
             let r = t(agent.step(&[0.0], None)).await.unwrap();
             assert_eq!(r.seq, 0);
             assert_ne!(r.episode, episode);
-            let asked = asked_since(&f, before);
+            let asked = f.asked_since(before);
             assert_eq!(asked.len(), 2, "the old end, then the start");
             assert_eq!(decoded(&asked[1]).seq, 0);
             asked
@@ -332,16 +338,10 @@ async fn a_step_answered_only_unknown_brain_is_resent_first() {
         .await
         .expect_err("only unknown_brain");
     assert_eq!(err.code(), Some(ErrorCode::UnknownBrain), "{err}");
-    let unanswered = f.asked.lock().unwrap().last().unwrap().clone();
+    let unanswered = f.last_asked();
     settle(&c, &f).await;
     f.allow.store(true, Ordering::SeqCst);
-    let before = f.asked.lock().unwrap().len();
-    let r = t(agent.step(&[0.7], Some(0.2))).await.unwrap();
-    assert_eq!((r.episode, r.seq), (episode, 2));
-    let asked = asked_since(&f, before);
-    assert_eq!(asked.len(), 2, "the unanswered request, then the new one");
-    assert_eq!(asked[0], unanswered);
-    assert_eq!(decoded(&asked[1]).sensors, vec![0.7]);
+    next_step_resends_first(&mut agent, &f, &unanswered, episode).await;
     f.serve.abort();
     t(c.close()).await.unwrap();
 }
@@ -357,12 +357,12 @@ async fn close_sends_an_unanswered_end() {
         .await
         .expect_err("the fake drops it");
     assert!(matches!(err, Error::Timeout { .. }), "{err}");
-    let dropped = f.asked.lock().unwrap().last().unwrap().clone();
+    let dropped = f.last_asked();
     settle(&c, &f).await;
     f.allow.store(true, Ordering::SeqCst);
-    let before = f.asked.lock().unwrap().len();
+    let before = f.asked_len();
     t(agent.close()).await.unwrap();
-    assert_eq!(asked_since(&f, before), vec![dropped]);
+    assert_eq!(f.asked_since(before), vec![dropped]);
     f.serve.abort();
     t(c.close()).await.unwrap();
 }
@@ -378,12 +378,12 @@ async fn a_refused_start_leaves_no_episode_to_continue() {
     let err = t(agent.step(&[REFUSE], None)).await.expect_err("refused");
     assert_eq!(err.code(), Some(ErrorCode::BadDimension), "{err}");
     assert_eq!(agent.position(), None);
-    let before = f.asked.lock().unwrap().len();
+    let before = f.asked_len();
     let err = t(agent.step(&[0.0], Some(0.1)))
         .await
         .expect_err("no episode in progress");
     assert!(matches!(err, Error::Usage(_)), "{err}");
-    assert_eq!(f.asked.lock().unwrap().len(), before, "nothing was sent");
+    assert_eq!(f.asked_len(), before, "nothing was sent");
     f.serve.abort();
     t(c.close()).await.unwrap();
 }
