@@ -13,6 +13,16 @@
 //! [`LATERAL_TOLERANCE`]); when many cells change at once the Gaussian
 //! part of the kernel is applied densely instead, as one 1-D pass per axis
 //! (it is separable).
+//!
+//! The field's cells are single precision: a register holds twice as
+//! many, which made a step a quarter cheaper (see the README's
+//! performance section). The rest of the learner stays in double
+//! precision; the field takes its input and gives its activity, gate and
+//! centre as f64. The field amplifies rounding while the winner blob
+//! forms, so its activities are within a few 1e-4 of a double-precision
+//! relaxation, not 1e-6, and where two blobs compete closely the other one
+//! may win (the tests below bound both); learning stayed within seed
+//! noise.
 
 use super::action_space::ActionSpace;
 use super::config::FieldConfig;
@@ -61,33 +71,36 @@ pub struct NeuralField {
     /// Unit Gaussian taps exp(-d^2 / 2 sigma_w^2), d = -R..=R; w_0 is
     /// applied once after all passes, so the kernel's peak is w_0 in any
     /// dimension.
-    taps: Vec<f64>,
+    taps: Vec<f32>,
     /// The kernel's rows along the last axis, for spreading one cell's
     /// change: for each row, its offsets along the other axes
     /// (`dims - 1` per row, flattened), the flat index shift they amount to,
     /// and the product of their taps.
     row_offsets: Vec<isize>,
     row_shift: Vec<isize>,
-    row_weight: Vec<f64>,
-    z: Vec<f64>,
-    y: Vec<f64>,
+    row_weight: Vec<f32>,
+    z: Vec<f32>,
+    y: Vec<f32>,
     /// The activity that `lateral` is the unit kernel of, exactly. It
     /// trails y by at most [`LATERAL_TOLERANCE`] per cell.
-    y_lat: Vec<f64>,
+    y_lat: Vec<f32>,
     /// w_I u of the relaxation in progress.
-    input: Vec<f64>,
-    lateral: Vec<f64>,
+    input: Vec<f32>,
+    lateral: Vec<f32>,
+    /// y of the last relaxation in double precision, as the rest of the
+    /// learner reads it.
+    settled: Vec<f64>,
     tmp: Vec<f64>,
     /// The dense passes' layout and its three buffers.
     padded: PaddedGrid,
-    pad_y: Vec<f64>,
-    pad_b: Vec<f64>,
-    pad_c: Vec<f64>,
+    pad_y: Vec<f32>,
+    pad_b: Vec<f32>,
+    pad_c: Vec<f32>,
     changed: Vec<usize>,
     /// The 2-D spread's first stage (empty in other dimensions): changes
     /// spread along their rows, zero between spreads; the span of columns
     /// touched in each row ([`EMPTY_SPAN`] if none), and the rows touched.
-    stage: Vec<f64>,
+    stage: Vec<f32>,
     stage_span: Vec<(usize, usize)>,
     stage_rows: Vec<usize>,
     coords: Vec<usize>,
@@ -97,9 +110,33 @@ pub struct NeuralField {
 /// A span of no columns (start after end).
 const EMPTY_SPAN: (usize, usize) = (1, 0);
 
-/// The field is swept eight cells at a time: one AVX-512 register of
-/// doubles or two AVX2 ones, and the partial sums of [`sum`].
-const LANES: usize = 8;
+/// Eq. (8)'s constants in the field's precision, rounded once, so that
+/// the portable passes and the vector sweeps multiply by the same values.
+#[derive(Clone, Copy)]
+struct Rates {
+    a: f32,
+    rest: f32,
+    lateral_gain: f32,
+    beta: f32,
+    half_beta: f32,
+}
+
+impl Rates {
+    #[inline(always)]
+    fn of(c: &FieldConfig) -> Self {
+        Rates {
+            a: c.a as f32,
+            rest: (1.0 - c.a) as f32,
+            lateral_gain: (c.w_s * c.w0) as f32,
+            beta: c.beta as f32,
+            half_beta: (0.5 * c.beta) as f32,
+        }
+    }
+}
+
+/// The field is swept sixteen cells at a time: one AVX-512 register of
+/// singles or two AVX2 ones, and the partial sums of [`sum`].
+const LANES: usize = 16;
 
 /// Which build of the relaxation runs: the portable loops, or those
 /// compiled for AVX2 or AVX-512F with eq. (8)'s vector sweep.
@@ -113,17 +150,18 @@ const AVX512: u8 = 2;
 /// or 1 to 2e-22, and 2^n stays a normal number. Every argument at or
 /// below -50 gives the same floor, bit for bit, which the vector sweeps
 /// write for a whole register of such cells without evaluating it.
-pub const LOGISTIC_CLAMP: f64 = 50.0;
+pub const LOGISTIC_CLAMP: f32 = 50.0;
 
 /// How far the activity that the lateral input is computed from may
-/// trail y, per cell. A cell's change is spread through the kernel only
+/// trail y, per cell: about one unit in the last place of an activity near
+/// 1 in single precision. A cell's change is spread through the kernel only
 /// once it exceeds this, so the lateral input (unit kernel, peak 1) is off
 /// by at most this times the kernel's sum (about 14 at sigma_w = 1.5 in
-/// 2-D), and z by w_s w_0 times that: about 2e-8 at the defaults, far below
-/// anything the winner, its centre or the end detection resolve. Larger
-/// values save little, because the cells that change at all change by
+/// 2-D), and z by w_s w_0 times that: about 2e-6 at the defaults, the size
+/// of the field's own rounding. Larger values save nothing measurable (1e-6
+/// took the same time), because the cells that change at all change by
 /// much more than this until the field has settled.
-pub const LATERAL_TOLERANCE: f64 = 1e-9;
+pub const LATERAL_TOLERANCE: f32 = 1e-7;
 
 impl NeuralField {
     pub fn new(cfg: &FieldConfig, space: &ActionSpace) -> Self {
@@ -133,10 +171,10 @@ impl NeuralField {
         // field costs no memory).
         let reach = reaches(cfg.kernel_radius, space.shape());
         let r = reach.iter().copied().max().unwrap_or(0) as i64;
-        let taps: Vec<f64> = (-r..=r)
+        let taps: Vec<f32> = (-r..=r)
             .map(|d| {
                 let d = d as f64;
-                (-(d * d) / (2.0 * cfg.sigma_w * cfg.sigma_w)).exp()
+                (-(d * d) / (2.0 * cfg.sigma_w * cfg.sigma_w)).exp() as f32
             })
             .collect();
         let m = space.cells();
@@ -159,6 +197,7 @@ impl NeuralField {
             y_lat: vec![0.0; m],
             input: vec![0.0; m],
             lateral: vec![0.0; m],
+            settled: vec![0.0; m],
             tmp: vec![0.0; m],
             pad_y: vec![0.0; padded.total],
             pad_b: vec![0.0; padded.total],
@@ -180,7 +219,7 @@ impl NeuralField {
     /// The settled activity y^dmm(k) of the last relaxation, before the
     /// winner was cut out.
     pub fn activity(&self) -> &[f64] {
-        &self.y
+        &self.settled
     }
 
     /// Eq. (8) iterated from rest (z = y = h = 0) until eq. (9)'s end
@@ -205,8 +244,8 @@ impl NeuralField {
         self.relax_portable(u)
     }
 
-    /// The same code compiled for AVX2: its loops run four cells per
-    /// instruction instead of two, and eq. (8)'s update of z and y is one
+    /// The same code compiled for AVX2: its loops run eight cells per
+    /// instruction instead of four, and eq. (8)'s update of z and y is one
     /// hand-written sweep that skips the logistic where it is at its floor
     /// (see [`sweep`]). No fused multiply-add is enabled, so every
     /// operation rounds as in the portable build and the results are
@@ -217,7 +256,7 @@ impl NeuralField {
         self.relax_with::<AVX2>(u)
     }
 
-    /// The same again for AVX-512: eight doubles per instruction, and
+    /// The same again for AVX-512: sixteen singles per instruction, and
     /// eq. (8)'s update of z and y as one hand-written sweep that skips
     /// the logistic where it is at its floor (see [`sweep`]). (The
     /// `avx512f` target feature is stable from Rust 1.89, the workspace's
@@ -243,7 +282,7 @@ impl NeuralField {
         self.y_lat.fill(0.0);
         self.lateral.fill(0.0);
         for (i, ui) in self.input.iter_mut().zip(u) {
-            *i = c.w_input * ui;
+            *i = (c.w_input * ui) as f32;
         }
         let (mut h1, mut h2) = (0.0f64, 0.0f64);
         let mut sum_y = 0.0;
@@ -252,7 +291,7 @@ impl NeuralField {
         while k < c.k_max {
             self.update_lateral::<BUILD>();
             let global = c.w_h * h1 + c.w_s * c.h0 * sum_y;
-            let next_sum = self.update::<BUILD>(global);
+            let next_sum = f64::from(self.update::<BUILD>(global as f32));
             h1 = (1.0 - c.a1) * h1 + c.a1 * sum_y;
             h2 = (1.0 - c.a2) * h2 + c.a2 * sum_y;
             sum_y = next_sum;
@@ -261,6 +300,9 @@ impl NeuralField {
                 settled = true;
                 break;
             }
+        }
+        for (s, y) in self.settled.iter_mut().zip(&self.y) {
+            *s = f64::from(*y);
         }
         if !settled {
             let peak = argmax(u);
@@ -271,7 +313,7 @@ impl NeuralField {
                 coords: self.cell_coords(peak),
             };
         }
-        match self.search.find(&self.space, &self.y) {
+        match self.search.find(&self.space, &self.settled) {
             Some(WinnerBlob { cells, centre }) => FieldOutcome {
                 end: FieldEnd::Winner,
                 iterations: k,
@@ -285,7 +327,7 @@ impl NeuralField {
     /// Eq. (8)'s z and y for one iteration, by the vector sweep of the
     /// build and the portable passes otherwise (the same bits).
     #[inline(always)]
-    fn update<const BUILD: u8>(&mut self, global: f64) -> f64 {
+    fn update<const BUILD: u8>(&mut self, global: f32) -> f32 {
         #[cfg(target_arch = "x86_64")]
         match BUILD {
             // SAFETY: only relax_avx2 asks for it, and relax() calls that
@@ -301,10 +343,10 @@ impl NeuralField {
     /// Eq. (8)'s z and y for one iteration, given the global inhibition
     /// w_h h_1 + w_s H_0 sum y; returns the new sum of y. Three plain
     /// passes rather than one, because each on its own vectorises; the sum
-    /// runs in eight interleaved partial sums, because one running sum
+    /// runs in sixteen interleaved partial sums, because one running sum
     /// would be a chain of dependent additions as long as the field.
     #[inline(always)]
-    fn update_activity(&mut self, global: f64) -> f64 {
+    fn update_activity(&mut self, global: f32) -> f32 {
         self.update_cells(0, global);
         sum(&self.y)
     }
@@ -312,16 +354,19 @@ impl NeuralField {
     /// Eq. (8)'s z and y for the cells from `from` on (the vector sweeps
     /// leave the tail that fills no chunk to this).
     #[inline(always)]
-    fn update_cells(&mut self, from: usize, global: f64) {
-        let c = &self.cfg;
-        let (a, rest) = (c.a, 1.0 - c.a);
-        let lateral_gain = c.w_s * c.w0;
+    fn update_cells(&mut self, from: usize, global: f32) {
+        let Rates {
+            a,
+            rest,
+            lateral_gain,
+            beta,
+            half_beta,
+        } = Rates::of(&self.cfg);
         let (z, y) = (&mut self.z[from..], &mut self.y[from..]);
         let (input, lateral) = (&self.input[from..], &self.lateral[from..]);
         for ((z, input), lat) in z.iter_mut().zip(input).zip(lateral) {
             *z = rest * *z + a * (input - global + lateral_gain * lat);
         }
-        let (beta, half_beta) = (c.beta, 0.5 * c.beta);
         for (y, z) in y.iter_mut().zip(&*z) {
             *y = logistic(beta * z - half_beta);
         }
@@ -390,8 +435,7 @@ impl NeuralField {
     /// the touched span. The changed cells are the rim of one blob and
     /// share rows, so this is a fraction of the work of stamping the whole
     /// (2R + 1)^2 kernel per cell, in loops long enough to vectorise. The
-    /// sums are the same up to rounding (1e-16, far inside
-    /// [`LATERAL_TOLERANCE`]), not to the bit.
+    /// sums are the same up to single precision's rounding, not to the bit.
     #[inline(always)]
     fn spread_changed_2d(&mut self, rows: usize, cols: usize) {
         for n in 0..self.changed.len() {
@@ -436,7 +480,7 @@ impl NeuralField {
     /// `lateral`, row by row along the last axis, clipped at the borders
     /// (the zero padding of the separable passes).
     #[inline(always)]
-    fn spread(&mut self, i: usize, delta: f64) {
+    fn spread(&mut self, i: usize, delta: f32) {
         let d = self.space.dims();
         self.space.coords(i, &mut self.coords);
         let m_last = self.space.axes()[d - 1].cells;
@@ -597,7 +641,7 @@ impl PaddedGrid {
     /// over the needed part of the box. `src` must hold zeros in the
     /// padding along `axis`.
     #[inline(always)]
-    fn pass(&self, src: &[f64], dst: &mut [f64], axis: usize, taps: &[f64]) {
+    fn pass(&self, src: &[f32], dst: &mut [f32], axis: usize, taps: &[f32]) {
         // Only the taps within the axis's reach: the others would read
         // nothing but padding for every cell, and add +0.
         let (r, q) = (taps.len() / 2, self.reach[axis]);
@@ -639,7 +683,7 @@ pub fn argmax(v: &[f64]) -> usize {
 /// cell `c`, with the first cell they land on: the borders clip the
 /// kernel (the zero padding of the separable passes).
 #[inline(always)]
-fn clipped_taps(taps: &[f64], c: usize, m: usize) -> (usize, &[f64]) {
+fn clipped_taps(taps: &[f32], c: usize, m: usize) -> (usize, &[f32]) {
     let r = taps.len() / 2;
     let (lo, hi) = (c.saturating_sub(r), (c + r).min(m - 1));
     (lo, &taps[lo + r - c..=hi + r - c])
@@ -651,11 +695,11 @@ fn clipped_taps(taps: &[f64], c: usize, m: usize) -> (usize, &[f64]) {
 /// testing and listing the cells one by one was a branch each (up to 15 %
 /// of a step), and `Iterator::any` compiled to such a loop too.
 #[inline(always)]
-fn moved_cells<const BUILD: u8>(y: &[f64], lateral_from: &[f64]) -> u32 {
-    let moved = |k: usize, (y, l): (&f64, &f64)| u32::from((y - l).abs() > LATERAL_TOLERANCE) << k;
+fn moved_cells<const BUILD: u8>(y: &[f32], lateral_from: &[f32]) -> u32 {
+    let moved = |k: usize, (y, l): (&f32, &f32)| u32::from((y - l).abs() > LATERAL_TOLERANCE) << k;
     if let (Ok(y), Ok(l)) = (
-        <&[f64; LANES]>::try_from(y),
-        <&[f64; LANES]>::try_from(lateral_from),
+        <&[f32; LANES]>::try_from(y),
+        <&[f32; LANES]>::try_from(lateral_from),
     ) {
         #[cfg(target_arch = "x86_64")]
         match BUILD {
@@ -678,12 +722,12 @@ fn moved_cells<const BUILD: u8>(y: &[f64], lateral_from: &[f64]) -> u32 {
         .fold(0, |mask, (k, cell)| mask | moved(k, cell))
 }
 
-/// The sum of `v` in eight interleaved partial sums, which vectorises and
+/// The sum of `v` in sixteen interleaved partial sums, which vectorises and
 /// does not wait on one addition per element; the order is fixed, so the
 /// result is too.
 #[inline(always)]
-fn sum(v: &[f64]) -> f64 {
-    let mut partial = [0.0f64; LANES];
+fn sum(v: &[f32]) -> f32 {
+    let mut partial = [0.0f32; LANES];
     let chunks = v.chunks_exact(LANES);
     let tail = chunks.remainder();
     for chunk in chunks {
@@ -696,9 +740,9 @@ fn sum(v: &[f64]) -> f64 {
 
 /// The end of [`sum`]: its partial sums added in order, then the tail.
 #[inline(always)]
-fn finish_sum(partial: [f64; LANES], tail: &[f64]) -> f64 {
-    let tail: f64 = tail.iter().sum();
-    partial.iter().sum::<f64>() + tail
+fn finish_sum(partial: [f32; LANES], tail: &[f32]) -> f32 {
+    let tail: f32 = tail.iter().sum();
+    partial.iter().sum::<f32>() + tail
 }
 
 /// How far the kernel reaches along each axis: along an axis of m cells no
@@ -755,9 +799,9 @@ pub fn footprint(kernel_radius: usize, shape: &[usize]) -> usize {
 /// 1-D).
 fn kernel_rows(
     space: &ActionSpace,
-    taps: &[f64],
+    taps: &[f32],
     reach: &[usize],
-) -> (Vec<isize>, Vec<isize>, Vec<f64>) {
+) -> (Vec<isize>, Vec<isize>, Vec<f32>) {
     let outer = space.dims() - 1;
     let r = (taps.len() / 2) as isize;
     let reach: Vec<isize> = reach.iter().map(|&q| q as isize).collect();
@@ -789,19 +833,20 @@ fn kernel_rows(
     }
 }
 
-/// Eq. (8)'s output nonlinearity 1 / (1 + exp(-x)), to within 1e-8
-/// absolute, without calling libm: the relaxation evaluates it for every
-/// cell in every iteration, and a call to `exp` cannot be vectorised.
-/// exp(-x) is 2^n e^r with n = round(-x / ln 2), |r| <= ln 2 / 2, and e^r
-/// its Taylor polynomial of degree 8 (relative error below 4e-10). x is
-/// clamped to +-50, where the logistic is 0 or 1 to 2e-22, which keeps 2^n
-/// a normal number. Plain multiplications and additions only (no fused
-/// multiply-add), so the result is the same bit for bit on every x86-64.
+/// Eq. (8)'s output nonlinearity 1 / (1 + exp(-x)) in single precision,
+/// to within 1e-7 absolute, without calling libm: the relaxation evaluates
+/// it for every cell in every iteration, and a call to `exp` cannot be
+/// vectorised. exp(-x) is 2^n e^r with n = round(-x / ln 2),
+/// |r| <= ln 2 / 2, and e^r its Taylor polynomial of degree 6 (relative
+/// error below 2e-7, about f32's own). x is clamped to +-50, where the
+/// logistic is 0 or 1 to 2e-22, which keeps 2^n a normal number. Plain
+/// multiplications and additions only (no fused multiply-add), so the
+/// result is the same bit for bit on every x86-64.
 #[inline(always)]
-pub fn logistic(x: f64) -> f64 {
+pub fn logistic(x: f32) -> f32 {
     use logistic_constants::{LN2_HI, LN2_LO, ROUND, TAYLOR};
     let t = -x.clamp(-LOGISTIC_CLAMP, LOGISTIC_CLAMP);
-    let shifted = t * std::f64::consts::LOG2_E + ROUND;
+    let shifted = t * std::f32::consts::LOG2_E + ROUND;
     let n = shifted - ROUND;
     let r = (t - n * LN2_HI) - n * LN2_LO;
     // Horner's rule, from the highest coefficient down.
@@ -810,21 +855,22 @@ pub fn logistic(x: f64) -> f64 {
         p = c + r * p;
     }
     let n_bits = shifted.to_bits().wrapping_sub(ROUND.to_bits());
-    let two_n = f64::from_bits(n_bits.wrapping_add(1023) << 52);
+    let two_n = f32::from_bits(n_bits.wrapping_add(127) << 23);
     1.0 / (1.0 + p * two_n)
 }
 
 /// The constants of [`logistic`], shared with its vector twin in
 /// `field/sweep.rs`.
 mod logistic_constants {
-    /// Adding 1.5 * 2^52 rounds to an integer and leaves it in the low
+    /// Adding 1.5 * 2^23 rounds to an integer and leaves it in the low
     /// mantissa bits.
-    pub const ROUND: f64 = 6_755_399_441_055_744.0;
-    /// ln 2 in two parts, so that n ln 2 is exact to far below r's error.
-    pub const LN2_HI: f64 = 0.693_147_180_369_123_8;
-    pub const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
-    /// e^r's Taylor coefficients 1 / k!, k = 0..=8.
-    pub const TAYLOR: [f64; 9] = [
+    pub const ROUND: f32 = 12_582_912.0;
+    /// ln 2 in two parts (Cephes's): the first has nine significant bits,
+    /// so n ln 2 is exact for every n the clamp allows.
+    pub const LN2_HI: f32 = 355.0 / 512.0;
+    pub const LN2_LO: f32 = -2.121_944_4e-4;
+    /// e^r's Taylor coefficients 1 / k!, k = 0..=6.
+    pub const TAYLOR: [f32; 7] = [
         1.0,
         1.0,
         1.0 / 2.0,
@@ -832,8 +878,6 @@ mod logistic_constants {
         1.0 / 24.0,
         1.0 / 120.0,
         1.0 / 720.0,
-        1.0 / 5040.0,
-        1.0 / 40320.0,
     ];
 }
 
@@ -844,6 +888,12 @@ mod tests {
     use crate::learn::winner::WinnerBlob;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
+
+    /// Single precision's rounding of a sum of the field's values: a few
+    /// units in the last place of the larger of 1 and the sum.
+    fn single_rounding(sum: f64) -> f64 {
+        8.0 * f64::from(f32::EPSILON) * sum.abs().max(1.0)
+    }
 
     /// The separable passes equal the direct sum over the truncated kernel
     /// w_0 exp(-||d||^2 / 2 sigma^2), |d_i| <= R, with zero padding.
@@ -889,7 +939,7 @@ mod tests {
             f.spread_changed();
             for (i, (a, b)) in f.lateral.iter().zip(&dense).enumerate() {
                 assert!(
-                    (a - b).abs() < 1e-9,
+                    f64::from((a - b).abs()) <= single_rounding(f64::from(*b)),
                     "{shape:?} r {radius} cell {i}: {a} vs {b}"
                 );
             }
@@ -909,13 +959,15 @@ mod tests {
                         continue;
                     }
                     let d2: i64 = d.iter().map(|x| x * x).sum();
-                    direct +=
-                        cfg.w0 * (-(d2 as f64) / (2.0 * cfg.sigma_w * cfg.sigma_w)).exp() * f.y[j];
+                    direct += cfg.w0
+                        * (-(d2 as f64) / (2.0 * cfg.sigma_w * cfg.sigma_w)).exp()
+                        * f64::from(f.y[j]);
                 }
                 // `lateral` is the unit Gaussian; relax() applies w_0 once.
+                let err = (cfg.w0 * f64::from(f.lateral[i]) - direct).abs();
                 assert!(
-                    (cfg.w0 * f.lateral[i] - direct).abs() < 1e-9,
-                    "{shape:?} r {radius} cell {i}"
+                    err <= single_rounding(direct),
+                    "{shape:?} r {radius} cell {i}: {err}"
                 );
             }
         }
@@ -983,24 +1035,24 @@ mod tests {
     }
 
     #[test]
-    fn fast_logistic_is_within_1e_8_of_the_exact_one() {
+    fn fast_logistic_is_within_1e_7_of_the_exact_one() {
         let mut worst = 0.0f64;
         for i in -800_000..=800_000 {
-            let x = i as f64 * 1e-4;
-            let exact = 1.0 / (1.0 + (-x).exp());
-            worst = worst.max((logistic(x) - exact).abs());
+            let x = i as f32 * 1e-4;
+            let exact = 1.0 / (1.0 + (-f64::from(x)).exp());
+            worst = worst.max((f64::from(logistic(x)) - exact).abs());
         }
-        for x in [-1e300, -709.0, 709.0, 1e300, f64::MIN, f64::MAX] {
+        for x in [-1e30, -709.0, 709.0, 1e30, f32::MIN, f32::MAX] {
             let y = logistic(x);
             assert!((0.0..=1.0).contains(&y), "{x}: {y}");
         }
         // The vector sweeps write this floor for every argument at or
         // below the clamp without evaluating them.
         let floor = logistic(-LOGISTIC_CLAMP).to_bits();
-        for x in [-50.000_000_1, -51.0, -709.0, -1e300, f64::MIN] {
+        for x in [-50.000_004, -51.0, -709.0, -1e30, f32::MIN] {
             assert_eq!(logistic(x).to_bits(), floor, "{x}");
         }
-        assert!(worst < 1e-8, "worst error {worst}");
+        assert!(worst < 1e-7, "worst error {worst}");
     }
 
     /// Spreading cell changes one by one lands within the stated tolerance
@@ -1014,7 +1066,7 @@ mod tests {
             let cfg = FieldConfig::default();
             let mut f = NeuralField::new(&cfg, &space);
             let mut rng = ChaCha8Rng::seed_from_u64(3);
-            let kernel_sum: f64 = f.row_weight.iter().sum::<f64>() * f.taps.iter().sum::<f64>();
+            let kernel_sum: f32 = f.row_weight.iter().sum::<f32>() * f.taps.iter().sum::<f32>();
             let mut spreads = 0;
             for round in 0..60 {
                 // Few cells change at a time, so the sparse path runs.
@@ -1032,7 +1084,9 @@ mod tests {
                 f.lateral_gaussian();
                 for (i, (s, d)) in sparse.iter().zip(&f.lateral).enumerate() {
                     assert!(
-                        (s - d).abs() <= kernel_sum * LATERAL_TOLERANCE + 1e-12,
+                        f64::from((s - d).abs())
+                            <= f64::from(kernel_sum * LATERAL_TOLERANCE)
+                                + single_rounding(f64::from(kernel_sum)),
                         "{shape:?} round {round} cell {i}: {s} vs {d}"
                     );
                 }
@@ -1113,12 +1167,18 @@ mod tests {
 
     /// On seeded inputs (smooth sums of blobs, pure noise as untrained
     /// maps give it, and inputs with a second blob nearly as high) the fast
-    /// relaxation ends the same way as the reference, after the same
-    /// number of iterations, with the same winner cells, gates within
-    /// 1e-6, the same centre to 1e-6 cells and every activity within 1e-6.
+    /// relaxation, in single precision, ends the same way as the
+    /// double-precision reference after the same number of iterations.
+    /// Its winner is the reference's, with gates and every activity within
+    /// 1e-3 and the centre within 2e-4 cells: the field amplifies rounding
+    /// while the blob forms, from about 1e-7 to a few 1e-4. The one
+    /// exception is the competition between two blobs, which that
+    /// amplification can tip: there the other blob may win, but only where
+    /// both rise to at least 3/4 of the input's peak, and rarely.
     #[test]
     fn relax_equals_the_reference_on_seeded_inputs() {
         let cfg = FieldConfig::default();
+        let (mut cases, mut other_winner) = (0, 0);
         for shape in [vec![41], vec![21, 21], vec![11, 11], vec![7, 7, 7]] {
             let space = space_of(&shape);
             let mut field = NeuralField::new(&cfg, &space);
@@ -1147,21 +1207,36 @@ mod tests {
                 let (want, want_y) = relax_reference(&cfg, &space, &u);
                 let got = field.relax(&u);
                 let what = format!("{shape:?} case {case}");
+                cases += 1;
                 assert_eq!(got.end, want.end, "{what}");
                 assert_eq!(got.iterations, want.iterations, "{what}");
                 let cells = |o: &FieldOutcome| o.gate.iter().map(|(c, _)| *c).collect::<Vec<_>>();
-                assert_eq!(cells(&got), cells(&want), "{what}");
+                if cells(&got) != cells(&want) {
+                    let peak =
+                        |o: &FieldOutcome| o.gate.iter().map(|(c, _)| u[*c]).fold(0.0f64, f64::max);
+                    let top = u.iter().copied().fold(0.0f64, f64::max);
+                    assert!(case % 3 != 0, "{what}: another winner on noise");
+                    for o in [&got, &want] {
+                        assert!(peak(o) >= 0.75 * top, "{what}: a winner at {}", peak(o));
+                    }
+                    other_winner += 1;
+                    continue;
+                }
                 for ((_, g), (_, w)) in got.gate.iter().zip(&want.gate) {
-                    assert!((g - w).abs() < 1e-6, "{what}: gate {g} vs {w}");
+                    assert!((g - w).abs() < 1e-3, "{what}: gate {g} vs {w}");
                 }
                 for (g, w) in got.coords.iter().zip(&want.coords) {
-                    assert!((g - w).abs() < 1e-6, "{what}: centre {g} vs {w}");
+                    assert!((g - w).abs() < 2e-4, "{what}: centre {g} vs {w}");
                 }
                 for (g, w) in field.activity().iter().zip(&want_y) {
-                    assert!((g - w).abs() < 1e-6, "{what}: activity {g} vs {w}");
+                    assert!((g - w).abs() < 1e-3, "{what}: activity {g} vs {w}");
                 }
             }
         }
+        assert!(
+            other_winner * 20 <= cases,
+            "another winner in {other_winner} of {cases} cases"
+        );
     }
 
     /// The AVX2 and AVX-512 builds of the relaxation give the portable

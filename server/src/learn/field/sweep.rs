@@ -10,28 +10,28 @@
 //! compiler vectorises across registers with gathers instead (measured
 //! slower), hence intrinsics.
 //!
-//! The sweep is written once, over [`Reg`], and built for AVX2 (four
-//! doubles a register) and AVX-512F (eight). Every operation is the
+//! The sweep is written once, over [`Reg`], and built for AVX2 (eight
+//! singles a register) and AVX-512F (sixteen). Every operation is the
 //! portable code's, in the same order and without fused multiply-adds,
-//! and the partial sums of y are the portable sum's eight, so z, y and the
+//! and the partial sums of y are the portable sum's sixteen, so z, y and the
 //! sum of y are the same bit for bit (tested below and in the
 //! relaxation's tests).
 
 use std::arch::x86_64::*;
 
-use super::{finish_sum, logistic, NeuralField, LANES, LATERAL_TOLERANCE, LOGISTIC_CLAMP};
+use super::{finish_sum, logistic, NeuralField, Rates, LANES, LATERAL_TOLERANCE, LOGISTIC_CLAMP};
 
-/// One vector register of doubles, with the operations the sweep needs.
+/// One vector register of singles, with the operations the sweep needs.
 ///
 /// # Safety
 /// Every method needs the CPU feature of its implementation; they are
 /// only ever inlined into functions compiled for that feature.
 pub(super) trait Reg: Copy {
-    /// Doubles per register; divides [`LANES`].
+    /// Singles per register; divides [`LANES`].
     const WIDTH: usize;
-    unsafe fn splat(x: f64) -> Self;
-    unsafe fn load(p: *const f64) -> Self;
-    unsafe fn store(self, p: *mut f64);
+    unsafe fn splat(x: f32) -> Self;
+    unsafe fn load(p: *const f32) -> Self;
+    unsafe fn store(self, p: *mut f32);
     unsafe fn add(self, o: Self) -> Self;
     unsafe fn sub(self, o: Self) -> Self;
     unsafe fn mul(self, o: Self) -> Self;
@@ -43,144 +43,144 @@ pub(super) trait Reg: Copy {
     /// Whether every lane is at or below `o`'s.
     unsafe fn all_le(self, o: Self) -> bool;
     /// A bit per lane (the lowest for the first): |self - o| > `tol`.
-    unsafe fn far_from(self, o: Self, tol: f64) -> u32;
+    unsafe fn far_from(self, o: Self, tol: f32) -> u32;
     /// 2^n from `n + ROUND` as [`logistic`] computes it: its bits minus
     /// ROUND's, plus the exponent bias, shifted into the exponent.
-    unsafe fn exp2_of_rounded(shifted: Self, round: f64) -> Self;
+    unsafe fn exp2_of_rounded(shifted: Self, round: f32) -> Self;
 }
 
 #[derive(Clone, Copy)]
-pub(super) struct Avx2(__m256d);
+pub(super) struct Avx2(__m256);
 
 impl Reg for Avx2 {
-    const WIDTH: usize = 4;
+    const WIDTH: usize = 8;
     #[inline(always)]
-    unsafe fn splat(x: f64) -> Self {
-        Avx2(_mm256_set1_pd(x))
+    unsafe fn splat(x: f32) -> Self {
+        Avx2(_mm256_set1_ps(x))
     }
     #[inline(always)]
-    unsafe fn load(p: *const f64) -> Self {
-        Avx2(unsafe { _mm256_loadu_pd(p) })
+    unsafe fn load(p: *const f32) -> Self {
+        Avx2(unsafe { _mm256_loadu_ps(p) })
     }
     #[inline(always)]
-    unsafe fn store(self, p: *mut f64) {
-        unsafe { _mm256_storeu_pd(p, self.0) }
+    unsafe fn store(self, p: *mut f32) {
+        unsafe { _mm256_storeu_ps(p, self.0) }
     }
     #[inline(always)]
     unsafe fn add(self, o: Self) -> Self {
-        Avx2(_mm256_add_pd(self.0, o.0))
+        Avx2(_mm256_add_ps(self.0, o.0))
     }
     #[inline(always)]
     unsafe fn sub(self, o: Self) -> Self {
-        Avx2(_mm256_sub_pd(self.0, o.0))
+        Avx2(_mm256_sub_ps(self.0, o.0))
     }
     #[inline(always)]
     unsafe fn mul(self, o: Self) -> Self {
-        Avx2(_mm256_mul_pd(self.0, o.0))
+        Avx2(_mm256_mul_ps(self.0, o.0))
     }
     #[inline(always)]
     unsafe fn div(self, o: Self) -> Self {
-        Avx2(_mm256_div_pd(self.0, o.0))
+        Avx2(_mm256_div_ps(self.0, o.0))
     }
     #[inline(always)]
     unsafe fn min(self, o: Self) -> Self {
-        Avx2(_mm256_min_pd(self.0, o.0))
+        Avx2(_mm256_min_ps(self.0, o.0))
     }
     #[inline(always)]
     unsafe fn max(self, o: Self) -> Self {
-        Avx2(_mm256_max_pd(self.0, o.0))
+        Avx2(_mm256_max_ps(self.0, o.0))
     }
     #[inline(always)]
     unsafe fn neg(self) -> Self {
-        Avx2(_mm256_xor_pd(self.0, _mm256_set1_pd(-0.0)))
+        Avx2(_mm256_xor_ps(self.0, _mm256_set1_ps(-0.0)))
     }
     #[inline(always)]
     unsafe fn all_le(self, o: Self) -> bool {
-        _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LE_OQ>(self.0, o.0)) == 0xf
+        _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(self.0, o.0)) == 0xff
     }
     #[inline(always)]
-    unsafe fn far_from(self, o: Self, tol: f64) -> u32 {
+    unsafe fn far_from(self, o: Self, tol: f32) -> u32 {
         // abs clears the sign bit.
-        let d = _mm256_andnot_pd(_mm256_set1_pd(-0.0), _mm256_sub_pd(self.0, o.0));
-        _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_GT_OQ>(d, _mm256_set1_pd(tol))) as u32
+        let d = _mm256_andnot_ps(_mm256_set1_ps(-0.0), _mm256_sub_ps(self.0, o.0));
+        _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_GT_OQ>(d, _mm256_set1_ps(tol))) as u32
     }
     #[inline(always)]
-    unsafe fn exp2_of_rounded(shifted: Self, round: f64) -> Self {
-        let n = _mm256_sub_epi64(
-            _mm256_castpd_si256(shifted.0),
-            _mm256_set1_epi64x(round.to_bits() as i64),
+    unsafe fn exp2_of_rounded(shifted: Self, round: f32) -> Self {
+        let n = _mm256_sub_epi32(
+            _mm256_castps_si256(shifted.0),
+            _mm256_set1_epi32(round.to_bits() as i32),
         );
-        Avx2(_mm256_castsi256_pd(_mm256_slli_epi64::<52>(
-            _mm256_add_epi64(n, _mm256_set1_epi64x(1023)),
+        Avx2(_mm256_castsi256_ps(_mm256_slli_epi32::<23>(
+            _mm256_add_epi32(n, _mm256_set1_epi32(127)),
         )))
     }
 }
 
 #[derive(Clone, Copy)]
-pub(super) struct Avx512(__m512d);
+pub(super) struct Avx512(__m512);
 
 impl Reg for Avx512 {
-    const WIDTH: usize = 8;
+    const WIDTH: usize = 16;
     #[inline(always)]
-    unsafe fn splat(x: f64) -> Self {
-        Avx512(_mm512_set1_pd(x))
+    unsafe fn splat(x: f32) -> Self {
+        Avx512(_mm512_set1_ps(x))
     }
     #[inline(always)]
-    unsafe fn load(p: *const f64) -> Self {
-        Avx512(unsafe { _mm512_loadu_pd(p) })
+    unsafe fn load(p: *const f32) -> Self {
+        Avx512(unsafe { _mm512_loadu_ps(p) })
     }
     #[inline(always)]
-    unsafe fn store(self, p: *mut f64) {
-        unsafe { _mm512_storeu_pd(p, self.0) }
+    unsafe fn store(self, p: *mut f32) {
+        unsafe { _mm512_storeu_ps(p, self.0) }
     }
     #[inline(always)]
     unsafe fn add(self, o: Self) -> Self {
-        Avx512(_mm512_add_pd(self.0, o.0))
+        Avx512(_mm512_add_ps(self.0, o.0))
     }
     #[inline(always)]
     unsafe fn sub(self, o: Self) -> Self {
-        Avx512(_mm512_sub_pd(self.0, o.0))
+        Avx512(_mm512_sub_ps(self.0, o.0))
     }
     #[inline(always)]
     unsafe fn mul(self, o: Self) -> Self {
-        Avx512(_mm512_mul_pd(self.0, o.0))
+        Avx512(_mm512_mul_ps(self.0, o.0))
     }
     #[inline(always)]
     unsafe fn div(self, o: Self) -> Self {
-        Avx512(_mm512_div_pd(self.0, o.0))
+        Avx512(_mm512_div_ps(self.0, o.0))
     }
     #[inline(always)]
     unsafe fn min(self, o: Self) -> Self {
-        Avx512(_mm512_min_pd(self.0, o.0))
+        Avx512(_mm512_min_ps(self.0, o.0))
     }
     #[inline(always)]
     unsafe fn max(self, o: Self) -> Self {
-        Avx512(_mm512_max_pd(self.0, o.0))
+        Avx512(_mm512_max_ps(self.0, o.0))
     }
     #[inline(always)]
     unsafe fn neg(self) -> Self {
-        Avx512(_mm512_castsi512_pd(_mm512_xor_si512(
-            _mm512_castpd_si512(self.0),
-            _mm512_set1_epi64(i64::MIN),
+        Avx512(_mm512_castsi512_ps(_mm512_xor_si512(
+            _mm512_castps_si512(self.0),
+            _mm512_set1_epi32(i32::MIN),
         )))
     }
     #[inline(always)]
     unsafe fn all_le(self, o: Self) -> bool {
-        _mm512_cmp_pd_mask::<_CMP_LE_OQ>(self.0, o.0) == 0xff
+        _mm512_cmp_ps_mask::<_CMP_LE_OQ>(self.0, o.0) == 0xffff
     }
     #[inline(always)]
-    unsafe fn far_from(self, o: Self, tol: f64) -> u32 {
-        let d = _mm512_abs_pd(_mm512_sub_pd(self.0, o.0));
-        u32::from(_mm512_cmp_pd_mask::<_CMP_GT_OQ>(d, _mm512_set1_pd(tol)))
+    unsafe fn far_from(self, o: Self, tol: f32) -> u32 {
+        let d = _mm512_abs_ps(_mm512_sub_ps(self.0, o.0));
+        u32::from(_mm512_cmp_ps_mask::<_CMP_GT_OQ>(d, _mm512_set1_ps(tol)))
     }
     #[inline(always)]
-    unsafe fn exp2_of_rounded(shifted: Self, round: f64) -> Self {
-        let n = _mm512_sub_epi64(
-            _mm512_castpd_si512(shifted.0),
-            _mm512_set1_epi64(round.to_bits() as i64),
+    unsafe fn exp2_of_rounded(shifted: Self, round: f32) -> Self {
+        let n = _mm512_sub_epi32(
+            _mm512_castps_si512(shifted.0),
+            _mm512_set1_epi32(round.to_bits() as i32),
         );
-        Avx512(_mm512_castsi512_pd(_mm512_slli_epi64::<52>(
-            _mm512_add_epi64(n, _mm512_set1_epi64(1023)),
+        Avx512(_mm512_castsi512_ps(_mm512_slli_epi32::<23>(
+            _mm512_add_epi32(n, _mm512_set1_epi32(127)),
         )))
     }
 }
@@ -191,7 +191,7 @@ impl NeuralField {
     /// # Safety
     /// The CPU must have AVX2.
     #[target_feature(enable = "avx2")]
-    pub(super) unsafe fn update_activity_avx2(&mut self, global: f64) -> f64 {
+    pub(super) unsafe fn update_activity_avx2(&mut self, global: f32) -> f32 {
         unsafe { self.sweep::<Avx2>(global) }
     }
 
@@ -200,29 +200,30 @@ impl NeuralField {
     /// # Safety
     /// The CPU must have AVX-512F.
     #[target_feature(enable = "avx512f")]
-    pub(super) unsafe fn update_activity_avx512(&mut self, global: f64) -> f64 {
+    pub(super) unsafe fn update_activity_avx512(&mut self, global: f32) -> f32 {
         unsafe { self.sweep::<Avx512>(global) }
     }
 
     /// Eq. (8)'s z and y for one iteration and the new sum of y, as
     /// [`NeuralField::update_activity`] computes them, [`LANES`] cells at
     /// a time in registers of `R`, each register with its own partial sum
-    /// so that the eight partial sums are the portable ones.
+    /// so that the sixteen partial sums are the portable ones.
     ///
     /// # Safety
     /// Only inlined into a function compiled for `R`'s CPU feature.
     #[inline(always)]
-    unsafe fn sweep<R: Reg>(&mut self, global: f64) -> f64 {
+    unsafe fn sweep<R: Reg>(&mut self, global: f32) -> f32 {
         const { assert!(LANES.is_multiple_of(R::WIDTH) && LANES / R::WIDTH <= 2) };
-        let c = &self.cfg;
+        let rates = Rates::of(&self.cfg);
         let m = self.z.len();
         // The raw reads and writes below stay within these lengths.
         assert!(self.y.len() == m && self.input.len() == m && self.lateral.len() == m);
         let full = m / LANES * LANES;
         // SAFETY (of every block below): the caller is compiled for R.
         let k = |x| unsafe { R::splat(x) };
-        let (a, rest, gain, global_v) = (k(c.a), k(1.0 - c.a), k(c.w_s * c.w0), k(global));
-        let (beta, half_beta) = (k(c.beta), k(0.5 * c.beta));
+        let (a, rest, gain, global_v) =
+            (k(rates.a), k(rates.rest), k(rates.lateral_gain), k(global));
+        let (beta, half_beta) = (k(rates.beta), k(rates.half_beta));
         let clamp = k(-LOGISTIC_CLAMP);
         let floor = k(logistic(-LOGISTIC_CLAMP));
         let mut partial = [k(0.0); 2];
@@ -251,9 +252,9 @@ impl NeuralField {
             }
         }
         self.update_cells(full, global);
-        let mut lanes = [0.0f64; LANES];
+        let mut lanes = [0.0f32; LANES];
         for (j, partial) in partial.iter().take(LANES / R::WIDTH).enumerate() {
-            // SAFETY: `lanes` holds LANES doubles, j * WIDTH + WIDTH of them.
+            // SAFETY: `lanes` holds LANES singles, j * WIDTH + WIDTH of them.
             unsafe { partial.store(lanes.as_mut_ptr().add(j * R::WIDTH)) };
         }
         finish_sum(lanes, &self.y[full..])
@@ -265,7 +266,7 @@ impl NeuralField {
 /// # Safety
 /// Only inlined into a function compiled for `R`'s CPU feature.
 #[inline(always)]
-pub(super) unsafe fn moved_cells_reg<R: Reg>(y: &[f64; LANES], lateral_from: &[f64; LANES]) -> u32 {
+pub(super) unsafe fn moved_cells_reg<R: Reg>(y: &[f32; LANES], lateral_from: &[f32; LANES]) -> u32 {
     let mut mask = 0;
     for j in 0..LANES / R::WIDTH {
         let at = j * R::WIDTH;
@@ -289,7 +290,7 @@ unsafe fn logistic_reg<R: Reg>(x: R) -> R {
     unsafe {
         let k = |x| R::splat(x);
         let t = k(LOGISTIC_CLAMP).min(k(-LOGISTIC_CLAMP).max(x)).neg();
-        let shifted = t.mul(k(std::f64::consts::LOG2_E)).add(k(ROUND));
+        let shifted = t.mul(k(std::f32::consts::LOG2_E)).add(k(ROUND));
         let n = shifted.sub(k(ROUND));
         let r = t.sub(n.mul(k(LN2_HI))).sub(n.mul(k(LN2_LO)));
         // Horner's rule from the highest coefficient down, as the scalar
@@ -311,7 +312,7 @@ mod tests {
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
 
-    fn bits(v: &[f64]) -> Vec<u64> {
+    fn bits(v: &[f32]) -> Vec<u32> {
         v.iter().map(|x| x.to_bits()).collect()
     }
 
@@ -323,21 +324,21 @@ mod tests {
     }
 
     #[target_feature(enable = "avx2")]
-    fn logistic8_avx2(x: &[f64; LANES]) -> [f64; LANES] {
-        let mut got = [0.0f64; LANES];
+    fn logistic16_avx2(x: &[f32; LANES]) -> [f32; LANES] {
+        let mut got = [0.0f32; LANES];
         for j in 0..2 {
-            // SAFETY: AVX2 is enabled here; both buffers hold eight doubles.
+            // SAFETY: AVX2 is enabled here; both buffers hold sixteen singles.
             unsafe {
-                logistic_reg(Avx2::load(x.as_ptr().add(4 * j))).store(got.as_mut_ptr().add(4 * j))
+                logistic_reg(Avx2::load(x.as_ptr().add(8 * j))).store(got.as_mut_ptr().add(8 * j))
             };
         }
         got
     }
 
     #[target_feature(enable = "avx512f")]
-    fn logistic8_avx512(x: &[f64; LANES]) -> [f64; LANES] {
-        let mut got = [0.0f64; LANES];
-        // SAFETY: AVX-512F is enabled here; both buffers hold eight doubles.
+    fn logistic16_avx512(x: &[f32; LANES]) -> [f32; LANES] {
+        let mut got = [0.0f32; LANES];
+        // SAFETY: AVX-512F is enabled here; both buffers hold sixteen singles.
         unsafe { logistic_reg(Avx512::load(x.as_ptr())).store(got.as_mut_ptr()) };
         got
     }
@@ -345,34 +346,34 @@ mod tests {
     #[test]
     fn the_vector_logistic_is_the_scalar_one_bit_for_bit() {
         let mut rng = ChaCha8Rng::seed_from_u64(5);
-        let mut xs: Vec<f64> = (0..80_000).map(|_| rng.random_range(-60.0..60.0)).collect();
+        let mut xs: Vec<f32> = (0..80_000).map(|_| rng.random_range(-60.0..60.0)).collect();
         xs.extend([
             -50.0,
             50.0,
-            -49.999_999,
-            50.000_001,
+            -49.999_996,
+            50.000_004,
             -0.0,
             0.0,
-            1e-300,
-            -1e300,
-            1e300,
-            f64::MIN,
-            f64::MAX,
+            1e-30,
+            -1e30,
+            1e30,
+            f32::MIN,
+            f32::MAX,
         ]);
         xs.resize(xs.len().div_ceil(LANES) * LANES, 0.5);
-        type Logistic8 = unsafe fn(&[f64; LANES]) -> [f64; LANES];
-        let builds: [(&str, Logistic8); 2] =
-            [("avx2", logistic8_avx2), ("avx512f", logistic8_avx512)];
-        for (feature, logistic8) in builds {
+        type Logistic16 = unsafe fn(&[f32; LANES]) -> [f32; LANES];
+        let builds: [(&str, Logistic16); 2] =
+            [("avx2", logistic16_avx2), ("avx512f", logistic16_avx512)];
+        for (feature, logistic16) in builds {
             if !has(feature) {
                 continue;
             }
-            for x8 in xs.chunks(LANES) {
-                let x8: &[f64; LANES] = x8.try_into().unwrap();
+            for x16 in xs.chunks(LANES) {
+                let x16: &[f32; LANES] = x16.try_into().unwrap();
                 // SAFETY: the feature was detected above.
-                let got = unsafe { logistic8(x8) };
-                let want: Vec<f64> = x8.iter().map(|x| logistic(*x)).collect();
-                assert_eq!(bits(&got), bits(&want), "{feature} {x8:?}");
+                let got = unsafe { logistic16(x16) };
+                let want: Vec<f32> = x16.iter().map(|x| logistic(*x)).collect();
+                assert_eq!(bits(&got), bits(&want), "{feature} {x16:?}");
             }
         }
     }
@@ -382,16 +383,16 @@ mod tests {
     /// it or straddle it, with a tail of cells that no register covers.
     #[test]
     fn the_sweep_equals_the_portable_passes_bit_for_bit() {
-        type Sweep = unsafe fn(&mut NeuralField, f64) -> f64;
+        type Sweep = unsafe fn(&mut NeuralField, f32) -> f32;
         let builds: [(&str, Sweep, usize); 2] = [
-            ("avx2", NeuralField::update_activity_avx2, 4),
-            ("avx512f", NeuralField::update_activity_avx512, 8),
+            ("avx2", NeuralField::update_activity_avx2, 8),
+            ("avx512f", NeuralField::update_activity_avx512, 16),
         ];
         for (feature, sweep, width) in builds {
             if !has(feature) {
                 continue;
             }
-            for cells in [21 * 21, 8, 7, 30] {
+            for cells in [21 * 21, 16, 15, 50] {
                 let axes = [AxisConfig {
                     name: "a".into(),
                     unit: "u".into(),
@@ -411,7 +412,7 @@ mod tests {
                         let deep = match (i / width + round) % 3 {
                             0 => false,
                             1 => true,
-                            _ => i % width != 3,
+                            _ => i % width != 5,
                         };
                         if deep {
                             a.z[i] = rng.random_range(-16.0..-6.0);
