@@ -600,7 +600,7 @@ impl Agent {
         if reward.is_none() {
             // A new episode abandons whatever the old one left open, but
             // an end is the episode's last reward: it goes first.
-            if self.unresolved.as_ref().is_some_and(|s| s.ends) {
+            if self.unanswered_end().is_some() {
                 // Answered, or refused (`stale_seq`: the daemon no longer
                 // holds the episode), the start goes ahead; unreachable, it
                 // could not go out either.
@@ -637,7 +637,7 @@ impl Agent {
     /// end's bytes (the same seq must carry the same request) and returns
     /// its reply; these `sensors`, `reward` and `done` are not used.
     pub async fn end(&mut self, sensors: &[f64], reward: f64, done: Done) -> Result<StepReply> {
-        if let Some(sent) = self.unresolved.clone().filter(|s| s.ends) {
+        if let Some(sent) = self.unanswered_end().cloned() {
             return self.exchange(sent).await;
         }
         self.resolve().await?;
@@ -647,6 +647,13 @@ impl Agent {
         let mut req = StepRequest::next(e, seq + 1, sensors.to_vec(), reward);
         req.done = Some(done);
         self.send(req).await
+    }
+
+    /// The request that got no answer, if it is an end: the episode's last
+    /// reward, which a new episode, a repeated `end` and `close` send
+    /// first.
+    fn unanswered_end(&self) -> Option<&Sent> {
+        self.unresolved.as_ref().filter(|s| s.ends)
     }
 
     /// Resends the request that got no answer, if one did (see
@@ -751,7 +758,7 @@ impl Agent {
     /// timeout at most), as the episode's last reward; if that fails too,
     /// the agent still closes and that error is returned.
     pub async fn close(mut self) -> Result<()> {
-        let resent = match self.unresolved.clone().filter(|s| s.ends) {
+        let resent = match self.unanswered_end().cloned() {
             Some(sent) => {
                 self.attempts = 1;
                 self.exchange(sent).await.map(drop)
