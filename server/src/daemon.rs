@@ -3,7 +3,7 @@
 //! orderly shutdown with a final checkpoint.
 
 use std::net::SocketAddr;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Duration;
 
@@ -151,8 +151,8 @@ fn check_endpoint(ep: &str) -> anyhow::Result<()> {
         .map_err(|_| anyhow!("{}", topoq_proto::bad_endpoint(ep)))
 }
 
-fn read_config(path: &PathBuf) -> anyhow::Result<LearnerConfig> {
-    let text = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+fn read_config(path: &Path) -> anyhow::Result<LearnerConfig> {
+    let text = crate::persist::read_config_file(path)?;
     let cfg: LearnerConfig = serde_json::from_slice(&text).with_context(|| {
         // `topoq-sim --config` files nest the learner's part: the likeliest
         // wrong file, and serde's "unknown field `learner`" does not say so.

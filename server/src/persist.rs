@@ -26,6 +26,29 @@ use crate::learn::state::from_document_with;
 /// File name suffix of a brain file.
 pub const SUFFIX: &str = ".brain.json";
 
+/// The most a configuration file (`--config`, `--brain NAME=FILE`) may
+/// hold. Real ones are a few KiB of JSON; the cap is what keeps
+/// `--config /dev/zero` (or a log file given by mistake) from reading
+/// until memory runs out.
+pub const MAX_CONFIG_BYTES: u64 = 1 << 20;
+
+/// Reads a configuration file of at most [`MAX_CONFIG_BYTES`].
+pub fn read_config_file(path: &Path) -> anyhow::Result<Vec<u8>> {
+    use std::io::Read;
+    let mut bytes = Vec::new();
+    File::open(path)
+        .and_then(|f| f.take(MAX_CONFIG_BYTES + 1).read_to_end(&mut bytes))
+        .with_context(|| format!("cannot read {}", path.display()))?;
+    if bytes.len() as u64 > MAX_CONFIG_BYTES {
+        bail!(
+            "{}: more than {} KiB, too large for a configuration file",
+            path.display(),
+            MAX_CONFIG_BYTES / 1024
+        );
+    }
+    Ok(bytes)
+}
+
 /// The file a brain is saved to.
 pub fn path_of(dir: &Path, brain: &BrainId) -> PathBuf {
     dir.join(format!("{brain}{SUFFIX}"))
@@ -421,6 +444,39 @@ mod tests {
         assert_eq!(back.len(), 1);
         assert_eq!(back[0].0, id);
         assert_eq!(to_document(&back[0].1), to_document(&l));
+    }
+
+    /// A configuration file is read whole up to its cap and refused
+    /// beyond it, and an endless one (a device) is refused, not read
+    /// until memory runs out.
+    #[test]
+    fn a_configuration_file_is_read_up_to_its_cap() {
+        let dir = tempfile::tempdir().unwrap();
+        let at_cap = dir.path().join("at_cap.json");
+        fs::write(&at_cap, vec![b' '; MAX_CONFIG_BYTES as usize]).unwrap();
+        assert_eq!(
+            read_config_file(&at_cap).unwrap().len() as u64,
+            MAX_CONFIG_BYTES
+        );
+        let over = dir.path().join("over.json");
+        fs::write(&over, vec![b' '; MAX_CONFIG_BYTES as usize + 1]).unwrap();
+        let err = format!("{:#}", read_config_file(&over).unwrap_err());
+        assert!(err.contains("too large for a configuration file"), "{err}");
+        assert!(err.contains("over.json"), "{err}");
+        #[cfg(target_os = "linux")]
+        {
+            let err = format!(
+                "{:#}",
+                read_config_file(Path::new("/dev/zero")).unwrap_err()
+            );
+            assert!(err.contains("too large"), "{err}");
+        }
+        let missing = dir.path().join("missing.json");
+        let err = format!("{:#}", read_config_file(&missing).unwrap_err());
+        assert!(
+            err.contains("cannot read") && err.contains("missing.json"),
+            "{err}"
+        );
     }
 
     #[test]

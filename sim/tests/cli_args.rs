@@ -374,6 +374,23 @@ fn configurations_the_simulator_cannot_run_are_refused_by_key() {
     let _ = std::fs::remove_dir_all(dir);
 }
 
+/// A configuration that never ends (a device, a log given by mistake)
+/// is refused at its cap instead of read until memory runs out.
+#[cfg(target_os = "linux")]
+#[test]
+fn an_endless_config_file_is_refused_at_its_cap() {
+    let out = scratch("endless-config");
+    let err = refused(&topoq_sim(
+        &["train", "--trials", "1", "--config", "/dev/zero"],
+        Some(&out),
+    ));
+    assert!(
+        err.contains("/dev/zero: more than 1024 KiB, too large for a configuration file"),
+        "{err}"
+    );
+    assert!(!out.exists());
+}
+
 #[test]
 fn teach_refuses_taught_trials_that_leave_none_after_and_labels_the_rest() {
     let out = scratch("teach-labels");

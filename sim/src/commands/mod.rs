@@ -57,8 +57,9 @@ pub fn load_experiment_config(path: Option<&Path>) -> anyhow::Result<ExperimentC
     let cfg = match path {
         None => ExperimentConfig::default(),
         Some(p) => {
-            let text = std::fs::read_to_string(p)
-                .map_err(|e| anyhow::anyhow!("cannot read {}: {e}", p.display()))?;
+            let bytes = topoq_server::persist::read_config_file(p)?;
+            let text = String::from_utf8(bytes)
+                .map_err(|e| anyhow::anyhow!("{}: not UTF-8 text: {e}", p.display()))?;
             serde_json::from_str(&text)
                 .map_err(|e| anyhow::anyhow!("{}: {e}{}", p.display(), learner_only_hint(&text)))?
         }
