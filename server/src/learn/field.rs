@@ -81,8 +81,9 @@ pub struct NeuralField {
     row_weight: Vec<f32>,
     z: Vec<f32>,
     y: Vec<f32>,
-    /// The activity that `lateral` is the unit kernel of, exactly. It
-    /// trails y by at most [`LATERAL_TOLERANCE`] per cell.
+    /// The activity that `lateral` is the unit kernel of, up to the
+    /// rounding of the spreads. It trails y by at most
+    /// [`LATERAL_TOLERANCE`] per cell.
     y_lat: Vec<f32>,
     /// w_I u of the relaxation in progress.
     input: Vec<f32>,
@@ -158,7 +159,9 @@ pub const LOGISTIC_CLAMP: f32 = 50.0;
 /// once it exceeds this, so the lateral input (unit kernel, peak 1) is off
 /// by at most this times the kernel's sum (about 14 at sigma_w = 1.5 in
 /// 2-D), and z by w_s w_0 times that: about 2e-6 at the defaults, the size
-/// of the field's own rounding. Larger values save nothing measurable (1e-6
+/// of the field's own rounding. On top of that each spread rounds the
+/// lateral input by about an ulp of it (6e-8 relative), and these add up
+/// over a relaxation's spreads (a test bounds both together). Larger values save nothing measurable (1e-6
 /// took the same time), because the cells that change at all change by
 /// much more than this until the field has settled.
 pub const LATERAL_TOLERANCE: f32 = 1e-7;
@@ -281,6 +284,11 @@ impl NeuralField {
         self.y.fill(0.0);
         self.y_lat.fill(0.0);
         self.lateral.fill(0.0);
+        // The largest input is w_I <= MAX_GAIN times a field input of at
+        // most a Q-value (MAX_Q, unnormalised) plus the suggestions' few
+        // 1e12: single precision holds it with room to spare, so the cast
+        // never makes an infinity.
+        const { assert!(super::config::MAX_GAIN * super::motor_map::MAX_Q * 100.0 < f32::MAX as f64) };
         for (i, ui) in self.input.iter_mut().zip(u) {
             *i = (c.w_input * ui) as f32;
         }
@@ -385,7 +393,7 @@ impl NeuralField {
         let dense_from = (self.y.len() * self.space.dims()).div_ceil(self.row_weight.len());
         self.changed.clear();
         let mut dense = false;
-        for (c, (y8, l8)) in self
+        for (c, (y16, l16)) in self
             .y
             .chunks(LANES)
             .zip(self.y_lat.chunks(LANES))
@@ -393,7 +401,7 @@ impl NeuralField {
         {
             // Most chunks are quiet once the blob has formed: one
             // vectorised test per chunk, then only its moved cells.
-            let mut moved = moved_cells::<BUILD>(y8, l8);
+            let mut moved = moved_cells::<BUILD>(y16, l16);
             while moved != 0 {
                 self.changed
                     .push(c * LANES + moved.trailing_zeros() as usize);
@@ -866,7 +874,7 @@ mod logistic_constants {
     /// mantissa bits.
     pub const ROUND: f32 = 12_582_912.0;
     /// ln 2 in two parts (Cephes's): the first has nine significant bits,
-    /// so n ln 2 is exact for every n the clamp allows.
+    /// so n LN2_HI is exact for every n the clamp allows.
     pub const LN2_HI: f32 = 355.0 / 512.0;
     pub const LN2_LO: f32 = -2.121_944_4e-4;
     /// e^r's Taylor coefficients 1 / k!, k = 0..=6.
@@ -1171,10 +1179,11 @@ mod tests {
     /// double-precision reference after the same number of iterations.
     /// Its winner is the reference's, with gates and every activity within
     /// 1e-3 and the centre within 2e-4 cells: the field amplifies rounding
-    /// while the blob forms, from about 1e-7 to a few 1e-4. The one
-    /// exception is the competition between two blobs, which that
-    /// amplification can tip: there the other blob may win, but only where
-    /// both rise to at least 3/4 of the input's peak, and rarely.
+    /// while the blob forms, from about 1e-7 to a few 1e-4. So a rim cell
+    /// within 1e-3 of the threshold may fall on the other side of it (the
+    /// centre is then not compared), and the competition between two blobs
+    /// can tip: there the other blob may win, but only where both rise to
+    /// at least 3/4 of the input's peak, and rarely.
     #[test]
     fn relax_equals_the_reference_on_seeded_inputs() {
         let cfg = FieldConfig::default();
@@ -1211,7 +1220,21 @@ mod tests {
                 assert_eq!(got.end, want.end, "{what}");
                 assert_eq!(got.iterations, want.iterations, "{what}");
                 let cells = |o: &FieldOutcome| o.gate.iter().map(|(c, _)| *c).collect::<Vec<_>>();
-                if cells(&got) != cells(&want) {
+                let (got_cells, want_cells) = (cells(&got), cells(&want));
+                let shared = got_cells.iter().any(|c| want_cells.contains(c));
+                if got_cells == want_cells || shared {
+                    // The same blob: only rim cells at the threshold may
+                    // fall on the other side of it.
+                    for c in got_cells.iter().chain(&want_cells) {
+                        if !(got_cells.contains(c) && want_cells.contains(c)) {
+                            assert!(
+                                (want_y[*c] - 0.5).abs() < 1e-3,
+                                "{what}: cell {c} at {} leaves the winner",
+                                want_y[*c]
+                            );
+                        }
+                    }
+                } else {
                     let peak =
                         |o: &FieldOutcome| o.gate.iter().map(|(c, _)| u[*c]).fold(0.0f64, f64::max);
                     let top = u.iter().copied().fold(0.0f64, f64::max);
@@ -1222,11 +1245,15 @@ mod tests {
                     other_winner += 1;
                     continue;
                 }
-                for ((_, g), (_, w)) in got.gate.iter().zip(&want.gate) {
-                    assert!((g - w).abs() < 1e-3, "{what}: gate {g} vs {w}");
+                for (c, g) in &got.gate {
+                    if let Some((_, w)) = want.gate.iter().find(|(w, _)| w == c) {
+                        assert!((g - w).abs() < 1e-3, "{what}: gate {g} vs {w}");
+                    }
                 }
-                for (g, w) in got.coords.iter().zip(&want.coords) {
-                    assert!((g - w).abs() < 2e-4, "{what}: centre {g} vs {w}");
+                if got_cells == want_cells {
+                    for (g, w) in got.coords.iter().zip(&want.coords) {
+                        assert!((g - w).abs() < 2e-4, "{what}: centre {g} vs {w}");
+                    }
                 }
                 for (g, w) in field.activity().iter().zip(&want_y) {
                     assert!((g - w).abs() < 1e-3, "{what}: activity {g} vs {w}");

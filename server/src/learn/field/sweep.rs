@@ -1,7 +1,8 @@
 //! Eq. (8)'s update of z and y written out with vector intrinsics, for the
 //! one thing the compiled portable loops cannot do: skip work per
 //! register. Once the winner blob has formed, about half of a 21 x 21
-//! field's registers lie so deep in the global inhibition that every
+//! field's registers of eight cells (measured with AVX-512 doubles, the
+//! width of an AVX2 register of singles; not measured for sixteen) lie so deep in the global inhibition that every
 //! argument of the logistic is at or below its clamp (-50), where the
 //! logistic is one constant; those registers store that constant instead
 //! of the polynomial and the division, which is most of the logistic's
@@ -341,6 +342,51 @@ mod tests {
         // SAFETY: AVX-512F is enabled here; both buffers hold sixteen singles.
         unsafe { logistic_reg(Avx512::load(x.as_ptr())).store(got.as_mut_ptr()) };
         got
+    }
+
+    #[target_feature(enable = "avx2")]
+    fn scan_avx2(y: &[f32; LANES], l: &[f32; LANES]) -> u32 {
+        // SAFETY: AVX2 is enabled here.
+        unsafe { moved_cells_reg::<Avx2>(y, l) }
+    }
+
+    #[target_feature(enable = "avx512f")]
+    fn scan_avx512(y: &[f32; LANES], l: &[f32; LANES]) -> u32 {
+        // SAFETY: AVX-512F is enabled here.
+        unsafe { moved_cells_reg::<Avx512>(y, l) }
+    }
+
+    /// The vector change scan marks the cells the scalar test marks, each
+    /// at its own bit, for changes well inside, just inside, at and beyond
+    /// the tolerance, either way.
+    #[test]
+    fn the_vector_change_scan_marks_the_cells_the_scalar_one_does() {
+        type Scan = unsafe fn(&[f32; LANES], &[f32; LANES]) -> u32;
+        let builds: [(&str, Scan); 2] = [("avx2", scan_avx2), ("avx512f", scan_avx512)];
+        let mut rng = ChaCha8Rng::seed_from_u64(11);
+        let steps = [0.0, 0.5, 0.999, 1.0, 1.001, 2.0, 1e6];
+        for (feature, scan) in builds {
+            if !has(feature) {
+                continue;
+            }
+            let mut mixed = 0;
+            for _ in 0..2000 {
+                let y: [f32; LANES] = std::array::from_fn(|_| rng.random_range(0.0..1.0));
+                let l: [f32; LANES] = std::array::from_fn(|k| {
+                    let step = steps[rng.random_range(0..steps.len())] * LATERAL_TOLERANCE;
+                    let sign = if rng.random_bool(0.5) { 1.0 } else { -1.0 };
+                    (y[k] + sign * step).clamp(0.0, 1.0)
+                });
+                let want = (0..LANES).fold(0u32, |mask, k| {
+                    mask | u32::from((y[k] - l[k]).abs() > LATERAL_TOLERANCE) << k
+                });
+                // SAFETY: the feature was detected above.
+                let got = unsafe { scan(&y, &l) };
+                assert_eq!(got, want, "{feature} {y:?} {l:?}");
+                mixed += usize::from(want != 0 && want != (1 << LANES) - 1);
+            }
+            assert!(mixed > 1000, "{feature}: too few mixed chunks ({mixed})");
+        }
     }
 
     #[test]
