@@ -153,19 +153,21 @@ fn check_endpoint(ep: &str) -> anyhow::Result<()> {
 
 fn read_config(path: &Path) -> anyhow::Result<LearnerConfig> {
     let text = crate::persist::read_config_file(path)?;
-    let cfg: LearnerConfig = serde_json::from_slice(&text).with_context(|| {
-        // `topoq-sim --config` files nest the learner's part: the likeliest
-        // wrong file, and serde's "unknown field `learner`" does not say so.
-        let nested = serde_json::from_slice::<serde_json::Value>(&text)
-            .is_ok_and(|v| v.get("learner").is_some());
-        let hint = if nested {
-            " (this looks like a topoq-sim --config file: give the daemon the object under \
+    let cfg: LearnerConfig = crate::persist::parse_config(&text)
+        .map_err(|e| anyhow!("{e}"))
+        .with_context(|| {
+            // `topoq-sim --config` files nest the learner's part: the likeliest
+            // wrong file, and serde's "unknown field `learner`" does not say so.
+            let nested = serde_json::from_slice::<serde_json::Value>(&text)
+                .is_ok_and(|v| v.get("learner").is_some());
+            let hint = if nested {
+                " (this looks like a topoq-sim --config file: give the daemon the object under \
              its \"learner\" key, in a file of its own)"
-        } else {
-            ""
-        };
-        format!("{}: not a learner configuration{hint}", path.display())
-    })?;
+            } else {
+                ""
+            };
+            format!("{}: not a learner configuration{hint}", path.display())
+        })?;
     cfg.validate().with_context(|| path.display().to_string())?;
     Ok(cfg)
 }

@@ -49,6 +49,23 @@ pub fn read_config_file(path: &Path) -> anyhow::Result<Vec<u8>> {
     Ok(bytes)
 }
 
+/// Parses a configuration file's JSON, naming the key an error is at:
+/// `` `sim.robot.motor_noise`: invalid type: string "x", expected f64 ``,
+/// where serde's own message gives only a line and a column, which say
+/// little in a file written on one line.
+pub fn parse_config<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<T, String> {
+    let mut de = serde_json::Deserializer::from_slice(bytes);
+    let value = serde_path_to_error::deserialize(&mut de).map_err(|e| {
+        let path = e.path().to_string();
+        match path.as_str() {
+            "" | "." => e.into_inner().to_string(),
+            _ => format!("`{path}`: {}", e.into_inner()),
+        }
+    })?;
+    de.end().map_err(|e| e.to_string())?;
+    Ok(value)
+}
+
 /// The file a brain is saved to.
 pub fn path_of(dir: &Path, brain: &BrainId) -> PathBuf {
     dir.join(format!("{brain}{SUFFIX}"))

@@ -68,3 +68,25 @@ fn a_simulator_config_file_is_refused_with_its_learner_part_named() {
     let err = refused(&out);
     assert!(err.contains("seeed") && !err.contains("topoq-sim"), "{err}");
 }
+
+/// A value of the wrong type is named by its key, not only by a line
+/// and column, and a file too large for a configuration is refused.
+#[test]
+fn a_bad_config_value_is_named_by_its_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("brain.json");
+    std::fs::write(&file, r#"{"qlearn": {"gamma": "0.9"}}"#).unwrap();
+    let brain = format!("dock={}", file.display());
+    let (out, state) = daemon(&["--no-http", "--brain", &brain]);
+    let err = refused(&out);
+    assert!(
+        err.contains("`qlearn.gamma`: invalid type: string \"0.9\", expected f64"),
+        "{err}"
+    );
+    assert!(!state.path().join("state").exists());
+
+    std::fs::write(&file, vec![b' '; (1 << 20) + 1]).unwrap();
+    let (out, _state) = daemon(&["--no-http", "--brain", &brain]);
+    let err = refused(&out);
+    assert!(err.contains("too large for a configuration file"), "{err}");
+}

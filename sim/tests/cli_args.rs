@@ -374,6 +374,31 @@ fn configurations_the_simulator_cannot_run_are_refused_by_key() {
     let _ = std::fs::remove_dir_all(dir);
 }
 
+/// A value of the wrong type deep in a configuration is named by its
+/// path, which a one-line file's "line 1 column 34" does not give.
+#[test]
+fn a_mistyped_config_value_is_named_by_its_path() {
+    let out = scratch("mistyped-config");
+    let dir = scratch("mistyped-config-file");
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("c.json");
+    std::fs::write(
+        &file,
+        r#"{"learner": {"axes": [{"name": "a", "unit": "u", "min": 0, "max": 1, "cells": "21"}]}}"#,
+    )
+    .unwrap();
+    let err = refused(&topoq_sim(
+        &["train", "--trials", "1", "--config", file.to_str().unwrap()],
+        Some(&out),
+    ));
+    assert!(
+        err.contains("`learner.axes[0].cells`: invalid type: string \"21\""),
+        "{err}"
+    );
+    assert!(!out.exists());
+    let _ = std::fs::remove_dir_all(dir);
+}
+
 /// A configuration that never ends (a device, a log given by mistake)
 /// is refused at its cap instead of read until memory runs out.
 #[cfg(target_os = "linux")]

@@ -60,7 +60,7 @@ pub fn load_experiment_config(path: Option<&Path>) -> anyhow::Result<ExperimentC
             let bytes = topoq_server::persist::read_config_file(p)?;
             let text = String::from_utf8(bytes)
                 .map_err(|e| anyhow::anyhow!("{}: not UTF-8 text: {e}", p.display()))?;
-            serde_json::from_str(&text)
+            topoq_server::persist::parse_config(text.as_bytes())
                 .map_err(|e| anyhow::anyhow!("{}: {e}{}", p.display(), learner_only_hint(&text)))?
         }
     };
