@@ -648,5 +648,14 @@ async fn zenoh_config_reaches_a_tls_daemon() {
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("/nonexistent/robot.json5"), "{err}");
+
+    // A device is refused before zenoh would read it without end.
+    #[cfg(target_os = "linux")]
+    {
+        let out = topoq(&ep, &["--zenoh-config", "/dev/zero", "info"]).await;
+        assert!(!out.status.success());
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("/dev/zero: not a regular file"), "{err}");
+    }
     d.shutdown().await.unwrap();
 }

@@ -4,6 +4,7 @@
 //! that knows the payload limit can refuse an oversize request locally with
 //! the same `too_large` code the learner would send.
 
+use std::path::Path;
 use std::time::Duration;
 
 /// Largest message accepted, in bytes (64 KiB): far above any real step
@@ -19,6 +20,40 @@ pub const DEFAULT_MAX_BRAINS: usize = 64;
 pub const DEFAULT_MAX_SUGGESTION_TTL: u32 = 100;
 /// An agent silent for this long is dropped even if its token lingers.
 pub const DEFAULT_IDLE_TIMEOUT: Duration = Duration::from_secs(10 * 60);
+
+/// The most a configuration file (`topoq-sim --config`, the daemon's
+/// `--brain NAME=FILE`, either side's `--zenoh-config`) may hold. Real
+/// ones are a few KiB; the cap is what keeps `--config /dev/zero` (or a
+/// log given by mistake) from being read until memory runs out.
+pub const MAX_CONFIG_BYTES: u64 = 1 << 20;
+
+/// The refusal of a file over [`MAX_CONFIG_BYTES`].
+pub fn config_too_large(path: &Path) -> String {
+    format!(
+        "{}: more than {} MiB, too large for a configuration file",
+        path.display(),
+        MAX_CONFIG_BYTES >> 20
+    )
+}
+
+/// Checks a configuration file before a parser that reads it whole is
+/// given it (zenoh's `Config::from_file`): it must be a regular file
+/// within [`MAX_CONFIG_BYTES`]. A device or a pipe has no length to check,
+/// so it is refused by name.
+pub fn check_config_file(path: &Path) -> Result<(), String> {
+    let meta =
+        std::fs::metadata(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    if !meta.is_file() {
+        return Err(format!(
+            "{}: not a regular file (a configuration is read from a file)",
+            path.display()
+        ));
+    }
+    if meta.len() > MAX_CONFIG_BYTES {
+        return Err(config_too_large(path));
+    }
+    Ok(())
+}
 
 /// The configurable limits; [`Limits::default`] gives SPEC.md's values.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

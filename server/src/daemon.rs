@@ -89,8 +89,11 @@ impl ZenohMode {
 pub fn zenoh_config(o: &Options) -> anyhow::Result<zenoh::Config> {
     let z = |e: zenoh::Error| anyhow!("zenoh configuration: {}", zen(e));
     let mut c = match &o.zenoh_config {
-        Some(p) => zenoh::Config::from_file(p)
-            .map_err(|e| anyhow!("zenoh configuration {}: {}", p.display(), zen(e)))?,
+        Some(p) => {
+            topoq_proto::limits::check_config_file(p).map_err(|e| anyhow!("{e}"))?;
+            zenoh::Config::from_file(p)
+                .map_err(|e| anyhow!("zenoh configuration {}: {}", p.display(), zen(e)))?
+        }
         None => {
             let mut c = zenoh::Config::default();
             c.insert_json5("mode", "\"peer\"").map_err(z)?;

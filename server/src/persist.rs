@@ -26,31 +26,23 @@ use crate::learn::state::from_document_with;
 /// File name suffix of a brain file.
 pub const SUFFIX: &str = ".brain.json";
 
-/// The most a configuration file (`--config`, `--brain NAME=FILE`) may
-/// hold. Real ones are a few KiB of JSON; the cap is what keeps
-/// `--config /dev/zero` (or a log file given by mistake) from reading
-/// until memory runs out.
-pub const MAX_CONFIG_BYTES: u64 = 1 << 20;
-
-/// Reads a configuration file of at most [`MAX_CONFIG_BYTES`].
+/// Reads a configuration file of at most [`MAX_CONFIG_BYTES`] (a pipe
+/// too: it is read up to one byte past the cap, never whole).
 pub fn read_config_file(path: &Path) -> anyhow::Result<Vec<u8>> {
     use std::io::Read;
+    use topoq_proto::limits::{config_too_large, MAX_CONFIG_BYTES};
     let mut bytes = Vec::new();
     File::open(path)
         .and_then(|f| f.take(MAX_CONFIG_BYTES + 1).read_to_end(&mut bytes))
         .with_context(|| format!("cannot read {}", path.display()))?;
     if bytes.len() as u64 > MAX_CONFIG_BYTES {
-        bail!(
-            "{}: more than {} KiB, too large for a configuration file",
-            path.display(),
-            MAX_CONFIG_BYTES / 1024
-        );
+        bail!("{}", config_too_large(path));
     }
     Ok(bytes)
 }
 
 /// Parses a configuration file's JSON, naming the key an error is at:
-/// `` `sim.robot.motor_noise`: invalid type: string "x", expected f64 ``,
+/// `sim.robot.motor_noise: invalid type: string "x", expected f64`,
 /// where serde's own message gives only a line and a column, which say
 /// little in a file written on one line.
 pub fn parse_config<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<T, String> {
@@ -59,7 +51,7 @@ pub fn parse_config<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<T, S
         let path = e.path().to_string();
         match path.as_str() {
             "" | "." => e.into_inner().to_string(),
-            _ => format!("`{path}`: {}", e.into_inner()),
+            _ => format!("{path}: {}", e.into_inner()),
         }
     })?;
     de.end().map_err(|e| e.to_string())?;
@@ -468,6 +460,7 @@ mod tests {
     /// until memory runs out.
     #[test]
     fn a_configuration_file_is_read_up_to_its_cap() {
+        use topoq_proto::limits::MAX_CONFIG_BYTES;
         let dir = tempfile::tempdir().unwrap();
         let at_cap = dir.path().join("at_cap.json");
         fs::write(&at_cap, vec![b' '; MAX_CONFIG_BYTES as usize]).unwrap();

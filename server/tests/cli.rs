@@ -70,7 +70,8 @@ fn a_simulator_config_file_is_refused_with_its_learner_part_named() {
 }
 
 /// A value of the wrong type is named by its key, not only by a line
-/// and column, and a file too large for a configuration is refused.
+/// and column, and a file too large for a configuration (the learner's or
+/// zenoh's) is refused.
 #[test]
 fn a_bad_config_value_is_named_by_its_key() {
     let dir = tempfile::tempdir().unwrap();
@@ -80,7 +81,7 @@ fn a_bad_config_value_is_named_by_its_key() {
     let (out, state) = daemon(&["--no-http", "--brain", &brain]);
     let err = refused(&out);
     assert!(
-        err.contains("`qlearn.gamma`: invalid type: string \"0.9\", expected f64"),
+        err.contains("qlearn.gamma: invalid type: string \"0.9\", expected f64"),
         "{err}"
     );
     assert!(!state.path().join("state").exists());
@@ -89,4 +90,20 @@ fn a_bad_config_value_is_named_by_its_key() {
     let (out, _state) = daemon(&["--no-http", "--brain", &brain]);
     let err = refused(&out);
     assert!(err.contains("too large for a configuration file"), "{err}");
+    // zenoh's own file too: it would read a device without end.
+    let zenoh_config = dir.path().join("zenoh.json5");
+    std::fs::write(&zenoh_config, vec![b' '; (1 << 20) + 1]).unwrap();
+    let (out, _state) = daemon(&[
+        "--no-http",
+        "--zenoh-config",
+        zenoh_config.to_str().unwrap(),
+    ]);
+    let err = refused(&out);
+    assert!(err.contains("too large for a configuration file"), "{err}");
+    #[cfg(target_os = "linux")]
+    {
+        let (out, _state) = daemon(&["--no-http", "--zenoh-config", "/dev/zero"]);
+        let err = refused(&out);
+        assert!(err.contains("/dev/zero: not a regular file"), "{err}");
+    }
 }

@@ -392,7 +392,7 @@ fn a_mistyped_config_value_is_named_by_its_path() {
         Some(&out),
     ));
     assert!(
-        err.contains("`learner.axes[0].cells`: invalid type: string \"21\""),
+        err.contains("learner.axes[0].cells: invalid type: string \"21\""),
         "{err}"
     );
     assert!(!out.exists());
@@ -410,7 +410,7 @@ fn an_endless_config_file_is_refused_at_its_cap() {
         Some(&out),
     ));
     assert!(
-        err.contains("/dev/zero: more than 1024 KiB, too large for a configuration file"),
+        err.contains("/dev/zero: more than 1 MiB, too large for a configuration file"),
         "{err}"
     );
     assert!(!out.exists());

@@ -291,6 +291,7 @@ async fn open(cli: &Cli) -> Result<Client, Failure> {
         let e = topoq_proto::plain_zenoh_error(&e.to_string());
         Failure::Other(format!("{}: {e}", file.display()))
     };
+    topoq_proto::limits::check_config_file(file).map_err(Failure::Other)?;
     let mut config = zenoh::Config::from_file(file).map_err(|e| bad(&e))?;
     if let Some(ep) = &cli.connect {
         topoq_client::check_endpoint(ep)?;

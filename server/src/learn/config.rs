@@ -168,7 +168,16 @@ fn overlay<T: Serialize + serde::de::DeserializeOwned>(
         _ => unreachable!("config sections serialise to objects"),
     };
     merged.extend(given);
-    serde_json::from_value(serde_json::Value::Object(merged)).map_err(|e| format!("{section}: {e}"))
+    // The key within the section, as `persist::parse_config` names the
+    // others: this error is raised inside the document's own
+    // deserialisation, where the outer path stops.
+    serde_path_to_error::deserialize(serde_json::Value::Object(merged)).map_err(|e| {
+        let path = e.path().to_string();
+        match path.as_str() {
+            "" | "." => format!("{section}: {}", e.into_inner()),
+            _ => format!("{section}.{path}: {}", e.into_inner()),
+        }
+    })
 }
 
 impl Default for LearnerConfig {
@@ -1176,7 +1185,14 @@ mod tests {
         assert!(err.to_string().contains("theta"), "{err}");
         let err =
             serde_json::from_str::<LearnerConfig>(r#"{"field": {"beta": "high"}}"#).unwrap_err();
-        assert!(err.to_string().contains("field"), "{err}");
+        assert!(
+            err.to_string()
+                .contains(r#"field.beta: invalid type: string "high""#),
+            "{err}"
+        );
+        let err =
+            serde_json::from_str::<LearnerConfig>(r#"{"state_map": {"neurons": -1}}"#).unwrap_err();
+        assert!(err.to_string().contains("state_map.neurons: "), "{err}");
         let err = serde_json::from_str::<LearnerConfig>(r#"{"feild": {}}"#).unwrap_err();
         assert!(err.to_string().contains("feild"), "{err}");
     }
