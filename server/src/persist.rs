@@ -47,13 +47,8 @@ pub fn read_config_file(path: &Path) -> anyhow::Result<Vec<u8>> {
 /// little in a file written on one line.
 pub fn parse_config<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<T, String> {
     let mut de = serde_json::Deserializer::from_slice(bytes);
-    let value = serde_path_to_error::deserialize(&mut de).map_err(|e| {
-        let path = e.path().to_string();
-        match path.as_str() {
-            "" | "." => e.into_inner().to_string(),
-            _ => format!("{path}: {}", e.into_inner()),
-        }
-    })?;
+    let value = serde_path_to_error::deserialize(&mut de)
+        .map_err(|e| crate::learn::config::keyed_error("", e))?;
     de.end().map_err(|e| e.to_string())?;
     Ok(value)
 }

@@ -171,13 +171,23 @@ fn overlay<T: Serialize + serde::de::DeserializeOwned>(
     // The key within the section, as `persist::parse_config` names the
     // others: this error is raised inside the document's own
     // deserialisation, where the outer path stops.
-    serde_path_to_error::deserialize(serde_json::Value::Object(merged)).map_err(|e| {
-        let path = e.path().to_string();
-        match path.as_str() {
-            "" | "." => format!("{section}: {}", e.into_inner()),
-            _ => format!("{section}.{path}: {}", e.into_inner()),
-        }
-    })
+    serde_path_to_error::deserialize(serde_json::Value::Object(merged))
+        .map_err(|e| keyed_error(section, e))
+}
+
+/// A deserialisation error named by the key it is at, below `prefix`
+/// (empty for a whole document): `qlearn.gamma: invalid type: ...`.
+pub fn keyed_error(prefix: &str, e: serde_path_to_error::Error<serde_json::Error>) -> String {
+    let path = e.path().to_string();
+    let key = match (prefix, path.as_str()) {
+        (_, "" | ".") => prefix.to_string(),
+        ("", path) => path.to_string(),
+        (prefix, path) => format!("{prefix}.{path}"),
+    };
+    match key.as_str() {
+        "" => e.into_inner().to_string(),
+        key => format!("{key}: {}", e.into_inner()),
+    }
 }
 
 impl Default for LearnerConfig {

@@ -161,9 +161,10 @@ pub const LOGISTIC_CLAMP: f32 = 50.0;
 /// 2-D), and z by w_s w_0 times that: about 2e-6 at the defaults, the size
 /// of the field's own rounding. On top of that each spread rounds the
 /// lateral input by about an ulp of it (6e-8 relative), and these add up
-/// over a relaxation's spreads (a test bounds both together). Larger values save nothing measurable (1e-6
-/// took the same time), because the cells that change at all change by
-/// much more than this until the field has settled.
+/// over a relaxation's spreads (a test bounds both together). Larger
+/// values save nothing measurable (1e-6 took the same time), because the
+/// cells that change at all change by much more than this until the field
+/// has settled.
 pub const LATERAL_TOLERANCE: f32 = 1e-7;
 
 impl NeuralField {
