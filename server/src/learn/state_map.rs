@@ -389,14 +389,25 @@ impl StateMap {
         }
         let mut dist = Vec::with_capacity(self.neurons);
         self.distances(x, &mut dist);
-        let mut order: Vec<usize> = (0..self.neurons).collect();
-        let by_distance = |a: &usize, b: &usize| dist[*a].total_cmp(&dist[*b]).then(a.cmp(b));
+        // One integer key per neuron, its distance's bits above its index:
+        // a distance is never negative nor NaN, and such floats order as
+        // their bits do, so the keys order by distance, then by index, as
+        // `total_cmp` would, in one integer comparison. The index makes
+        // the keys distinct, so an unstable sort gives the one order.
+        let mut order: Vec<u128> = dist
+            .iter()
+            .zip(0u128..)
+            .map(|(d, s)| {
+                debug_assert!(d.is_sign_positive() && !d.is_nan());
+                (u128::from(d.to_bits()) << 64) | s
+            })
+            .collect();
         if count < self.neurons {
-            order.select_nth_unstable_by(count - 1, by_distance);
+            order.select_nth_unstable(count - 1);
             order.truncate(count);
         }
-        order.sort_by(by_distance);
-        order
+        order.sort_unstable();
+        order.into_iter().map(|k| k as u64 as usize).collect()
     }
 
     /// sigma(t) of eq. (2).
@@ -438,10 +449,11 @@ impl StateMap {
         // Ranks whose step eta y_s falls below 1e-12 move nothing, so only
         // the neurons before the first such rank need ranking at all: once
         // sigma has decayed that is about a dozen of N.
-        let moves = |rank: usize| eta * rank_value(rank, sigma) >= 1e-12;
-        let ranked = (0..self.neurons).take_while(|r| moves(*r)).count();
-        for (rank, s) in self.nearest(x, ranked).into_iter().enumerate() {
-            let g = eta * rank_value(rank, sigma);
+        let steps: Vec<f64> = (0..self.neurons)
+            .map(|rank| eta * rank_value(rank, sigma))
+            .take_while(|g| *g >= 1e-12)
+            .collect();
+        for (s, g) in self.nearest(x, steps.len()).into_iter().zip(steps) {
             step_toward(&mut self.prototypes[s * self.dim..(s + 1) * self.dim], x, g);
         }
         self.t = self.t.saturating_add(1);
