@@ -123,7 +123,8 @@ struct Tally {
 
 /// How one query went.
 enum Answer {
-    Reply(StepReply),
+    /// The first reply for the (episode, seq) asked, and when it came.
+    Reply(StepReply, Instant),
     /// Only replies for another (episode, seq), or undecodable ones
     /// (counted as wrong): asked again, but not lost.
     Wrong,
@@ -152,7 +153,7 @@ async fn ask(
         .timeout(timeout)
         .await
         .map_err(zerr)?;
-    let mut first: Option<StepReply> = None;
+    let mut first: Option<(StepReply, Instant)> = None;
     let mut refused = None;
     let mut any = false;
     // The channel closes when every queryable has finished, so draining it
@@ -173,7 +174,7 @@ async fn ask(
                 } else if first.is_some() {
                     t.duplicated += 1;
                 } else {
-                    first = Some(r);
+                    first = Some((r, Instant::now()));
                 }
             }
             Err(e) => {
@@ -190,7 +191,7 @@ async fn ask(
         }
     }
     Ok(match (first, refused) {
-        (Some(r), _) => Answer::Reply(r),
+        (Some((r, at)), _) => Answer::Reply(r, at),
         (None, Some(e)) => Answer::Refused(e),
         (None, None) if any => Answer::Wrong,
         (None, None) => Answer::Lost(t0.elapsed()),
@@ -255,12 +256,14 @@ async fn agent_loop(
         let t0 = Instant::now();
         for _ in 0..5 {
             match ask(&session, &key, &body, (episode, seq), o.timeout, &mut t).await? {
-                Answer::Reply(r) => {
+                Answer::Reply(r, at) => {
                     // A step must bring an action, and an ending none.
                     if r.action.is_some() == req.done.is_some() {
                         t.wrong += 1;
                     }
-                    t.rtt_us.push(t0.elapsed().as_micros() as u64);
+                    // Up to the reply, as a robot's `step` returns then;
+                    // the wait for the query's end only counts duplicates.
+                    t.rtt_us.push(at.duration_since(t0).as_micros() as u64);
                     answered = true;
                     break;
                 }
