@@ -418,22 +418,22 @@ impl NeuralField {
             self.y_lat.copy_from_slice(&self.y);
             return;
         }
-        self.spread_changed();
+        self.spread_changed::<BUILD>();
     }
 
     /// Spreads the change y - y_lat of every cell in `changed` through
     /// the kernel, and brings their y_lat to y.
     #[inline(always)]
-    fn spread_changed(&mut self) {
+    fn spread_changed<const BUILD: u8>(&mut self) {
         if let [rows, cols] = self.space.axes() {
             let (rows, cols) = (rows.cells, cols.cells);
-            return self.spread_changed_2d(rows, cols);
+            return self.spread_changed_2d::<BUILD>(rows, cols);
         }
         for n in 0..self.changed.len() {
             let i = self.changed[n];
             let delta = self.y[i] - self.y_lat[i];
             self.y_lat[i] = self.y[i];
-            self.spread(i, delta);
+            self.spread::<BUILD>(i, delta);
         }
     }
 
@@ -446,7 +446,7 @@ impl NeuralField {
     /// (2R + 1)^2 kernel per cell, in loops long enough to vectorise. The
     /// sums are the same up to single precision's rounding, not to the bit.
     #[inline(always)]
-    fn spread_changed_2d(&mut self, rows: usize, cols: usize) {
+    fn spread_changed_2d<const BUILD: u8>(&mut self, rows: usize, cols: usize) {
         for n in 0..self.changed.len() {
             let i = self.changed[n];
             let delta = self.y[i] - self.y_lat[i];
@@ -455,9 +455,7 @@ impl NeuralField {
             let (lo, taps) = clipped_taps(&self.taps, col, cols);
             let hi = lo + taps.len() - 1;
             let start = row * cols + lo;
-            for (s, t) in self.stage[start..start + taps.len()].iter_mut().zip(taps) {
-                *s += delta * t;
-            }
+            axpy::<BUILD>(&mut self.stage[start..start + taps.len()], taps, delta);
             let span = &mut self.stage_span[row];
             if span.0 > span.1 {
                 self.stage_rows.push(row);
@@ -473,12 +471,11 @@ impl NeuralField {
             let (first, row_taps) = clipped_taps(&self.taps, row, rows);
             for (at, &w) in (first..).zip(row_taps) {
                 let start = at * cols + lo;
-                for (l, s) in self.lateral[start..=start + (hi - lo)]
-                    .iter_mut()
-                    .zip(&self.stage[staged.clone()])
-                {
-                    *l += w * s;
-                }
+                axpy::<BUILD>(
+                    &mut self.lateral[start..=start + (hi - lo)],
+                    &self.stage[staged.clone()],
+                    w,
+                );
             }
             self.stage[staged].fill(0.0);
         }
@@ -489,7 +486,7 @@ impl NeuralField {
     /// `lateral`, row by row along the last axis, clipped at the borders
     /// (the zero padding of the separable passes).
     #[inline(always)]
-    fn spread(&mut self, i: usize, delta: f32) {
+    fn spread<const BUILD: u8>(&mut self, i: usize, delta: f32) {
         let d = self.space.dims();
         self.space.coords(i, &mut self.coords);
         let m_last = self.space.axes()[d - 1].cells;
@@ -506,9 +503,7 @@ impl NeuralField {
             }
             let start = (i as isize + self.row_shift[row]) as usize - (c_last - lo);
             let w = delta * self.row_weight[row];
-            for (l, t) in self.lateral[start..start + taps.len()].iter_mut().zip(taps) {
-                *l += w * t;
-            }
+            axpy::<BUILD>(&mut self.lateral[start..start + taps.len()], taps, w);
         }
     }
 
@@ -731,6 +726,24 @@ fn moved_cells<const BUILD: u8>(y: &[f32], lateral_from: &[f32]) -> u32 {
         .fold(0, |mask, (k, cell)| mask | moved(k, cell))
 }
 
+/// `dst[i] += w * src[i]` over the shorter of the two, by the vector
+/// build's registers (the same bits) or the plain loop.
+#[inline(always)]
+fn axpy<const BUILD: u8>(dst: &mut [f32], src: &[f32], w: f32) {
+    #[cfg(target_arch = "x86_64")]
+    match BUILD {
+        // Eight lanes in the AVX-512 build too: the spans are about a
+        // dozen cells, which would leave a sixteen-lane register empty.
+        // SAFETY: only the two vector builds ask for it, and relax() runs
+        // them only where the CPU has AVX2 (AVX-512F implies it).
+        AVX2 | AVX512 => return unsafe { sweep::axpy_reg::<sweep::Avx2>(dst, src, w) },
+        _ => {}
+    }
+    for (d, s) in dst.iter_mut().zip(src) {
+        *d += w * s;
+    }
+}
+
 /// The sum of `v` in sixteen interleaved partial sums, which vectorises and
 /// does not wait on one addition per element; the order is fixed, so the
 /// result is too.
@@ -945,7 +958,7 @@ mod tests {
             f.lateral.fill(0.0);
             f.y_lat.fill(0.0);
             f.changed = (0..space.cells()).collect();
-            f.spread_changed();
+            f.spread_changed::<PORTABLE>();
             for (i, (a, b)) in f.lateral.iter().zip(&dense).enumerate() {
                 assert!(
                     f64::from((a - b).abs()) <= single_rounding(f64::from(*b)),

@@ -281,6 +281,36 @@ pub(super) unsafe fn moved_cells_reg<R: Reg>(y: &[f32; LANES], lateral_from: &[f
     mask
 }
 
+/// `dst[i] += w * src[i]` over the shorter of the two, as the portable
+/// loop computes it (the product rounded, then the sum): whole registers,
+/// then the rest one by one. The sparse spread adds spans of about a
+/// dozen cells, which the compiled loop took four lanes at a time (its
+/// eight-lane body wants longer runs). A masked register for the rest
+/// measured slower than the plain loop on Zen 2, whose masked stores are
+/// slow.
+///
+/// # Safety
+/// Only inlined into a function compiled for `R`'s CPU feature.
+#[inline(always)]
+pub(super) unsafe fn axpy_reg<R: Reg>(dst: &mut [f32], src: &[f32], w: f32) {
+    let n = dst.len().min(src.len());
+    let full = n / R::WIDTH * R::WIDTH;
+    let (dp, sp) = (dst.as_mut_ptr(), src.as_ptr());
+    // SAFETY: every lane read or written lies below `full` <= n, within
+    // both slices; the caller is compiled for R.
+    unsafe {
+        let wv = R::splat(w);
+        for at in (0..full).step_by(R::WIDTH) {
+            R::load(dp.add(at))
+                .add(wv.mul(R::load(sp.add(at))))
+                .store(dp.add(at));
+        }
+    }
+    for (d, s) in dst[full..n].iter_mut().zip(&src[full..n]) {
+        *d += w * s;
+    }
+}
+
 /// [`logistic`] of a register, operation for operation.
 ///
 /// # Safety
@@ -354,6 +384,51 @@ mod tests {
     fn scan_avx512(y: &[f32; LANES], l: &[f32; LANES]) -> u32 {
         // SAFETY: AVX-512F is enabled here.
         unsafe { moved_cells_reg::<Avx512>(y, l) }
+    }
+
+    #[target_feature(enable = "avx2")]
+    fn axpy_avx2(dst: &mut [f32], src: &[f32], w: f32) {
+        // SAFETY: AVX2 is enabled here.
+        unsafe { axpy_reg::<Avx2>(dst, src, w) }
+    }
+
+    /// The vector axpy gives the plain loop's sums bit for bit at every
+    /// length from none to several registers with a tail, touches nothing
+    /// past the shorter slice, and takes negative weights and zeros as
+    /// the loop does.
+    #[test]
+    fn the_vector_axpy_is_the_plain_loop() {
+        if !has("avx2") {
+            return;
+        }
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        for len in 0..40 {
+            for extra in [0, 3] {
+                let src: Vec<f32> = (0..len + extra)
+                    .map(|k| {
+                        if k % 5 == 0 {
+                            0.0
+                        } else {
+                            rng.random_range(-1.0..1.0)
+                        }
+                    })
+                    .collect();
+                let start: Vec<f32> = (0..len).map(|_| rng.random_range(-1.0..1.0)).collect();
+                let w = rng.random_range(-2.0..2.0);
+                let mut want = start.clone();
+                for (d, s) in want.iter_mut().zip(&src) {
+                    *d += w * s;
+                }
+                // One more cell beyond `dst`'s end, which must stay as it is.
+                let mut got = start.clone();
+                got.push(7.0);
+                let (dst, guard) = got.split_at_mut(len);
+                // SAFETY: AVX2 was detected above.
+                unsafe { axpy_avx2(dst, &src, w) };
+                assert_eq!(guard, [7.0], "len {len}");
+                assert_eq!(bits(dst), bits(&want), "len {len} extra {extra}");
+            }
+        }
     }
 
     /// The vector change scan marks the cells the scalar test marks, each
