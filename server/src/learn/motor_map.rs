@@ -59,12 +59,32 @@ impl MotorMap {
     /// Eq. (4): y^smm_r = sum_s q_s[r] * y^sm2_s. Neurons with zero weight
     /// (the k-nearest option, or a one-hot SM2) cost nothing.
     pub fn field_input(&self, sm2: &[f64], out: &mut Vec<f64>) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked just above.
+            return unsafe { self.field_input_avx2(sm2, out) };
+        }
+        self.field_input_portable(sm2, out);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn field_input_avx2(&self, sm2: &[f64], out: &mut Vec<f64>) {
+        self.field_input_portable(sm2, out);
+    }
+
+    /// The sum starts from +0 (as a zeroed buffer would, so a -0 product
+    /// still sums to +0), and the first weighted map writes the buffer
+    /// instead of adding to zeros.
+    #[inline(always)]
+    fn field_input_portable(&self, sm2: &[f64], out: &mut Vec<f64>) {
         out.clear();
-        out.resize(self.cells, 0.0);
-        for (s, &w) in sm2.iter().enumerate() {
-            if w == 0.0 {
-                continue;
-            }
+        let mut weighted = sm2.iter().enumerate().filter(|(_, w)| **w != 0.0);
+        match weighted.next() {
+            Some((s, &w)) => out.extend(self.q_map(s).iter().map(|q| 0.0 + w * q)),
+            None => out.resize(self.cells, 0.0),
+        }
+        for (s, &w) in weighted {
             for (o, q) in out.iter_mut().zip(self.q_map(s)) {
                 *o += w * q;
             }
@@ -125,5 +145,45 @@ mod tests {
         let mut out = Vec::new();
         mm.field_input(&[0.25, 0.75, 0.0], &mut out);
         assert!(out.iter().all(|v| (v - 0.25).abs() < 1e-12));
+    }
+
+    /// Eq. (4) is the sum over the weighted neurons from a zeroed buffer,
+    /// in neuron order, to the bit, in every build: with a -0 Q-value
+    /// (which must still sum to +0), with no weight at all (zeros), and
+    /// into a buffer that held something else before.
+    #[test]
+    fn field_input_is_the_plain_sum_from_zero() {
+        let mut rng = ChaCha8Rng::seed_from_u64(4);
+        let mut mm = MotorMap::new(&MotorMapConfig::default(), 4, 13, &mut rng);
+        mm.q_map_mut(1)[3] = -0.0;
+        let reference = |mm: &MotorMap, sm2: &[f64]| {
+            let mut out = [0.0; 13];
+            for (s, &w) in sm2.iter().enumerate() {
+                if w != 0.0 {
+                    for (o, q) in out.iter_mut().zip(mm.q_map(s)) {
+                        *o += w * q;
+                    }
+                }
+            }
+            out.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+        };
+        let weights: [&[f64]; 4] = [
+            &[0.1, 0.2, 0.3, 0.4],
+            &[0.0, 1.0, 0.0, 0.0],
+            &[0.0, 0.0, 0.0, 0.0],
+            &[0.7, 0.0, 0.0, 0.3],
+        ];
+        for sm2 in weights {
+            let want = reference(&mm, sm2);
+            let mut out = vec![9.0; 40];
+            mm.field_input(sm2, &mut out);
+            let got: Vec<u64> = out.iter().map(|v| v.to_bits()).collect();
+            assert_eq!(got, want, "{sm2:?}");
+            let mut out = vec![9.0; 2];
+            mm.field_input_portable(sm2, &mut out);
+            let got: Vec<u64> = out.iter().map(|v| v.to_bits()).collect();
+            assert_eq!(got, want, "portable {sm2:?}");
+        }
+        assert_eq!(reference(&mm, &[0.0, 1.0, 0.0, 0.0])[3], 0.0f64.to_bits());
     }
 }

@@ -375,7 +375,7 @@ impl StateMap {
         let sigma = self.sigma();
         out.clear();
         out.resize(self.neurons, 0.0);
-        for (rank, s) in self.nearest(x, self.neurons).into_iter().enumerate() {
+        for (rank, s) in self.nearest(x, self.neurons).enumerate() {
             out[s] = rank_value(rank, sigma);
         }
     }
@@ -383,10 +383,7 @@ impl StateMap {
     /// The `count` neurons nearest to x, nearest first, ties broken by
     /// index so that the ranking is deterministic: a selection of the
     /// `count` and a sort of those, never of all N when fewer are needed.
-    fn nearest(&self, x: &[f64], count: usize) -> Vec<usize> {
-        if count == 0 {
-            return Vec::new();
-        }
+    fn nearest(&self, x: &[f64], count: usize) -> impl Iterator<Item = usize> {
         let mut dist = Vec::with_capacity(self.neurons);
         self.distances(x, &mut dist);
         // One integer key per neuron, its distance's bits above its index:
@@ -402,12 +399,15 @@ impl StateMap {
                 (u128::from(d.to_bits()) << 64) | s
             })
             .collect();
-        if count < self.neurons {
+        if count == 0 {
+            order.clear();
+        } else if count < self.neurons {
             order.select_nth_unstable(count - 1);
             order.truncate(count);
         }
         order.sort_unstable();
-        order.into_iter().map(|k| k as u64 as usize).collect()
+        // The index is the key's low 64 bits.
+        order.into_iter().map(|k| k as u64 as usize)
     }
 
     /// sigma(t) of eq. (2).
@@ -449,11 +449,15 @@ impl StateMap {
         // Ranks whose step eta y_s falls below 1e-12 move nothing, so only
         // the neurons before the first such rank need ranking at all: once
         // sigma has decayed that is about a dozen of N.
-        let steps: Vec<f64> = (0..self.neurons)
-            .map(|rank| eta * rank_value(rank, sigma))
-            .take_while(|g| *g >= 1e-12)
-            .collect();
-        for (s, g) in self.nearest(x, steps.len()).into_iter().zip(steps) {
+        // (Reserved whole: `take_while` does not know its length, and
+        // collecting would grow the list by doubling.)
+        let mut steps = Vec::with_capacity(self.neurons);
+        steps.extend(
+            (0..self.neurons)
+                .map(|rank| eta * rank_value(rank, sigma))
+                .take_while(|g| *g >= 1e-12),
+        );
+        for (s, g) in self.nearest(x, steps.len()).zip(steps) {
             step_toward(&mut self.prototypes[s * self.dim..(s + 1) * self.dim], x, g);
         }
         self.t = self.t.saturating_add(1);
