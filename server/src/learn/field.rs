@@ -739,6 +739,13 @@ fn axpy<const BUILD: u8>(dst: &mut [f32], src: &[f32], w: f32) {
         AVX2 | AVX512 => return unsafe { sweep::axpy_reg::<sweep::Avx2>(dst, src, w) },
         _ => {}
     }
+    axpy_plain(dst, src, w);
+}
+
+/// [`axpy`] one cell at a time: the portable build, and the vector
+/// build's tail.
+#[inline(always)]
+fn axpy_plain(dst: &mut [f32], src: &[f32], w: f32) {
     for (d, s) in dst.iter_mut().zip(src) {
         *d += w * s;
     }

@@ -20,7 +20,9 @@
 
 use std::arch::x86_64::*;
 
-use super::{finish_sum, logistic, NeuralField, Rates, LANES, LATERAL_TOLERANCE, LOGISTIC_CLAMP};
+use super::{
+    axpy_plain, finish_sum, logistic, NeuralField, Rates, LANES, LATERAL_TOLERANCE, LOGISTIC_CLAMP,
+};
 
 /// One vector register of singles, with the operations the sweep needs.
 ///
@@ -306,9 +308,7 @@ pub(super) unsafe fn axpy_reg<R: Reg>(dst: &mut [f32], src: &[f32], w: f32) {
                 .store(dp.add(at));
         }
     }
-    for (d, s) in dst[full..n].iter_mut().zip(&src[full..n]) {
-        *d += w * s;
-    }
+    axpy_plain(&mut dst[full..n], &src[full..n], w);
 }
 
 /// [`logistic`] of a register, operation for operation.
