@@ -525,11 +525,15 @@ pub struct QLearnConfig {
     /// discounted by gamma * lambda per step (`qlearn::update_traced`).
     pub lambda: f64,
     /// Q(lambda) traces below this are dropped. A trace e moves a Q-value
-    /// by at most alpha * e times the TD error, so at 1e-3 what is dropped
-    /// is far below the Q noise, and at gamma lambda = 0.72 a decision
-    /// stays traced for about 20 steps instead of the 40 it would take to
-    /// fall to the gate cutoff. At gamma = lambda = 1 traces never decay:
-    /// they end only with the episode (at most every Q-value traced).
+    /// by at most alpha * e times the TD error, so at 1e-2 what is dropped
+    /// moves a value by at most 0.005 times the error, a tenth of the Q
+    /// noise, and at gamma lambda = 0.72 a gate of 0.3 stays traced for
+    /// about 10 steps (a docking episode's length) instead of the 40 it
+    /// would take to fall to the gate cutoff. That halves the traced
+    /// values a step against 1e-3, the default before session 24, and
+    /// learned as well (README, tuning). At gamma = lambda = 1 traces
+    /// never decay: they end only with the episode (at most every Q-value
+    /// traced).
     pub trace_cutoff: f64,
 }
 
@@ -541,7 +545,7 @@ impl Default for QLearnConfig {
             gate_cutoff: 1e-6,
             only_on_state_change: false,
             lambda: 0.9,
-            trace_cutoff: 1e-3,
+            trace_cutoff: 1e-2,
         }
     }
 }

@@ -953,8 +953,15 @@ mod tests {
                 "{what}: only {moved} of 300 updates moved the max"
             );
         }
+        // The check needs updates that move the max. Traces kept down to
+        // 1e-3 (the default before session 24) reach more Q-values a step,
+        // so that more of the 300 do; what is checked holds at any cutoff.
+        let long_traces = |mut c: LearnerConfig| {
+            c.qlearn.trace_cutoff = 1e-3;
+            c
+        };
         check(
-            NfqLearner::new(LearnerConfig::default()).unwrap(),
+            NfqLearner::new(long_traces(LearnerConfig::default())).unwrap(),
             8,
             "nf-Q",
         );
@@ -962,7 +969,15 @@ mod tests {
             method: Method::Discrete,
             ..LearnerConfig::default()
         };
-        check(DiscreteLearner::new(discrete).unwrap(), 8, "discrete");
-        check(NfqLearner::new(churning(0.9)).unwrap(), 2, "growing");
+        check(
+            DiscreteLearner::new(long_traces(discrete)).unwrap(),
+            8,
+            "discrete",
+        );
+        check(
+            NfqLearner::new(long_traces(churning(0.9))).unwrap(),
+            2,
+            "growing",
+        );
     }
 }
