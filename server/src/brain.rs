@@ -761,7 +761,20 @@ pub struct AgentView {
 #[derive(Debug, Clone, Serialize)]
 pub struct WinnerCell {
     pub cell: Vec<usize>,
+    #[serde(serialize_with = "single")]
     pub y: f64,
+}
+
+/// The field computes in single precision, and an f32 widened to f64
+/// prints as its exact binary value (0.9 as 0.8999999761581421): the
+/// field's activities are written as the f32 they are, so that the JSON
+/// shows 0.9.
+fn single<S: serde::Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_f32(*v as f32)
+}
+
+fn singles<S: serde::Serializer>(v: &[f64], s: S) -> Result<S::Ok, S::Error> {
+    s.collect_seq(v.iter().map(|x| *x as f32))
 }
 
 /// The maps of one decision, flat and row-major over the cells (first
@@ -772,6 +785,7 @@ pub struct FieldParts {
     pub exploration: Vec<f64>,
     pub suggestions: Vec<f64>,
     pub input: Vec<f64>,
+    #[serde(serialize_with = "singles")]
     pub settled: Vec<f64>,
 }
 
@@ -1167,6 +1181,34 @@ mod tests {
         b.step(&a, &StepRequest::start(1, vec![0.5; 8])).unwrap();
         assert!(matches!(b.field("a", now), Err(ViewError::Conflict(_))));
         assert!(b.weighted_prototypes().is_none());
+    }
+
+    #[test]
+    fn the_field_view_writes_its_activities_as_the_singles_they_are() {
+        let a = AgentId::new("a").unwrap();
+        let now = Instant::now();
+        let b = brain(LearnMethod::Nfq);
+        b.step(&a, &StepRequest::start(1, vec![0.5; 8])).unwrap();
+        let _ = b.field("a", now);
+        b.step(&a, &StepRequest::next(1, 1, vec![0.4; 8], 0.0))
+            .unwrap();
+        let f = b.field("a", now).unwrap();
+        let text = serde_json::to_string(&f).unwrap();
+        let json: serde_json::Value = serde_json::from_str(&text).unwrap();
+        let settled = json["parts"]["settled"].as_array().unwrap();
+        assert_eq!(settled.len(), f.parts.settled.len());
+        // Each written value reads back as the f32 the field computed,
+        // in the fewest digits that do (0.9, not 0.8999999761581421).
+        let shortest = |v: f64| format!("{}", v as f32).parse::<f64>().unwrap();
+        for (w, v) in settled.iter().zip(&f.parts.settled) {
+            assert_eq!(w.as_f64().unwrap(), shortest(*v));
+        }
+        assert!(!f.winner.is_empty());
+        for (w, c) in json["winner"].as_array().unwrap().iter().zip(&f.winner) {
+            assert_eq!(w["y"].as_f64().unwrap(), shortest(c.y));
+        }
+        // Some activity is not an f64 of few digits, or this proves nothing.
+        assert!(f.parts.settled.iter().any(|v| shortest(*v) != *v));
     }
 
     #[test]

@@ -525,13 +525,13 @@ pub struct QLearnConfig {
     /// discounted by gamma * lambda per step (`qlearn::update_traced`).
     pub lambda: f64,
     /// Q(lambda) traces below this are dropped. A trace e moves a Q-value
-    /// by at most alpha * e times the TD error, so at 1e-2 what is dropped
-    /// moves a value by at most 0.005 times the error, a tenth of the Q
-    /// noise, and at gamma lambda = 0.72 a gate of 0.3 stays traced for
-    /// about 10 steps (a docking episode's length) instead of the 40 it
-    /// would take to fall to the gate cutoff. That halves the traced
-    /// values a step against 1e-3, the default before session 24, and
-    /// learned as well (README, tuning). At gamma = lambda = 1 traces
+    /// by at most alpha * e times the TD error, so at 1e-2 a dropped trace
+    /// would have moved a value by at most 0.005 times the error a step
+    /// (0.013 times it over the rest of its life), and at gamma lambda =
+    /// 0.72 a gate of 0.3 stays traced for about 10 steps (a docking
+    /// episode's length) instead of the 40 it would take to fall to the
+    /// gate cutoff (17 at 1e-3, the default before session 24, which
+    /// learned no better: README, tuning). At gamma = lambda = 1 traces
     /// never decay: they end only with the episode (at most every Q-value
     /// traced).
     pub trace_cutoff: f64,

@@ -930,7 +930,7 @@ mod tests {
     /// removes and moves neurons (only the surviving ones count).
     #[test]
     fn the_traced_error_takes_both_maxima_under_one_q() {
-        fn check<M: ActionModel>(mut l: Tabular<M>, dim: usize, what: &str) {
+        fn check<M: ActionModel>(mut l: Tabular<M>, dim: usize, what: &str, least: usize) {
             let mut rng = ChaCha8Rng::seed_from_u64(3);
             let mut a = AgentState::default();
             let mut moved = 0;
@@ -949,35 +949,32 @@ mod tests {
                 moved += usize::from(before != now);
             }
             assert!(
-                moved > 100,
+                moved > least,
                 "{what}: only {moved} of 300 updates moved the max"
             );
         }
-        // The check needs updates that move the max. Traces kept down to
-        // 1e-3 (the default before session 24) reach more Q-values a step,
-        // so that more of the 300 do; what is checked holds at any cutoff.
-        let long_traces = |mut c: LearnerConfig| {
-            c.qlearn.trace_cutoff = 1e-3;
-            c
-        };
-        check(
-            NfqLearner::new(long_traces(LearnerConfig::default())).unwrap(),
-            8,
-            "nf-Q",
-        );
         let discrete = LearnerConfig {
             method: Method::Discrete,
             ..LearnerConfig::default()
         };
-        check(
-            DiscreteLearner::new(long_traces(discrete)).unwrap(),
-            8,
-            "discrete",
-        );
-        check(
-            NfqLearner::new(long_traces(churning(0.9))).unwrap(),
-            2,
-            "growing",
-        );
+        // The check needs updates that move the max. Traces kept down to
+        // 1e-3 (the default before session 24) reach more Q-values a step,
+        // so that more of the 300 do (over 100 each); at the default 1e-2
+        // fewer do (88 for nf-Q, 71 for the table), and what is checked
+        // holds at any cutoff.
+        for (cutoff, least) in [(None, 50), (Some(1e-3), 100)] {
+            let cut = |mut c: LearnerConfig| {
+                if let Some(v) = cutoff {
+                    c.qlearn.trace_cutoff = v;
+                }
+                c
+            };
+            let nfq = NfqLearner::new(cut(LearnerConfig::default())).unwrap();
+            check(nfq, 8, "nf-Q", least);
+            let table = DiscreteLearner::new(cut(discrete.clone())).unwrap();
+            check(table, 8, "discrete", least);
+            let growing = NfqLearner::new(cut(churning(0.9))).unwrap();
+            check(growing, 2, "growing", least);
+        }
     }
 }
