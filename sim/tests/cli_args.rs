@@ -396,6 +396,26 @@ fn a_mistyped_config_value_is_named_by_its_path() {
         "{err}"
     );
     assert!(!out.exists());
+    // A key in a section that is laid over its defaults (the field, the
+    // state map) is named by its whole path too.
+    for (doc, key) in [
+        (
+            r#"{"learner": {"field": {"beta": "x"}}}"#,
+            "learner.field.beta: invalid type",
+        ),
+        (
+            r#"{"learner": {"state_map": {"neurnos": 3}}}"#,
+            "learner.state_map.neurnos: unknown field",
+        ),
+    ] {
+        std::fs::write(&file, doc).unwrap();
+        let err = refused(&topoq_sim(
+            &["train", "--trials", "1", "--config", file.to_str().unwrap()],
+            Some(&out),
+        ));
+        assert!(err.contains(key), "{err}");
+        assert!(!out.exists());
+    }
     let _ = std::fs::remove_dir_all(dir);
 }
 

@@ -175,8 +175,15 @@ fn overlay<T: Serialize + serde::de::DeserializeOwned>(
         .map_err(|e| keyed_error(section, e))
 }
 
+/// The sections [`overlay`] reads, whose errors name their own key
+/// (`field.beta: ...`) from inside the document's deserialisation.
+const OVERLAID: [&str; 2] = ["field", "state_map"];
+
 /// A deserialisation error named by the key it is at, below `prefix`
-/// (empty for a whole document): `qlearn.gamma: invalid type: ...`.
+/// (empty for a whole document): `qlearn.gamma: invalid type: ...`. An
+/// overlaid section's error already starts with its key within the
+/// document, which is joined on: `learner.field.beta: ...` rather than
+/// `learner: field.beta: ...`.
 pub fn keyed_error(prefix: &str, e: serde_path_to_error::Error<serde_json::Error>) -> String {
     let path = e.path().to_string();
     let key = match (prefix, path.as_str()) {
@@ -184,9 +191,16 @@ pub fn keyed_error(prefix: &str, e: serde_path_to_error::Error<serde_json::Error
         ("", path) => path.to_string(),
         (prefix, path) => format!("{prefix}.{path}"),
     };
+    let inner = e.into_inner().to_string();
+    let section_key = OVERLAID.iter().any(|s| {
+        inner
+            .strip_prefix(s)
+            .is_some_and(|rest| rest.starts_with('.') || rest.starts_with(':'))
+    });
     match key.as_str() {
-        "" => e.into_inner().to_string(),
-        key => format!("{key}: {}", e.into_inner()),
+        "" => inner,
+        key if section_key => format!("{key}.{inner}"),
+        key => format!("{key}: {inner}"),
     }
 }
 
