@@ -768,7 +768,8 @@ pub struct WinnerCell {
 /// The field computes in single precision, and an f32 widened to f64
 /// prints as its exact binary value (0.9 as 0.8999999761581421): the
 /// field's activities are written as the f32 they are, so that the JSON
-/// shows 0.9.
+/// shows 0.9. (A fallback blob's activities, computed in double
+/// precision, are rounded to single: a view, not the learner's state.)
 fn single<S: serde::Serializer>(v: &f64, s: S) -> Result<S::Ok, S::Error> {
     s.serialize_f32(*v as f32)
 }

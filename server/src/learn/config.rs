@@ -126,7 +126,7 @@ impl<'de> Deserialize<'de> for LearnerConfig {
     fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
         use serde::de::Error;
         let doc = LearnerDocument::deserialize(d)?;
-        let field = overlay(FieldConfig::for_dims(doc.axes.len()), doc.field, "field")
+        let field = overlay(FieldConfig::for_dims(doc.axes.len()), doc.field, FIELD)
             .map_err(D::Error::custom)?;
         // The docking sensors' distance weights fit only their 8 inputs;
         // a document for other sensors starts from equal weights.
@@ -136,7 +136,7 @@ impl<'de> Deserialize<'de> for LearnerConfig {
         } else {
             StateMapConfig::default()
         };
-        let state_map = overlay(base, doc.state_map, "state_map").map_err(D::Error::custom)?;
+        let state_map = overlay(base, doc.state_map, STATE_MAP).map_err(D::Error::custom)?;
         Ok(LearnerConfig {
             method: doc.method,
             seed: doc.seed,
@@ -177,7 +177,9 @@ fn overlay<T: Serialize + serde::de::DeserializeOwned>(
 
 /// The sections [`overlay`] reads, whose errors name their own key
 /// (`field.beta: ...`) from inside the document's deserialisation.
-const OVERLAID: [&str; 2] = ["field", "state_map"];
+const FIELD: &str = "field";
+const STATE_MAP: &str = "state_map";
+const OVERLAID: [&str; 2] = [FIELD, STATE_MAP];
 
 /// A deserialisation error named by the key it is at, below `prefix`
 /// (empty for a whole document): `qlearn.gamma: invalid type: ...`. An
@@ -1204,6 +1206,33 @@ mod tests {
         let again: LearnerConfig =
             serde_json::from_str(&serde_json::to_string(&three).unwrap()).unwrap();
         assert_eq!(again, three);
+    }
+
+    /// An overlaid section's key joins the path of the document it sits
+    /// in, whether the learner is the whole file (a brain's) or a part
+    /// of one (a sim experiment's).
+    #[test]
+    fn an_overlaid_sections_error_is_named_by_its_whole_path() {
+        #[derive(Debug, Deserialize)]
+        #[allow(dead_code)]
+        struct Experiment {
+            learner: LearnerConfig,
+        }
+        let bare = crate::persist::parse_config::<LearnerConfig>(br#"{"field": {"beta": "x"}}"#)
+            .unwrap_err();
+        assert!(bare.starts_with("field.beta: invalid type"), "{bare}");
+        let nested = crate::persist::parse_config::<Experiment>(
+            br#"{"learner": {"state_map": {"neurons": "x"}}}"#,
+        )
+        .unwrap_err();
+        assert!(
+            nested.starts_with("learner.state_map.neurons: invalid type"),
+            "{nested}"
+        );
+        // Other errors keep the colon after their key.
+        let plain = crate::persist::parse_config::<Experiment>(br#"{"learner": {"seed": "x"}}"#)
+            .unwrap_err();
+        assert!(plain.starts_with("learner.seed: invalid type"), "{plain}");
     }
 
     #[test]

@@ -960,8 +960,8 @@ mod tests {
         // The check needs updates that move the max. Traces kept down to
         // 1e-3 (the default before session 24) reach more Q-values a step,
         // so that more of the 300 do (over 100 each); at the default 1e-2
-        // fewer do (88 for nf-Q, 71 for the table), and what is checked
-        // holds at any cutoff.
+        // fewer do (88 for nf-Q, 71 for the table, 218 for the growing
+        // map), and what is checked holds at any cutoff.
         for (cutoff, least) in [(None, 50), (Some(1e-3), 100)] {
             let cut = |mut c: LearnerConfig| {
                 if let Some(v) = cutoff {
