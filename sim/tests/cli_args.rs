@@ -382,23 +382,13 @@ fn a_mistyped_config_value_is_named_by_its_path() {
     let dir = scratch("mistyped-config-file");
     std::fs::create_dir_all(&dir).unwrap();
     let file = dir.join("c.json");
-    std::fs::write(
-        &file,
-        r#"{"learner": {"axes": [{"name": "a", "unit": "u", "min": 0, "max": 1, "cells": "21"}]}}"#,
-    )
-    .unwrap();
-    let err = refused(&topoq_sim(
-        &["train", "--trials", "1", "--config", file.to_str().unwrap()],
-        Some(&out),
-    ));
-    assert!(
-        err.contains("learner.axes[0].cells: invalid type: string \"21\""),
-        "{err}"
-    );
-    assert!(!out.exists());
-    // A key in a section that is laid over its defaults (the field, the
-    // state map) is named by its whole path too.
+    // An axis's key, and keys in the sections laid over their defaults
+    // (the field, the state map), each named by its whole path.
     for (doc, key) in [
+        (
+            r#"{"learner": {"axes": [{"name": "a", "unit": "u", "min": 0, "max": 1, "cells": "21"}]}}"#,
+            "learner.axes[0].cells: invalid type: string \"21\"",
+        ),
         (
             r#"{"learner": {"field": {"beta": "x"}}}"#,
             "learner.field.beta: invalid type",
