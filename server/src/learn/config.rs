@@ -460,7 +460,10 @@ pub struct FieldConfig {
     pub k_min: u32,
     pub k_max: u32,
     /// The Gaussian part of the kernel is truncated at this many cells on
-    /// each axis (a square or cube of taps: the passes are separable).
+    /// each axis (a square or cube of taps: the passes are separable). 4
+    /// at the defaults: at sigma_w = 1.5 the taps at 5 cells are 0.004
+    /// and hold 0.4 % of a 2-D kernel's mass, while dropping them saves
+    /// about 5 % of a decide+learn step (README, field constants).
     pub kernel_radius: usize,
 }
 
@@ -520,7 +523,7 @@ impl Default for FieldConfig {
             theta_d: 0.233,
             k_min: 5,
             k_max: 100,
-            kernel_radius: 5,
+            kernel_radius: 4,
         }
     }
 }

@@ -1195,7 +1195,8 @@ mod tests {
     }
 
     /// On seeded inputs (smooth sums of blobs, pure noise as untrained
-    /// maps give it, and inputs with a second blob nearly as high) the fast
+    /// maps give it, and inputs with a second blob nearly as high), in 1-D,
+    /// 2-D and 3-D fields at their defaults, the fast
     /// relaxation, in single precision, ends the same way as the
     /// double-precision reference after the same number of iterations.
     /// Its winner is the reference's, with gates and every activity within
@@ -1207,9 +1208,22 @@ mod tests {
     /// at least 3/4 of the input's peak, and rarely.
     #[test]
     fn relax_equals_the_reference_on_seeded_inputs() {
-        let cfg = FieldConfig::default();
         let (mut cases, mut other_winner) = (0, 0);
-        for shape in [vec![41], vec![21, 21], vec![11, 11], vec![7, 7, 7]] {
+        // Each shape at its own defaults, and a 3-D field also at the 2-D
+        // constants with the radius they had until session 25 (5), as this
+        // test ran them before: there the per-cell spread of 3-D fields
+        // accumulates the most rounding.
+        let old_2d = FieldConfig {
+            kernel_radius: 5,
+            ..FieldConfig::default()
+        };
+        for (shape, cfg) in [
+            (vec![41], FieldConfig::for_dims(1)),
+            (vec![21, 21], FieldConfig::for_dims(2)),
+            (vec![11, 11], FieldConfig::for_dims(2)),
+            (vec![7, 7, 7], FieldConfig::for_dims(3)),
+            (vec![7, 7, 7], old_2d),
+        ] {
             let space = space_of(&shape);
             let mut field = NeuralField::new(&cfg, &space);
             let mut rng = ChaCha8Rng::seed_from_u64(17);

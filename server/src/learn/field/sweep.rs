@@ -217,50 +217,99 @@ impl NeuralField {
     #[inline(always)]
     unsafe fn sweep<R: Reg>(&mut self, global: f32) -> f32 {
         const { assert!(LANES.is_multiple_of(R::WIDTH) && LANES / R::WIDTH <= 2) };
-        let rates = Rates::of(&self.cfg);
         let m = self.z.len();
         // The raw reads and writes below stay within these lengths.
         assert!(self.y.len() == m && self.input.len() == m && self.lateral.len() == m);
         let full = m / LANES * LANES;
-        // SAFETY (of every block below): the caller is compiled for R.
-        let k = |x| unsafe { R::splat(x) };
-        let (a, rest, gain, global_v) =
-            (k(rates.a), k(rates.rest), k(rates.lateral_gain), k(global));
-        let (beta, half_beta) = (k(rates.beta), k(rates.half_beta));
-        let clamp = k(-LOGISTIC_CLAMP);
-        let floor = k(logistic(-LOGISTIC_CLAMP));
-        let mut partial = [k(0.0); 2];
-        let (zp, yp) = (self.z.as_mut_ptr(), self.y.as_mut_ptr());
-        let (input, lateral) = (self.input.as_ptr(), self.lateral.as_ptr());
+        // SAFETY (of every block below): the caller is compiled for R, and
+        // for AVX2 (which AVX-512F implies).
+        let step = unsafe { Step::<R>::new(self, global) };
+        let tail = unsafe { Step::<Avx2>::new(self, global) };
+        let mut partial = [unsafe { R::splat(0.0) }; 2];
         for i in (0..full).step_by(LANES) {
             for (j, partial) in partial.iter_mut().take(LANES / R::WIDTH).enumerate() {
-                let at = i + j * R::WIDTH;
                 // SAFETY: at + WIDTH <= i + LANES <= full <= m, the length
                 // of all four buffers.
-                unsafe {
-                    let drive = R::load(input.add(at))
-                        .sub(global_v)
-                        .add(gain.mul(R::load(lateral.add(at))));
-                    let z = rest.mul(R::load(zp.add(at))).add(a.mul(drive));
-                    z.store(zp.add(at));
-                    let x = beta.mul(z).sub(half_beta);
-                    let y = if x.all_le(clamp) {
-                        floor
-                    } else {
-                        logistic_reg(x)
-                    };
-                    y.store(yp.add(at));
-                    *partial = partial.add(y);
-                }
+                unsafe { *partial = partial.add(step.cells(self, i + j * R::WIDTH)) };
             }
         }
-        self.update_cells(full, global);
+        // The cells that fill no chunk: as many as fill AVX2 registers in
+        // them (a 21 x 21 field leaves 9), then one by one. Their y is
+        // summed from memory after the partial sums, as the portable sum
+        // does, so the sum is the same bits either way.
+        let mut done = full;
+        while done + Avx2::WIDTH <= m {
+            // SAFETY: done + WIDTH <= m.
+            unsafe { tail.cells(self, done) };
+            done += Avx2::WIDTH;
+        }
+        self.update_cells(done, global);
         let mut lanes = [0.0f32; LANES];
         for (j, partial) in partial.iter().take(LANES / R::WIDTH).enumerate() {
             // SAFETY: `lanes` holds LANES singles, j * WIDTH + WIDTH of them.
             unsafe { partial.store(lanes.as_mut_ptr().add(j * R::WIDTH)) };
         }
         finish_sum(lanes, &self.y[full..])
+    }
+}
+
+/// Eq. (8)'s constants splat into registers of `R`, for the sweep.
+struct Step<R> {
+    a: R,
+    rest: R,
+    gain: R,
+    global: R,
+    beta: R,
+    half_beta: R,
+    clamp: R,
+    floor: R,
+}
+
+impl<R: Reg> Step<R> {
+    /// # Safety
+    /// Only inlined into a function compiled for `R`'s CPU feature.
+    #[inline(always)]
+    unsafe fn new(field: &NeuralField, global: f32) -> Self {
+        let rates = Rates::of(&field.cfg);
+        // SAFETY: the caller is compiled for R.
+        let k = |x| unsafe { R::splat(x) };
+        Step {
+            a: k(rates.a),
+            rest: k(rates.rest),
+            gain: k(rates.lateral_gain),
+            global: k(global),
+            beta: k(rates.beta),
+            half_beta: k(rates.half_beta),
+            clamp: k(-LOGISTIC_CLAMP),
+            floor: k(logistic(-LOGISTIC_CLAMP)),
+        }
+    }
+
+    /// z and y of the register of cells from `at` on, stored; returns y.
+    ///
+    /// # Safety
+    /// `at + R::WIDTH` must not exceed the field's length, and the caller
+    /// must be compiled for `R`'s CPU feature.
+    #[inline(always)]
+    unsafe fn cells(&self, field: &mut NeuralField, at: usize) -> R {
+        let (zp, yp) = (field.z.as_mut_ptr(), field.y.as_mut_ptr());
+        let (input, lateral) = (field.input.as_ptr(), field.lateral.as_ptr());
+        // SAFETY: the caller keeps at + WIDTH within the four buffers.
+        unsafe {
+            let drive = R::load(input.add(at))
+                .sub(self.global)
+                .add(self.gain.mul(R::load(lateral.add(at))));
+            let z = self.rest.mul(R::load(zp.add(at))).add(self.a.mul(drive));
+            z.store(zp.add(at));
+            let x = self.beta.mul(z).sub(self.half_beta);
+            let y = if x.all_le(self.clamp) {
+                self.floor
+            } else {
+                logistic_reg(x)
+            };
+            y.store(yp.add(at));
+            y
+        }
     }
 }
 
