@@ -298,7 +298,11 @@ impl NeuralField {
         let mut k = 0u32;
         let mut settled = false;
         while k < c.k_max {
-            self.update_lateral::<BUILD>();
+            // From rest y is y_lat (zero), so the first iteration has no
+            // change to spread.
+            if k > 0 {
+                self.update_lateral::<BUILD>();
+            }
             let global = c.w_h * h1 + c.w_s * c.h0 * sum_y;
             let next_sum = f64::from(self.update::<BUILD>(global as f32));
             h1 = (1.0 - c.a1) * h1 + c.a1 * sum_y;
@@ -674,10 +678,17 @@ impl PaddedGrid {
 /// Index of the largest value; ties go to the lowest index, so a decision
 /// never depends on anything but the input.
 pub fn argmax(v: &[f64]) -> usize {
-    let mut best = 0;
-    for (i, x) in v.iter().enumerate() {
-        if *x > v[best] {
-            best = i;
+    // The best value is carried in a register rather than read back
+    // through its index each time (half the instructions, run twice a
+    // step over the field); the comparisons are the same, so a NaN is
+    // never chosen unless it comes first.
+    let Some(&first) = v.first() else {
+        return 0;
+    };
+    let (mut best, mut top) = (0, first);
+    for (i, &x) in v.iter().enumerate().skip(1) {
+        if x > top {
+            (best, top) = (i, x);
         }
     }
     best
@@ -926,6 +937,37 @@ mod tests {
 
     /// The separable passes equal the direct sum over the truncated kernel
     /// w_0 exp(-||d||^2 / 2 sigma^2), |d_i| <= R, with zero padding.
+    /// The first index of the largest value, as the plain definition
+    /// gives it: ties to the lowest index, and a NaN never chosen unless
+    /// it comes first (then nothing compares greater).
+    #[test]
+    fn argmax_takes_the_first_of_the_largest() {
+        let plain = |v: &[f64]| {
+            let mut best = 0;
+            for (i, x) in v.iter().enumerate() {
+                if *x > v[best] {
+                    best = i;
+                }
+            }
+            best
+        };
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        for case in 0..2000 {
+            let n = rng.random_range(1..40);
+            let v: Vec<f64> = (0..n)
+                .map(|_| match rng.random_range(0..10) {
+                    0 if case % 2 == 0 => f64::NAN,
+                    1 => 1.0,
+                    _ => f64::from(rng.random_range(0..4u8)) / 4.0,
+                })
+                .collect();
+            assert_eq!(argmax(&v), plain(&v), "{v:?}");
+        }
+        assert_eq!(argmax(&[]), 0);
+        assert_eq!(argmax(&[f64::NAN, 2.0]), 0);
+        assert_eq!(argmax(&[0.5, 2.0, f64::NAN, 2.0]), 1);
+    }
+
     #[test]
     fn separable_lateral_equals_the_direct_sum() {
         // Radius 50 reaches past every axis, and the one-cell axes have no

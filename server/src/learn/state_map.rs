@@ -22,6 +22,7 @@ use rand::Rng;
 use serde::{Deserialize, Serialize};
 
 use super::config::{StateMapConfig, StateMapInit, StateMapKind};
+use super::field::argmax;
 use super::schedule::exp_decay;
 
 /// Below this distance an input is taken to sit on a reference vector, and
@@ -736,27 +737,21 @@ fn squared_distance(w: &[f64], x: &[f64], scale: &[f64]) -> f64 {
         .sum()
 }
 
-/// The first index of the largest value.
-fn argmax(v: &[f64]) -> usize {
-    let mut best = 0;
-    for (i, x) in v.iter().enumerate() {
-        if *x > v[best] {
-            best = i;
-        }
-    }
-    best
-}
-
 /// Eq. (2)'s y^sm1 of the neuron at `rank` (0 for the nearest).
 fn rank_value(rank: usize, sigma: f64) -> f64 {
     (-(rank as f64) / sigma).exp()
 }
 
+/// The first index of the smallest value, the way [`argmax`] finds the
+/// largest.
 fn argmin(v: &[f64]) -> usize {
-    let mut best = 0;
-    for (i, x) in v.iter().enumerate() {
-        if *x < v[best] {
-            best = i;
+    let Some(&first) = v.first() else {
+        return 0;
+    };
+    let (mut best, mut low) = (0, first);
+    for (i, &x) in v.iter().enumerate().skip(1) {
+        if x < low {
+            (best, low) = (i, x);
         }
     }
     best
