@@ -418,7 +418,7 @@ impl NeuralField {
             }
         }
         if dense {
-            self.lateral_gaussian();
+            self.lateral_gaussian::<BUILD>();
             self.y_lat.copy_from_slice(&self.y);
             return;
         }
@@ -547,13 +547,13 @@ impl NeuralField {
     /// layout of [`PaddedGrid`] so that every pass is one long shifted axpy
     /// per tap.
     #[inline(always)]
-    fn lateral_gaussian(&mut self) {
+    fn lateral_gaussian<const BUILD: u8>(&mut self) {
         let g = &self.padded;
         // y goes into `pad_y`, which no pass writes, so its padding stays
         // zero without clearing; the passes alternate between the other two.
         let (y, b, c) = (&mut self.pad_y, &mut self.pad_b, &mut self.pad_c);
         for &(cell, at) in &g.rows {
-            y[at..at + g.row_len].copy_from_slice(&self.y[cell..cell + g.row_len]);
+            copy_row::<BUILD>(&mut y[at..at + g.row_len], &self.y[cell..cell + g.row_len]);
         }
         g.pass(y, b, 0, &self.taps);
         for axis in 1..self.space.dims() {
@@ -566,7 +566,10 @@ impl NeuralField {
         }
         let out = if self.space.dims() % 2 == 1 { &*b } else { &*c };
         for &(cell, at) in &g.rows {
-            self.lateral[cell..cell + g.row_len].copy_from_slice(&out[at..at + g.row_len]);
+            copy_row::<BUILD>(
+                &mut self.lateral[cell..cell + g.row_len],
+                &out[at..at + g.row_len],
+            );
         }
     }
 }
@@ -751,6 +754,22 @@ fn axpy<const BUILD: u8>(dst: &mut [f32], src: &[f32], w: f32) {
         _ => {}
     }
     axpy_plain(dst, src, w);
+}
+
+/// `dst` := `src`, of the same length. The dense passes copy the field
+/// into their padded layout and back a row at a time, and a row is a few
+/// dozen bytes (21 cells at the defaults), for which a call to `memcpy`
+/// cost more than the copy: the vector builds copy it in registers.
+#[inline(always)]
+fn copy_row<const BUILD: u8>(dst: &mut [f32], src: &[f32]) {
+    #[cfg(target_arch = "x86_64")]
+    match BUILD {
+        // SAFETY: only the two vector builds ask for it, and relax() runs
+        // them only where the CPU has AVX2 (AVX-512F implies it).
+        AVX2 | AVX512 => return unsafe { sweep::copy_reg::<sweep::Avx2>(dst, src) },
+        _ => {}
+    }
+    dst.copy_from_slice(src);
 }
 
 /// [`axpy`] one cell at a time: the portable build, and the vector
@@ -1001,7 +1020,7 @@ mod tests {
             let mut f = NeuralField::new(&cfg, &space);
             let mut rng = ChaCha8Rng::seed_from_u64(1);
             f.y.iter_mut().for_each(|v| *v = rng.random_range(0.0..1.0));
-            f.lateral_gaussian();
+            f.lateral_gaussian::<PORTABLE>();
             // The sparse spreads must agree too (every cell spread once).
             let dense = f.lateral.clone();
             f.lateral.fill(0.0);
@@ -1152,7 +1171,7 @@ mod tests {
                 f.update_lateral::<PORTABLE>();
                 spreads += f.changed.len();
                 let sparse = f.lateral.clone();
-                f.lateral_gaussian();
+                f.lateral_gaussian::<PORTABLE>();
                 for (i, (s, d)) in sparse.iter().zip(&f.lateral).enumerate() {
                     assert!(
                         f64::from((s - d).abs())

@@ -360,6 +360,33 @@ pub(super) unsafe fn axpy_reg<R: Reg>(dst: &mut [f32], src: &[f32], w: f32) {
     axpy_plain(&mut dst[full..n], &src[full..n], w);
 }
 
+/// `dst` := `src` (slices of one length), whole registers of `R`, the
+/// last one overlapping the one before it where the length is no
+/// multiple of the width; shorter rows are copied as slices.
+///
+/// # Safety
+/// Only inlined into a function compiled for `R`'s CPU feature.
+#[inline(always)]
+pub(super) unsafe fn copy_reg<R: Reg>(dst: &mut [f32], src: &[f32]) {
+    let n = src.len();
+    assert_eq!(dst.len(), n, "copy between rows of one length");
+    if n < R::WIDTH {
+        return dst.copy_from_slice(src);
+    }
+    let (dp, sp) = (dst.as_mut_ptr(), src.as_ptr());
+    // SAFETY: every register read or written starts at or before
+    // n - WIDTH, within both slices; the caller is compiled for R.
+    unsafe {
+        let mut at = 0;
+        while at + R::WIDTH < n {
+            R::load(sp.add(at)).store(dp.add(at));
+            at += R::WIDTH;
+        }
+        let last = n - R::WIDTH;
+        R::load(sp.add(last)).store(dp.add(last));
+    }
+}
+
 /// [`logistic`] of a register, operation for operation.
 ///
 /// # Safety
