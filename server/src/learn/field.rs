@@ -167,6 +167,15 @@ pub const LOGISTIC_CLAMP: f32 = 50.0;
 /// has settled.
 pub const LATERAL_TOLERANCE: f32 = 1e-7;
 
+/// How much more a kernel row's spread costs than a dense pass's stretch
+/// of as many cells: the spread's axpys are a register or two and a
+/// scalar tail, the pass's run the whole field long. Measured, not
+/// derived (instructions under callgrind over `step_profile 128 300`, a
+/// 21 x 21 field): 1 (the plain count) 83.6 M, 2 81.4 M, 3 80.3 M, 4
+/// 80.1 M, 5 80.2 M, 8 81.3 M; the dense passes in every iteration
+/// 85.6 M.
+const SPREAD_COST: usize = 4;
+
 impl NeuralField {
     pub fn new(cfg: &FieldConfig, space: &ActionSpace) -> Self {
         // Along an axis of m cells no two cells are more than m - 1 apart,
@@ -393,9 +402,12 @@ impl NeuralField {
     #[inline(always)]
     fn update_lateral<const BUILD: u8>(&mut self) {
         // Spreading `n` cells costs n rows of the kernel, the dense passes
-        // `dims` passes over the field: from `dense_from` changed cells on,
-        // the passes are cheaper, and the scan can stop counting.
-        let dense_from = (self.y.len() * self.space.dims()).div_ceil(self.row_weight.len());
+        // `dims` passes over the field, but a kernel row's short axpys
+        // cost about [`SPREAD_COST`] times a pass's stretch of as many
+        // cells: from `dense_from` changed cells on, the passes are
+        // cheaper, and the scan can stop counting.
+        let dense_from =
+            (self.y.len() * self.space.dims()).div_ceil(self.row_weight.len() * SPREAD_COST);
         self.changed.clear();
         let mut dense = false;
         for (c, (y16, l16)) in self
