@@ -167,13 +167,14 @@ pub const LOGISTIC_CLAMP: f32 = 50.0;
 /// has settled.
 pub const LATERAL_TOLERANCE: f32 = 1e-7;
 
-/// How much more a kernel row's spread costs than a dense pass's stretch
-/// of as many cells: the spread's axpys are a register or two and a
-/// scalar tail, the pass's run the whole field long. Measured, not
-/// derived (instructions under callgrind over `step_profile 128 300`, a
-/// 21 x 21 field): 1 (the plain count) 83.6 M, 2 81.4 M, 3 80.3 M, 4
+/// An empirical factor on the cost of spreading changed cells against
+/// the dense passes: the spreads' axpys are a register or two and a
+/// scalar tail, the passes' run the whole field long. Chosen on a 21 x
+/// 21 field by instructions under callgrind over `step_profile 128 300`:
+/// 1 (the plain count of kernel rows) 83.6 M, 2 81.4 M, 3 80.3 M, 4
 /// 80.1 M, 5 80.2 M, 8 81.3 M; the dense passes in every iteration
-/// 85.6 M.
+/// 85.6 M. A 15^3 field was timed with it (305 and 322 us against 332
+/// and 331 us with 1); 1-D fields were not measured.
 const SPREAD_COST: usize = 4;
 
 impl NeuralField {
@@ -374,7 +375,7 @@ impl NeuralField {
     }
 
     /// Eq. (8)'s z and y for the cells from `from` on (the vector sweeps
-    /// leave the tail that fills no chunk to this).
+    /// leave the cells that fill no AVX2 register to this).
     #[inline(always)]
     fn update_cells(&mut self, from: usize, global: f32) {
         let Rates {
@@ -401,11 +402,10 @@ impl NeuralField {
     /// separable passes, the passes recompute `lateral` from y instead.
     #[inline(always)]
     fn update_lateral<const BUILD: u8>(&mut self) {
-        // Spreading `n` cells costs n rows of the kernel, the dense passes
-        // `dims` passes over the field, but a kernel row's short axpys
-        // cost about [`SPREAD_COST`] times a pass's stretch of as many
-        // cells: from `dense_from` changed cells on, the passes are
-        // cheaper, and the scan can stop counting.
+        // Spreading `n` cells costs about n rows of the kernel, the dense
+        // passes `dims` passes over the field, with the spreads' share
+        // weighted by [`SPREAD_COST`]: from `dense_from` changed cells on,
+        // the passes are cheaper, and the scan can stop counting.
         let dense_from =
             (self.y.len() * self.space.dims()).div_ceil(self.row_weight.len() * SPREAD_COST);
         self.changed.clear();
@@ -966,8 +966,6 @@ mod tests {
         8.0 * f64::from(f32::EPSILON) * sum.abs().max(1.0)
     }
 
-    /// The separable passes equal the direct sum over the truncated kernel
-    /// w_0 exp(-||d||^2 / 2 sigma^2), |d_i| <= R, with zero padding.
     /// The first index of the largest value, as the plain definition
     /// gives it: ties to the lowest index, and a NaN never chosen unless
     /// it comes first (then nothing compares greater).
@@ -999,6 +997,8 @@ mod tests {
         assert_eq!(argmax(&[0.5, 2.0, f64::NAN, 2.0]), 1);
     }
 
+    /// The separable passes equal the direct sum over the truncated kernel
+    /// w_0 exp(-||d||^2 / 2 sigma^2), |d_i| <= R, with zero padding.
     #[test]
     fn separable_lateral_equals_the_direct_sum() {
         // Radius 50 reaches past every axis, and the one-cell axes have no
@@ -1163,7 +1163,10 @@ mod tests {
     /// in 1, 2 and 3 dimensions and with cells at every border.
     #[test]
     fn sparse_lateral_equals_the_dense_one() {
-        for shape in [vec![23], vec![21, 21], vec![9, 8, 11]] {
+        // Long enough that the up to 7 changes of a round stay below
+        // where the dense passes take over (26 cells in 1-D at 101 cells,
+        // 25 in 2-D, 8 in 3-D): every round tests the spreads.
+        for shape in [vec![101], vec![21, 21], vec![9, 8, 11]] {
             let space = space_of(&shape);
             let cfg = FieldConfig::default();
             let mut f = NeuralField::new(&cfg, &space);
@@ -1181,6 +1184,9 @@ mod tests {
                     };
                 }
                 f.update_lateral::<PORTABLE>();
+                let dense_from =
+                    (space.cells() * space.dims()).div_ceil(f.row_weight.len() * SPREAD_COST);
+                assert!(f.changed.len() < dense_from, "{shape:?}: dense passes");
                 spreads += f.changed.len();
                 let sparse = f.lateral.clone();
                 f.lateral_gaussian::<PORTABLE>();
@@ -1282,10 +1288,13 @@ mod tests {
     #[test]
     fn relax_equals_the_reference_on_seeded_inputs() {
         let (mut cases, mut other_winner) = (0, 0);
-        // Each shape at its own defaults, and a 3-D field also at the 2-D
-        // constants with the radius they had until session 25 (5), as this
-        // test ran them before: there the per-cell spread of 3-D fields
-        // accumulates the most rounding.
+        // Each shape at its own defaults, and 2-D and 3-D fields also at
+        // the 2-D constants with the radius they had until session 25 (5),
+        // as this test ran them before. A 3-D field at the 2-D constants
+        // with radius 4, which no default gives, fails it: 1.4e-3 from the
+        // reference on one of its 30 inputs, a near-tie of two blobs
+        // (the per-cell spread of 3-D fields accumulates the most
+        // rounding).
         let old_2d = FieldConfig {
             kernel_radius: 5,
             ..FieldConfig::default()
@@ -1295,6 +1304,7 @@ mod tests {
             (vec![21, 21], FieldConfig::for_dims(2)),
             (vec![11, 11], FieldConfig::for_dims(2)),
             (vec![7, 7, 7], FieldConfig::for_dims(3)),
+            (vec![21, 21], old_2d.clone()),
             (vec![7, 7, 7], old_2d),
         ] {
             let space = space_of(&shape);

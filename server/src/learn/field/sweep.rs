@@ -16,7 +16,9 @@
 //! portable code's, in the same order and without fused multiply-adds,
 //! and the partial sums of y are the portable sum's sixteen, so z, y and the
 //! sum of y are the same bit for bit (tested below and in the
-//! relaxation's tests).
+//! relaxation's tests). The cells left over after the sixteen-cell chunks
+//! go through one AVX2 register where eight remain, in either build, and
+//! the rest one by one.
 
 use std::arch::x86_64::*;
 
@@ -228,8 +230,8 @@ impl NeuralField {
         let mut partial = [unsafe { R::splat(0.0) }; 2];
         for i in (0..full).step_by(LANES) {
             for (j, partial) in partial.iter_mut().take(LANES / R::WIDTH).enumerate() {
-                // SAFETY: at + WIDTH <= i + LANES <= full <= m, the length
-                // of all four buffers.
+                // SAFETY: i + j * WIDTH + WIDTH <= i + LANES <= full <= m,
+                // the length of all four buffers.
                 unsafe { *partial = partial.add(step.cells(self, i + j * R::WIDTH)) };
             }
         }
@@ -575,9 +577,27 @@ mod tests {
         }
     }
 
+    /// Row copies in registers copy exactly the row, whatever its length,
+    /// and touch nothing past it.
+    #[test]
+    fn register_row_copies_copy_the_row_and_nothing_else() {
+        if !has("avx2") {
+            return;
+        }
+        for n in 0..=40 {
+            let src: Vec<f32> = (0..n).map(|i| i as f32 + 0.5).collect();
+            let mut dst = vec![-1.0f32; n + 1];
+            // SAFETY: the CPU has AVX2, checked above.
+            unsafe { copy_reg::<Avx2>(&mut dst[..n], &src) };
+            assert_eq!(&dst[..n], &src[..], "length {n}");
+            assert_eq!(dst[n], -1.0, "length {n}: the cell after the row");
+        }
+    }
+
     /// The sweep with its skipped registers against the portable passes,
     /// on fields where registers lie wholly below the clamp, wholly above
-    /// it or straddle it, with a tail of cells that no register covers.
+    /// it or straddle it, with leftover cells that one AVX2 register
+    /// covers in part (441, 15) or not at all (50).
     #[test]
     fn the_sweep_equals_the_portable_passes_bit_for_bit() {
         type Sweep = unsafe fn(&mut NeuralField, f32) -> f32;
