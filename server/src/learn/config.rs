@@ -476,8 +476,9 @@ impl FieldConfig {
     /// settle in a fifth of a learner's steps (which then do not learn)
     /// and let two blobs survive smooth input. From 3 axes on the kernel
     /// is therefore narrower, sigma_w = 1.3 (mass 35; truncated at radius
-    /// 4, as every field's is since session 25), with H_0 = 0.3 and the earlier 2-D dynamics (a 0.7, w_h 0.2,
-    /// beta 14, a_1 0.3, a_2 0.15, theta_d 0.2). These pass the field
+    /// 4, as every field's default is since session 25), with H_0 = 0.3
+    /// and the earlier 2-D dynamics (a 0.7, w_h 0.2, beta 14, a_1 0.3,
+    /// a_2 0.15, theta_d 0.2). These pass the field
     /// tests in 3-D for every H_0 from 0.25 to 0.4 (README, field
     /// constants); the faster 2-D set was chosen on 2-D fields only. One
     /// and two axes take the 2-D constants.

@@ -402,7 +402,7 @@ impl NeuralField {
     /// separable passes, the passes recompute `lateral` from y instead.
     #[inline(always)]
     fn update_lateral<const BUILD: u8>(&mut self) {
-        // Spreading `n` cells costs about n rows of the kernel, the dense
+        // Spreading `n` cells costs about n times the kernel's rows, the dense
         // passes `dims` passes over the field, with the spreads' share
         // weighted by [`SPREAD_COST`]: from `dense_from` changed cells on,
         // the passes are cheaper, and the scan can stop counting.

@@ -581,6 +581,13 @@ mod tests {
     /// and touch nothing past it.
     #[test]
     fn register_row_copies_copy_the_row_and_nothing_else() {
+        /// `copy_reg` inlined into an AVX2 function, as the relaxation
+        /// runs it.
+        #[target_feature(enable = "avx2")]
+        fn copy_avx2(dst: &mut [f32], src: &[f32]) {
+            // SAFETY: compiled for AVX2.
+            unsafe { copy_reg::<Avx2>(dst, src) }
+        }
         if !has("avx2") {
             return;
         }
@@ -588,7 +595,7 @@ mod tests {
             let src: Vec<f32> = (0..n).map(|i| i as f32 + 0.5).collect();
             let mut dst = vec![-1.0f32; n + 1];
             // SAFETY: the CPU has AVX2, checked above.
-            unsafe { copy_reg::<Avx2>(&mut dst[..n], &src) };
+            unsafe { copy_avx2(&mut dst[..n], &src) };
             assert_eq!(&dst[..n], &src[..], "length {n}");
             assert_eq!(dst[n], -1.0, "length {n}: the cell after the row");
         }
