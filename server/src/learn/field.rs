@@ -402,12 +402,7 @@ impl NeuralField {
     /// separable passes, the passes recompute `lateral` from y instead.
     #[inline(always)]
     fn update_lateral<const BUILD: u8>(&mut self) {
-        // Spreading `n` cells costs about n times the kernel's rows, the dense
-        // passes `dims` passes over the field, with the spreads' share
-        // weighted by [`SPREAD_COST`]: from `dense_from` changed cells on,
-        // the passes are cheaper, and the scan can stop counting.
-        let dense_from =
-            (self.y.len() * self.space.dims()).div_ceil(self.row_weight.len() * SPREAD_COST);
+        let dense_from = self.dense_from();
         self.changed.clear();
         let mut dense = false;
         for (c, (y16, l16)) in self
@@ -435,6 +430,16 @@ impl NeuralField {
             return;
         }
         self.spread_changed::<BUILD>();
+    }
+
+    /// How many changed cells make the dense passes cheaper than spreading
+    /// them (so the scan can stop counting there). Spreading `n` cells
+    /// costs about n times the kernel's rows, the dense passes `dims`
+    /// passes over the field, with the spreads' share weighted by
+    /// [`SPREAD_COST`].
+    #[inline(always)]
+    fn dense_from(&self) -> usize {
+        (self.y.len() * self.space.dims()).div_ceil(self.row_weight.len() * SPREAD_COST)
     }
 
     /// Spreads the change y - y_lat of every cell in `changed` through
@@ -1184,9 +1189,7 @@ mod tests {
                     };
                 }
                 f.update_lateral::<PORTABLE>();
-                let dense_from =
-                    (space.cells() * space.dims()).div_ceil(f.row_weight.len() * SPREAD_COST);
-                assert!(f.changed.len() < dense_from, "{shape:?}: dense passes");
+                assert!(f.changed.len() < f.dense_from(), "{shape:?}: dense passes");
                 spreads += f.changed.len();
                 let sparse = f.lateral.clone();
                 f.lateral_gaussian::<PORTABLE>();
