@@ -30,6 +30,11 @@ pub struct Axis {
     pub min: f64,
     pub max: f64,
     pub cells: usize,
+    /// The actions the robot can take, `[lo, hi]` inside `[min, max]`:
+    /// decisions are clamped into it and the cells beyond it stand for its
+    /// ends (beyond SPEC.md; absent when it is the whole axis).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub limit: Option<[f64; 2]>,
 }
 
 /// `{"v":1, "brain", "method", "sensor_dim", "axes", "neurons",

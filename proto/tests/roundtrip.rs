@@ -123,15 +123,22 @@ fn action_event() -> impl Strategy<Value = ActionEvent> {
 }
 
 fn axis() -> impl Strategy<Value = Axis> {
-    ("[a-z]{1,8}", "[a-z/]{0,8}", finite(), finite(), 1usize..4).prop_map(
-        |(name, unit, min, max, cells)| Axis {
+    (
+        "[a-z]{1,8}",
+        "[a-z/]{0,8}",
+        finite(),
+        finite(),
+        1usize..4,
+        proptest::option::of((finite(), finite())),
+    )
+        .prop_map(|(name, unit, min, max, cells, limit)| Axis {
             name,
             unit,
             min,
             max,
             cells,
-        },
-    )
+            limit: limit.map(|(lo, hi)| [lo, hi]),
+        })
 }
 
 fn info() -> impl Strategy<Value = Info> {

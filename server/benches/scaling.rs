@@ -31,6 +31,7 @@ fn axes(shape: &[usize]) -> Vec<AxisConfig> {
             min: -1.0,
             max: 1.0,
             cells: *m,
+            limit: None,
         })
         .collect()
 }

@@ -130,6 +130,7 @@ fn axes(l: &AnyLearner) -> Vec<Axis> {
             min: a.min,
             max: a.max,
             cells: a.cells,
+            limit: a.limit,
         })
         .collect()
 }

@@ -626,6 +626,7 @@ mod tests {
             min: 0.0,
             max: 1.0,
             cells: 3,
+            limit: None,
         });
         cfg.field = crate::learn::config::FieldConfig::for_dims(3);
         cfg.state_map.neurons = 4;

@@ -21,6 +21,7 @@ fn space(shape: &[usize]) -> ActionSpace {
             min: 0.0,
             max: (*m - 1) as f64,
             cells: *m,
+            limit: None,
         })
         .collect();
     ActionSpace::new(&axes)

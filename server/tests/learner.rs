@@ -370,6 +370,45 @@ fn save_load_continue_equals_the_uninterrupted_run() {
     }
 }
 
+/// The docking default's speed axis runs past the robot's top speed: nf-Q
+/// must clamp its decisions into the limit, and reach the limit itself;
+/// the discrete and random methods must draw from the limit alone.
+#[test]
+fn decisions_stay_inside_each_axis_limit() {
+    let cfg = LearnerConfig::default();
+    let (lo, hi) = cfg.axes[1].range();
+    assert!(hi < cfg.axes[1].max, "the default overhangs its limit");
+    for method in [Method::Nfq, Method::Discrete, Method::Random] {
+        let mut l = AnyLearner::new(LearnerConfig {
+            method,
+            seed: 5,
+            ..cfg.clone()
+        })
+        .unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        let mut agent = AgentState::default();
+        let mut top = 0.0f64;
+        for step in 0..400 {
+            let x: Vec<f64> = (0..8).map(|_| rng.random_range(0.0..1.0)).collect();
+            let reward = (step % 20 != 0).then_some(0.1);
+            let d = l.step(&mut agent, &x, reward, Mode::Learn).unwrap();
+            let v = d.action[1];
+            assert!(
+                (lo..=hi).contains(&v),
+                "{method:?}: speed {v} outside [{lo}, {hi}]"
+            );
+            top = top.max(v);
+            if step % 20 == 19 {
+                l.end(&mut agent, &x, 0.0, End::Truncated).unwrap();
+            }
+        }
+        // Exploration covers the overhang, which all stands for the limit.
+        if method != Method::Random {
+            assert_eq!(top, hi, "{method:?}");
+        }
+    }
+}
+
 #[test]
 fn fields_of_one_two_and_three_dimensions_run_the_same_code() {
     let axis = |cells| AxisConfig {
@@ -378,6 +417,7 @@ fn fields_of_one_two_and_three_dimensions_run_the_same_code() {
         min: -1.0,
         max: 1.0,
         cells,
+        limit: None,
     };
     for axes in [
         vec![axis(31)],

@@ -239,12 +239,12 @@ pub fn check_info(info: &Info, config: &LearnerConfig, episodes: u64) -> anyhow:
         .action_space()
         .axes()
         .iter()
-        .map(|a| (a.name.clone(), a.min, a.max, a.cells))
+        .map(|a| (a.name.clone(), a.min, a.max, a.cells, a.limit))
         .collect();
     let theirs: Vec<_> = info
         .axes
         .iter()
-        .map(|a| (a.name.clone(), a.min, a.max, a.cells))
+        .map(|a| (a.name.clone(), a.min, a.max, a.cells, a.limit))
         .collect();
     if ours != theirs {
         bail!(

@@ -94,6 +94,7 @@ async fn the_bench_counts_duplicated_wrong_and_lost_replies() {
             min: 0.0,
             max: 1.0,
             cells: 3,
+            limit: None,
         }],
         neurons: 0,
         learner_steps: 0,

@@ -135,6 +135,7 @@ mod tests {
             min,
             max,
             cells,
+            limit: None,
         }
     }
 

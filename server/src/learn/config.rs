@@ -59,6 +59,31 @@ pub struct AxisConfig {
     pub min: f64,
     pub max: f64,
     pub cells: usize,
+    /// The actions the robot can take, `[lo, hi]` inside `[min, max]`: a
+    /// decision is clamped into it, so the cells beyond it all stand for
+    /// its end. `None` is the whole axis. The docking default runs the
+    /// speed axis to 6 with a limit of the robot's 4: a third of the motor
+    /// map is full speed, which the exploration blob then finds a third of
+    /// the time, and a winner blob can reach it although its centre of
+    /// gravity never touches the field's last cell (README, tuning).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub limit: Option<[f64; 2]>,
+}
+
+impl AxisConfig {
+    /// The actions this axis can give: its limit, or the whole axis.
+    pub fn range(&self) -> (f64, f64) {
+        match self.limit {
+            Some([lo, hi]) => (lo, hi),
+            None => (self.min, self.max),
+        }
+    }
+
+    /// An action part clamped into [`Self::range`].
+    pub fn clamp(&self, v: f64) -> f64 {
+        let (lo, hi) = self.range();
+        v.clamp(lo, hi)
+    }
 }
 
 /// The whole learner. The defaults are the docking task's: 8 sensors and a
@@ -219,13 +244,15 @@ impl Default for LearnerConfig {
                     min: -30f64.to_radians(),
                     max: 30f64.to_radians(),
                     cells: 21,
+                    limit: None,
                 },
                 AxisConfig {
                     name: "speed".into(),
                     unit: "cm/step".into(),
                     min: 0.0,
-                    max: 4.0,
+                    max: 6.0,
                     cells: 21,
+                    limit: Some([0.0, 4.0]),
                 },
             ],
             state_map: StateMapConfig {
@@ -363,7 +390,7 @@ pub struct StateMapConfig {
 impl Default for StateMapConfig {
     fn default() -> Self {
         StateMapConfig {
-            neurons: 128,
+            neurons: 256,
             sigma_initial: 10.0,
             sigma_final: 0.5,
             eta_initial: 0.5,
@@ -812,6 +839,19 @@ impl LearnerConfig {
                     ),
                 ));
             }
+            if let Some([lo, hi]) = axis.limit {
+                magnitude(&f("limit"), lo)?;
+                magnitude(&f("limit"), hi)?;
+                if !(axis.min <= lo && lo < hi && hi <= axis.max) {
+                    return Err(ConfigError::new(
+                        f("limit"),
+                        format!(
+                            "[{lo}, {hi}] must be a range inside the axis [{}, {}]",
+                            axis.min, axis.max
+                        ),
+                    ));
+                }
+            }
             cells = cells.saturating_mul(axis.cells);
         }
         if cells > MAX_FIELD_CELLS {
@@ -1055,6 +1095,33 @@ mod tests {
 
     /// The limits on sizes: each names its field, and what only nf-Q
     /// builds (the field's padding) does not refuse the other methods.
+    /// A limit must be a range inside its axis; the error names it.
+    #[test]
+    fn an_axis_limit_outside_its_axis_is_refused_by_name() {
+        let with = |limit: [f64; 2]| {
+            let mut c = LearnerConfig::default();
+            c.axes[1].limit = Some(limit);
+            c.validate()
+        };
+        with([0.0, 6.0]).unwrap();
+        with([1.0, 2.0]).unwrap();
+        for bad in [
+            [0.0, 7.0],
+            [-1.0, 4.0],
+            [4.0, 4.0],
+            [4.0, 1.0],
+            [f64::NAN, 4.0],
+            [0.0, f64::INFINITY],
+        ] {
+            let e = with(bad).unwrap_err();
+            assert_eq!(e.field, "axes[1].limit", "{bad:?}: {e}");
+        }
+        // A document says it as a pair, and leaves it out when it is none.
+        let json = serde_json::to_value(&LearnerConfig::default().axes).unwrap();
+        assert_eq!(json[1]["limit"], serde_json::json!([0.0, 4.0]));
+        assert!(json[0].get("limit").is_none());
+    }
+
     #[test]
     fn sizes_beyond_the_limits_are_refused_by_name() {
         let small = |axes: usize, cells: usize, method: Method| LearnerConfig {
@@ -1066,6 +1133,7 @@ mod tests {
                     min: 0.0,
                     max: 1.0,
                     cells,
+                    limit: None,
                 })
                 .collect(),
             sensor_dim: 2,

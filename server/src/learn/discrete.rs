@@ -8,14 +8,21 @@ use rand::Rng;
 use super::action_space::ActionSpace;
 use super::config::{AxisConfig, DiscreteExploration, LearnerConfig};
 
-/// The discrete action set: an `actions_per_axis`^d grid over the same box.
+/// The discrete action set: an `actions_per_axis`^d grid over the actions
+/// the robot can take (each axis's limit, which nf-Q's field may overhang).
 pub fn action_grid(cfg: &LearnerConfig) -> ActionSpace {
     let axes: Vec<AxisConfig> = cfg
         .axes
         .iter()
-        .map(|a| AxisConfig {
-            cells: cfg.discrete.actions_per_axis,
-            ..a.clone()
+        .map(|a| {
+            let (min, max) = a.range();
+            AxisConfig {
+                min,
+                max,
+                cells: cfg.discrete.actions_per_axis,
+                limit: None,
+                ..a.clone()
+            }
         })
         .collect();
     ActionSpace::new(&axes)

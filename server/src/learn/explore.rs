@@ -125,6 +125,7 @@ mod tests {
                 min: 0.0,
                 max: 1.0,
                 cells: *c,
+                limit: None,
             })
             .collect();
         ActionSpace::new(&axes)

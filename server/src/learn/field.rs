@@ -1027,6 +1027,7 @@ mod tests {
                     min: 0.0,
                     max: 1.0,
                     cells: *m,
+                    limit: None,
                 })
                 .collect();
             let space = ActionSpace::new(&axes);
@@ -1136,6 +1137,7 @@ mod tests {
                 min: 0.0,
                 max: 1.0,
                 cells: *m,
+                limit: None,
             })
             .collect();
         ActionSpace::new(&axes)

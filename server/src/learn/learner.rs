@@ -587,7 +587,10 @@ impl Learner for RandomLearner {
             .config
             .axes
             .iter()
-            .map(|a| self.rng.random_range(a.min..=a.max))
+            .map(|a| {
+                let (lo, hi) = a.range();
+                self.rng.random_range(lo..=hi)
+            })
             .collect();
         let cell = self.space.coords_vec(self.space.nearest_cell(&action));
         agent.learning = mode == Mode::Learn;
@@ -953,15 +956,20 @@ mod tests {
                 "{what}: only {moved} of 300 updates moved the max"
             );
         }
+        let mut nfq = LearnerConfig::default();
+        nfq.state_map.neurons = 128;
         let discrete = LearnerConfig {
             method: Method::Discrete,
-            ..LearnerConfig::default()
+            ..nfq.clone()
         };
         // The check needs updates that move the max. Traces kept down to
         // 1e-3 (the default before session 24) reach more Q-values a step,
         // so that more of the 300 do (over 100 each); at the default 1e-2
         // fewer do (88 for nf-Q, 71 for the table, 218 for the growing
-        // map), and what is checked holds at any cutoff.
+        // map), and what is checked holds at any cutoff. The maps keep 128
+        // neurons (the default before session 26): with the 256 of today a
+        // neuron is visited half as often, and fewer of the 300 move the
+        // max (97 for the table at 1e-3).
         for (cutoff, least) in [(None, 50), (Some(1e-3), 100)] {
             let cut = |mut c: LearnerConfig| {
                 if let Some(v) = cutoff {
@@ -969,8 +977,7 @@ mod tests {
                 }
                 c
             };
-            let nfq = NfqLearner::new(cut(LearnerConfig::default())).unwrap();
-            check(nfq, 8, "nf-Q", least);
+            check(NfqLearner::new(cut(nfq.clone())).unwrap(), 8, "nf-Q", least);
             let table = DiscreteLearner::new(cut(discrete.clone())).unwrap();
             check(table, 8, "discrete", least);
             let growing = NfqLearner::new(cut(churning(0.9))).unwrap();

@@ -207,7 +207,7 @@ impl ActionModel for FieldModel {
         for (i, c) in outcome.coords.iter().enumerate() {
             let m = space.axes()[i].cells;
             let c = c.clamp(0.0, (m - 1) as f64);
-            action.push(space.to_action(i, c));
+            action.push(space.axes()[i].clamp(space.to_action(i, c)));
             cell.push(c.round() as usize);
         }
         let chosen = space.index(&cell);

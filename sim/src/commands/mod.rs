@@ -100,20 +100,22 @@ pub fn load_experiment_config(path: Option<&Path>) -> anyhow::Result<ExperimentC
 }
 
 /// The learner's action axes and the robot's limits are set in two places
-/// (`learner.axes`, `sim.robot`); when one is changed alone, the field
-/// either misses part of what the robot can do or spends cells on actions
-/// the robot clamps. Legal, but likelier a slip than a choice: said once.
+/// (`learner.axes`, `sim.robot`); when one is changed alone, the learner
+/// either misses part of what the robot can do or gives actions the robot
+/// clamps. Legal, but likelier a slip than a choice: said once. An axis's
+/// `limit` is the range its actions come from (the field may overhang it).
 fn warn_on_axes_beside_the_robot(cfg: &ExperimentConfig) {
     let r = &cfg.sim.robot;
     let robot = [(-r.phi_max, r.phi_max), (0.0, r.step_max)];
     for (i, (axis, (lo, hi))) in cfg.learner.axes.iter().zip(robot).enumerate() {
         let close = |a: f64, b: f64| (a - b).abs() <= 1e-3 * (hi - lo).abs().max(1e-9);
-        if !(close(axis.min, lo) && close(axis.max, hi)) {
+        let (min, max) = axis.range();
+        if !(close(min, lo) && close(max, hi)) {
             eprintln!(
-                "note: learner.axes[{i}] ({}) spans [{}, {}] but the robot's sim.robot limits \
-                 are [{lo:.4}, {hi:.4}]: actions beyond the robot's are clamped, and the robot's \
-                 beyond the axis are never chosen",
-                axis.name, axis.min, axis.max
+                "note: learner.axes[{i}] ({}) gives actions in [{min}, {max}] but the robot's \
+                 sim.robot limits are [{lo:.4}, {hi:.4}]: actions beyond the robot's are \
+                 clamped, and the robot's beyond the axis are never chosen",
+                axis.name
             );
         }
     }

@@ -623,6 +623,7 @@ mod tests {
                     min: 0.0,
                     max: 1.0,
                     cells,
+                    limit: None,
                 }];
                 let space = ActionSpace::new(&axes);
                 let cfg = FieldConfig::default();
