@@ -41,6 +41,11 @@ async fn learning_episodes_retry_and_action_events() {
         for i in 1..10 {
             let r = t(agent.step(&sensors(i), Some(-0.1))).await.unwrap();
             assert_eq!(r.seq, i as u64);
+            let speed = r.action.as_ref().unwrap()[1];
+            assert!(
+                (0.0..=4.0).contains(&speed),
+                "speed {speed} beyond the limit"
+            );
             steps += 1;
         }
         let done = if ep_i == 0 {
@@ -55,6 +60,10 @@ async fn learning_episodes_retry_and_action_events() {
     let info = t(brain.info()).await.unwrap();
     assert_eq!(info.episodes, 3);
     assert_eq!(info.sensor_dim, 8);
+    // The speed axis overhangs the robot's range, and says so.
+    assert_eq!(info.axes[1].max, 6.0);
+    assert_eq!(info.axes[1].limit, Some([0.0, 4.0]));
+    assert_eq!(info.axes[0].limit, None);
     // Every request after an episode's first learns once: 10 an episode.
     assert_eq!(info.learner_steps, 30, "{info:?}");
 
