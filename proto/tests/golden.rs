@@ -148,6 +148,8 @@ fn info_matches_spec_example() {
         (i.learner_steps, i.episodes, i.decisions),
         (12345, 40, 12385)
     );
+    // SPEC's example has no axis limit (beyond SPEC): it reads as none.
+    assert!(i.axes.iter().all(|a| a.limit.is_none()));
 }
 
 /// SPEC.md's Info has no `decisions`: a daemon that sends none (an older

@@ -28,7 +28,8 @@ fn toy_config(method: Method, seed: u64) -> LearnerConfig {
 }
 
 /// The paying region of the toy task: steering above +0.2 rad and speed
-/// above 2.5 (a corner of the box, about 15 % of it).
+/// above 2.5 (a corner of the field, about 18 % of its cells with the
+/// speed axis overhanging to 6).
 fn pays(a: &[f64]) -> bool {
     a[0] > 0.2 && a[1] > 2.5
 }

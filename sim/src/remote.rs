@@ -248,7 +248,10 @@ pub fn check_info(info: &Info, config: &LearnerConfig, episodes: u64) -> anyhow:
         .collect();
     if ours != theirs {
         bail!(
-            "brain {} has action axes {theirs:?}, the local configuration {ours:?}",
+            "brain {} has action axes {theirs:?} (name, min, max, cells, limit), the local \
+             configuration {ours:?}: a brain keeps the axes it was made with (one saved by an \
+             earlier version has speed [0, 4] and no limit), so start it afresh or \
+             give this run the brain's configuration",
             info.brain
         );
     }

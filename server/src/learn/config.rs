@@ -799,7 +799,7 @@ pub const MAX_FIELD_CELLS: usize = 1 << 20;
 /// (neurons x cells) may have: 32 MiB each. A snapshot serves every
 /// Q-value as JSON to anyone who asks for `/maps`, about 20 bytes each, and
 /// building it takes several times that; 2^22 keeps one request near a
-/// few hundred MB at worst. The docking defaults have 1,024 and 56,448.
+/// few hundred MB at worst. The docking defaults have 2,048 and 112,896.
 pub const MAX_MAP_VALUES: usize = 1 << 22;
 
 /// The most values a field's padded buffers and kernel rows may take
@@ -842,11 +842,12 @@ impl LearnerConfig {
             if let Some([lo, hi]) = axis.limit {
                 magnitude(&f("limit"), lo)?;
                 magnitude(&f("limit"), hi)?;
-                if !(axis.min <= lo && lo < hi && hi <= axis.max) {
+                if !(axis.min <= lo && hi <= axis.max && hi - lo >= MIN_SPAN) {
                     return Err(ConfigError::new(
                         f("limit"),
                         format!(
-                            "[{lo}, {hi}] must be a range inside the axis [{}, {}]",
+                            "[{lo}, {hi}] must be a range inside the axis [{}, {}], at least \
+                             {MIN_SPAN:e} wide",
                             axis.min, axis.max
                         ),
                     ));
@@ -1093,8 +1094,6 @@ mod tests {
         assert!(s[3..7].iter().all(|w| *w > s[0]) && s[7] < s[0]);
     }
 
-    /// The limits on sizes: each names its field, and what only nf-Q
-    /// builds (the field's padding) does not refuse the other methods.
     /// A limit must be a range inside its axis; the error names it.
     #[test]
     fn an_axis_limit_outside_its_axis_is_refused_by_name() {
@@ -1109,6 +1108,7 @@ mod tests {
             [0.0, 7.0],
             [-1.0, 4.0],
             [4.0, 4.0],
+            [1.0, 1.0 + 1e-12],
             [4.0, 1.0],
             [f64::NAN, 4.0],
             [0.0, f64::INFINITY],
@@ -1122,6 +1122,8 @@ mod tests {
         assert!(json[0].get("limit").is_none());
     }
 
+    /// The limits on sizes: each names its field, and what only nf-Q
+    /// builds (the field's padding) does not refuse the other methods.
     #[test]
     fn sizes_beyond_the_limits_are_refused_by_name() {
         let small = |axes: usize, cells: usize, method: Method| LearnerConfig {

@@ -19,15 +19,34 @@ pub fn add_gaussian_blob(
     gain: f64,
     out: &mut [f64],
 ) {
+    let unbounded = vec![(f64::NEG_INFINITY, f64::INFINITY); space.dims()];
+    add_gaussian_blob_within(space, centre, widths, &unbounded, gain, out);
+}
+
+/// [`add_gaussian_blob`] with each cell's coordinate clamped into
+/// `bounds[i]` before its distance from the centre is taken: the cells of
+/// an axis's overhang, which all give the limit's action, then all get
+/// the weight of the limit's cell, so that an inhibitory suggestion at
+/// full speed rules out every cell that means full speed, not only the
+/// one at 4. Unbounded axes are exactly [`add_gaussian_blob`].
+pub fn add_gaussian_blob_within(
+    space: &ActionSpace,
+    centre: &[f64],
+    widths: &[f64],
+    bounds: &[(f64, f64)],
+    gain: f64,
+    out: &mut [f64],
+) {
     let d = space.dims();
     let mut profiles: Vec<Vec<f64>> = Vec::with_capacity(d);
     for i in 0..d {
         let m = space.axes()[i].cells;
         let w = widths[i].max(1e-9);
+        let (lo, hi) = bounds[i];
         profiles.push(
             (0..m)
                 .map(|c| {
-                    let t = (c as f64 - centre[i]) / w;
+                    let t = ((c as f64).clamp(lo, hi) - centre[i]) / w;
                     (-0.5 * t * t).exp()
                 })
                 .collect(),

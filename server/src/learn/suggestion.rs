@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 
 use super::action_space::ActionSpace;
 use super::error::StepError;
-use super::explore::add_gaussian_blob;
+use super::explore::add_gaussian_blob_within;
 
 /// The narrowest suggestion, as a fraction of a cell: the field cannot
 /// tell a narrower blob from a single cell.
@@ -86,17 +86,30 @@ impl Suggestion {
         Ok(())
     }
 
-    /// Adds this suggestion's blob to the field input.
+    /// Adds this suggestion's blob to the field input. Past an axis's
+    /// limit every cell gives the limit's action. To rule an action out,
+    /// an inhibition must reach every cell that gives it, so there each
+    /// takes the limit cell's weight; to ask for one, a single cell that
+    /// gives it is enough, and an excitation keeps its plain blob (spread
+    /// over the overhang's 7 cells at full weight, advice near the limit
+    /// would outweigh its own centre and pull the winner to the limit).
     pub fn superimpose(&self, space: &ActionSpace, u: &mut [f64]) {
         let d = space.dims();
         let mut centre = Vec::with_capacity(d);
         let mut widths = Vec::with_capacity(d);
+        let mut bounds = Vec::with_capacity(d);
         for i in 0..d {
             centre.push(space.to_coord(i, self.center[i]));
             let cw = space.cell_width(i);
             widths.push(if cw > 0.0 { self.width[i] / cw } else { 1.0 });
+            bounds.push(match space.axes()[i].limit {
+                Some([lo, hi]) if cw > 0.0 && self.gain < 0.0 => {
+                    (space.to_coord(i, lo), space.to_coord(i, hi))
+                }
+                _ => (f64::NEG_INFINITY, f64::INFINITY),
+            });
         }
-        add_gaussian_blob(space, &centre, &widths, self.gain, u);
+        add_gaussian_blob_within(space, &centre, &widths, &bounds, self.gain, u);
     }
 }
 
@@ -141,5 +154,50 @@ impl Suggestions {
 
     pub fn clear(&mut self) {
         self.active.clear();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::learn::config::LearnerConfig;
+
+    /// An inhibition at full speed reaches every cell that means full
+    /// speed: the overhang past the limit takes the limit cell's weight,
+    /// where a field without the limit fades over the same cells. An
+    /// excitation keeps its plain blob.
+    #[test]
+    fn an_inhibition_at_the_limit_covers_the_overhang() {
+        let mut axes = LearnerConfig::default().axes;
+        let with = ActionSpace::new(&axes);
+        axes[1].limit = None;
+        let without = ActionSpace::new(&axes);
+        let mut s = Suggestion {
+            center: vec![0.0, 4.0],
+            width: vec![0.3, 0.3],
+            gain: -1.0,
+            ttl_steps: 1,
+        };
+        let blob = |s: &Suggestion, space: &ActionSpace| {
+            let mut u = vec![0.0; space.cells()];
+            s.superimpose(space, &mut u);
+            u
+        };
+        let (a, b) = (blob(&s, &with), blob(&s, &without));
+        // Steering cell 10 is 0; speed 4 is cell 13.33 of 0..20 over [0, 6].
+        let at = |u: &[f64], speed_cell: usize| u[with.index(&[10, speed_cell])];
+        let top = at(&a, 14);
+        assert!(top < -0.99, "{top}");
+        for c in 14..=20 {
+            assert_eq!(at(&a, c), top, "cell {c}");
+        }
+        assert!(at(&b, 20).abs() < 1e-3, "{}", at(&b, 20));
+        // Below the limit the two are the same blob.
+        for c in 0..=13 {
+            assert_eq!(at(&a, c), at(&b, c), "cell {c}");
+        }
+        // Advice to go at full speed is the plain blob, limit or none.
+        s.gain = 1.0;
+        assert_eq!(blob(&s, &with), blob(&s, &without));
     }
 }
