@@ -291,3 +291,31 @@ fn a_strong_excitatory_suggestion_pulls_the_winner_to_it() {
     assert_eq!(out.end, FieldEnd::Winner);
     assert!(dist(&out.coords, &target) <= 1.0, "winner {:?}", out.coords);
 }
+
+/// SPEC.md 2.4's configured rest level: z starts there. Below 0 a blob
+/// needs more iterations to rise over the logistic's threshold, above 0
+/// fewer, and the winner is the same blob either way.
+#[test]
+fn a_rest_level_moves_the_settling_time_not_the_winner() {
+    let s = space(&[21, 21]);
+    let peak = [7.0, 12.0];
+    let mut u = vec![0.0; s.cells()];
+    blob(&s, &peak, 2.0, 1.0, &mut u);
+    let at = |rest: f64| {
+        let cfg = FieldConfig {
+            rest,
+            ..FieldConfig::default()
+        };
+        let out = NeuralField::new(&cfg, &s).relax(&u);
+        assert_eq!(out.end, FieldEnd::Winner, "rest {rest}");
+        assert!(
+            dist(&out.coords, &peak) <= 1.0,
+            "rest {rest}: {:?}",
+            out.coords
+        );
+        out.iterations
+    };
+    let (low, zero, high) = (at(-2.0), at(0.0), at(0.3));
+    assert!(low > zero, "rest -2: {low} iterations, rest 0: {zero}");
+    assert!(high < zero, "rest 0.3: {high} iterations, rest 0: {zero}");
+}

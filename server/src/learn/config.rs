@@ -492,6 +492,17 @@ pub struct FieldConfig {
     /// and hold 0.4 % of a 2-D kernel's mass, while dropping them saves
     /// about 5 % of a decide+learn step (README, field constants).
     pub kernel_radius: usize,
+    /// The rest level z starts each decision from (y, h_1 and h_2 start
+    /// at 0, as at rest 0: the first iteration computes y from z). Below 0
+    /// a weak input needs more iterations to rise above the logistic's
+    /// threshold, above 0 less. Left out of a document at 0, the default,
+    /// so that those documents stay as they were.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub rest: f64,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 impl FieldConfig {
@@ -552,6 +563,7 @@ impl Default for FieldConfig {
             k_min: 5,
             k_max: 100,
             kernel_radius: 4,
+            rest: 0.0,
         }
     }
 }
@@ -1027,6 +1039,7 @@ impl LearnerConfig {
         within("field.w0", f.w0, 0.0, MAX_GAIN)?;
         within("field.sigma_w", f.sigma_w, MIN_WIDTH, MAX_MAGNITUDE)?;
         within("field.h0", f.h0, 0.0, MAX_GAIN)?;
+        within("field.rest", f.rest, -MAX_GAIN, MAX_GAIN)?;
         positive("field.beta", f.beta)?;
         within("field.beta", f.beta, 0.0, MAX_GAIN)?;
         rate("field.a1", f.a1)?;
@@ -1120,6 +1133,27 @@ mod tests {
         let json = serde_json::to_value(&LearnerConfig::default().axes).unwrap();
         assert_eq!(json[1]["limit"], serde_json::json!([0.0, 4.0]));
         assert!(json[0].get("limit").is_none());
+    }
+
+    #[test]
+    fn a_rest_level_beyond_the_gains_is_refused_by_name() {
+        let with = |rest: f64| {
+            let mut c = LearnerConfig::default();
+            c.field.rest = rest;
+            c.validate()
+        };
+        with(-1.0).unwrap();
+        with(0.3).unwrap();
+        for bad in [f64::NAN, f64::INFINITY, -2.0 * MAX_GAIN, 2.0 * MAX_GAIN] {
+            assert_eq!(with(bad).unwrap_err().field, "field.rest", "{bad}");
+        }
+        // A document leaves the default out, and reads a set one back.
+        let json = serde_json::to_value(LearnerConfig::default().field).unwrap();
+        assert!(json.get("rest").is_none(), "{json}");
+        let c: LearnerConfig = serde_json::from_str(r#"{"field": {"rest": -0.5}}"#).unwrap();
+        assert_eq!(c.field.rest, -0.5);
+        let json = serde_json::to_value(&c.field).unwrap();
+        assert_eq!(json["rest"], serde_json::json!(-0.5));
     }
 
     /// The limits on sizes: each names its field, and what only nf-Q

@@ -236,7 +236,7 @@ impl NeuralField {
         &self.settled
     }
 
-    /// Eq. (8) iterated from rest (z = y = h = 0) until eq. (9)'s end
+    /// Eq. (8) iterated from rest (z at `rest`, 0 by default; y = h = 0) until eq. (9)'s end
     /// detection fires after at least k_min iterations, or k_max is reached:
     ///
     /// z(k+1) = (1 - a) z(k) + a (w_I u - w_h h_1(k) + w_s sum_r' w(r - r') y_r'(k)),
@@ -291,7 +291,8 @@ impl NeuralField {
     #[inline(always)]
     fn relax_with<const BUILD: u8>(&mut self, u: &[f64]) -> FieldOutcome {
         let c = self.cfg.clone();
-        self.z.fill(0.0);
+        // SPEC.md's start: z at the rest level (0 by default), y and h at 0.
+        self.z.fill(c.rest as f32);
         self.y.fill(0.0);
         self.y_lat.fill(0.0);
         self.lateral.fill(0.0);
