@@ -149,6 +149,21 @@ function heatmap(svg, values, cells, axes, o) {
       el("line", { x1: x - dx, y1: y - dy, x2: x + dx, y2: y + dy, stroke: "#d1242f", "stroke-width": 2.5 }, svg);
     }
   }
+  // An axis's limit (the robot's own range inside the field's) as dashed
+  // lines: a winner blob beyond one is read out at the limit, so the ×
+  // sits on the line rather than in the blob.
+  for (const [i, a] of (o.limits ? axes || [] : []).entries()) {
+    if (!a.limit || a.cells < 2 || i > 1) continue;
+    for (const v of a.limit) {
+      if (!(v > a.min && v < a.max)) continue;
+      const c = (v - a.min) * (a.cells - 1) / (a.max - a.min);
+      const at = i === 0 ? { x1: cx(c), x2: cx(c), y1: L.y0, y2: L.y0 + L.ph }
+        : { x1: L.x0, x2: L.x0 + L.pw, y1: cy(c), y2: cy(c) };
+      el("line", Object.assign(at, {
+        stroke: "#fff", "stroke-width": 1.5, "stroke-dasharray": "5 3", class: "limit-line",
+      }), svg);
+    }
+  }
   if (o.ring) {
     el("circle", { cx: cx(o.ring[0]), cy: cy(o.ring[1] || 0), r: Math.max(5, cw * 1.4),
       fill: "none", stroke: "#fff", "stroke-width": 2, "stroke-dasharray": "3 2" }, svg);
@@ -368,19 +383,20 @@ async function drawField() {
     const svg = el("svg", { class: "plot", role: "img", "aria-label": "settled field", "data-part": "settled" }, box);
     heatmap(svg, f.parts.settled, f.cells, f.axes, {
       layout: SMALL, title: "settled y^dmm · winner · action", min: 0, max: 1,
-      outline: f.winner.map((w) => w.cell), cross: coords,
+      outline: f.winner.map((w) => w.cell), cross: coords, limits: true,
     });
   } else {
     const svg = el("svg", { class: "plot", role: "img", "aria-label": "chosen action", "data-part": "settled" }, box);
     heatmap(svg, f.parts.input, f.cells, f.axes, {
-      layout: SMALL, title: "table choice (no field)", outline: f.winner.map((w) => w.cell), cross: coords,
+      layout: SMALL, title: "table choice (no field)", outline: f.winner.map((w) => w.cell), cross: coords, limits: true,
     });
   }
   const act = f.action.map((v, i) => `${f.axes[i].name} <b>${fmt(v, 3)}</b> ${f.axes[i].unit}`).join(", ");
   const flags = [f.explored ? "explored" : "greedy", f.suggested ? "suggestions applied" : null].filter(Boolean).join(" · ");
   info.innerHTML = `step <b>${f.seq}</b> of its episode · temperature T = <b>${fmt(f.temperature)}</b> · ` +
     `<b>${f.iterations}</b> relaxation iterations (${f.end.replace("_", " ")}) · action: ${act} · ${flags} · ` +
-    `state neuron <b>${f.winner_neuron ?? "–"}</b>. ×: the action; white cells: the winner blob (the cells that learn); ` +
+    `state neuron <b>${f.winner_neuron ?? "–"}</b>. ×: the action sent; white cells: the winner blob (the cells that learn); ` +
+    `dashed line: an axis's limit (a blob beyond it is read out on the line); ` +
     `dashed ring: where the exploration blob was drawn. The four input maps share one colour scale.`;
   Object.assign(box.dataset, { seq: String(f.seq), episode: String(f.episode), iterations: String(f.iterations), end: f.end });
   $("field-note").textContent = `agent ${f.agent} (like the paper's Fig. 6)`;

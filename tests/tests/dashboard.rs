@@ -604,6 +604,27 @@ fn the_dashboard_draws_what_the_api_serves() {
             .await,
             json!(f["winner"].as_array().unwrap().len())
         );
+        // Each axis limit inside its axis is a dashed line (docking's
+        // speed axis runs to 6 and the robot's top speed is 4: one line).
+        let limit_lines = f["axes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .flat_map(|a| {
+                let (lo, hi) = (a["min"].as_f64().unwrap(), a["max"].as_f64().unwrap());
+                let ends: Vec<f64> = a["limit"]
+                    .as_array()
+                    .map(|l| l.iter().map(|v| v.as_f64().unwrap()).collect())
+                    .unwrap_or_default();
+                ends.into_iter().filter(move |v| *v > lo && *v < hi)
+            })
+            .count();
+        assert_eq!(limit_lines, 1, "the docking axes' limits: {}", f["axes"]);
+        assert_eq!(
+            cdp.eval("document.querySelectorAll('#field svg[data-part=settled] .limit-line').length")
+                .await,
+            json!(limit_lines)
+        );
         let input_sum: f64 = cdp
             .eval(&data("#field svg[data-part=input]", "sum"))
             .await
