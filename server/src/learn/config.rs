@@ -497,12 +497,8 @@ pub struct FieldConfig {
     /// a weak input needs more iterations to rise above the logistic's
     /// threshold, above 0 less. Left out of a document at 0, the default,
     /// so that those documents stay as they were.
-    #[serde(skip_serializing_if = "is_zero")]
+    #[serde(skip_serializing_if = "super::state::is_default")]
     pub rest: f64,
-}
-
-fn is_zero(v: &f64) -> bool {
-    *v == 0.0
 }
 
 impl FieldConfig {

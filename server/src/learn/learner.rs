@@ -87,12 +87,8 @@ struct Pending {
     /// at: a growing map may remove or insert neurons before the reward
     /// arrives (another agent's step, or this one's own adaptation).
     /// Always 0 for Neural Gas, and then left out of a document.
-    #[serde(default, skip_serializing_if = "is_zero")]
+    #[serde(default, skip_serializing_if = "super::state::is_default")]
     topology: u64,
-}
-
-fn is_zero(v: &u64) -> bool {
-    *v == 0
 }
 
 /// One agent's episode state in a shared brain.

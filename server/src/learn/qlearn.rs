@@ -79,12 +79,8 @@ pub struct Eligibility {
     spare: Vec<(usize, f64)>,
     /// The state map's topology version the traced neurons are valid at
     /// (always 0 for Neural Gas, and then left out of a document).
-    #[serde(default, skip_serializing_if = "is_zero")]
+    #[serde(default, skip_serializing_if = "super::state::is_default")]
     topology: u64,
-}
-
-fn is_zero(v: &u64) -> bool {
-    *v == 0
 }
 
 /// Equal when the traces are; the scratch buffers are not state.

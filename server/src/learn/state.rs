@@ -9,6 +9,14 @@ use serde::{Deserialize, Serialize};
 use super::error::StateError;
 use super::learner::{AnyLearner, Learner};
 
+/// For `skip_serializing_if`: a key added to the document after its
+/// default had been written for years (a topology version, the field's
+/// rest level) is left out at that default, so documents that do not use
+/// it stay byte for byte as they were, and older builds still read them.
+pub(crate) fn is_default<T: Default + PartialEq>(v: &T) -> bool {
+    *v == T::default()
+}
+
 /// The document version this build writes. It also reads version 1, the
 /// documents saved before Q(lambda): those learned with the one-step rule,
 /// and resume with it (`lambda` 0) rather than with today's default.
