@@ -85,6 +85,11 @@ function axisValue(a, coord) {
   return a.cells > 1 ? a.min + coord * (a.max - a.min) / (a.cells - 1) : 0.5 * (a.min + a.max);
 }
 
+// The inverse of axisValue: an action part's cell coordinate.
+function axisCoord(a, v) {
+  return a.cells > 1 ? (v - a.min) * (a.cells - 1) / (a.max - a.min) : 0;
+}
+
 function setStatus(msg, err) {
   const s = $("status");
   s.textContent = msg;
@@ -156,7 +161,7 @@ function heatmap(svg, values, cells, axes, o) {
     if (!a.limit || a.cells < 2 || i > 1) continue;
     for (const v of a.limit) {
       if (!(v > a.min && v < a.max)) continue;
-      const c = (v - a.min) * (a.cells - 1) / (a.max - a.min);
+      const c = axisCoord(a, v);
       const at = i === 0 ? { x1: cx(c), x2: cx(c), y1: L.y0, y2: L.y0 + L.ph }
         : { x1: L.x0, x2: L.x0 + L.pw, y1: cy(c), y2: cy(c) };
       el("line", Object.assign(at, {
@@ -377,8 +382,7 @@ async function drawField() {
     const svg = el("svg", { class: "plot", role: "img", "aria-label": title, "data-part": k }, box);
     heatmap(svg, f.parts[k], f.cells, f.axes, Object.assign({ layout: SMALL, title, min: lo, max: hi }, marks(k)));
   }
-  const space = f.axes.map((a) => (a.cells > 1 ? (a.max - a.min) / (a.cells - 1) : 1));
-  const coords = f.action.map((v, i) => (v - f.axes[i].min) / space[i]);
+  const coords = f.action.map((v, i) => axisCoord(f.axes[i], v));
   if (f.parts.settled.length) {
     const svg = el("svg", { class: "plot", role: "img", "aria-label": "settled field", "data-part": "settled" }, box);
     heatmap(svg, f.parts.settled, f.cells, f.axes, {
