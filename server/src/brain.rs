@@ -7,7 +7,7 @@
 //! makes snapshots consistent: they are taken between two steps, never torn.
 
 use std::collections::{BTreeMap, HashMap, VecDeque};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
 use std::time::{Duration, Instant};
 
@@ -17,6 +17,7 @@ use topoq_proto::{
     StepRequest, SuggestTarget, Suggestion, Version,
 };
 
+use crate::aside;
 use crate::learn::config::{LearnerConfig, Method as LearnMethod};
 use crate::learn::learner::{AgentState, AnyLearner, Learner};
 use crate::learn::suggestion::Suggestion as FieldSuggestion;
@@ -109,6 +110,11 @@ pub struct Brain {
     dirty: AtomicBool,
     /// Set when an episode ended since the last save (saved promptly).
     episode_ended: AtomicBool,
+    /// Set while this brain's steps are slow: its work runs aside from
+    /// the async workers ([`crate::aside`]).
+    slow: AtomicBool,
+    /// Steps that ran aside, for `/metrics`.
+    steps_aside: AtomicU64,
 }
 
 /// Wire method name of a learner configuration.
@@ -157,6 +163,8 @@ impl Brain {
             max_suggestion_ttl: limits.max_suggestion_ttl,
             dirty: AtomicBool::new(false),
             episode_ended: AtomicBool::new(false),
+            slow: AtomicBool::new(false),
+            steps_aside: AtomicU64::new(0),
         }
     }
 
@@ -164,14 +172,41 @@ impl Brain {
     /// changes, so only a bug can panic under the lock, and it may leave
     /// that one step part-done; serving on (the panic is logged, the step
     /// answered `internal`) beats refusing every agent from then on.
+    /// While the brain is slow, the wait for its lock runs aside from the
+    /// async workers, since a step may hold it for long.
     fn lock(&self) -> MutexGuard<'_, State> {
+        aside::run(self.is_slow(), || self.lock_here()).0
+    }
+
+    fn lock_here(&self) -> MutexGuard<'_, State> {
         self.state.lock().unwrap_or_else(|p| p.into_inner())
     }
 
-    /// Answers one step request for `agent` (SPEC.md section 5).
+    /// Whether the last step held the lock for [`aside::SLOW_STEP`] or
+    /// more.
+    pub fn is_slow(&self) -> bool {
+        self.slow.load(Ordering::Relaxed)
+    }
+
+    /// How many steps ran aside from the async workers.
+    pub fn steps_aside(&self) -> u64 {
+        self.steps_aside.load(Ordering::Relaxed)
+    }
+
+    /// Answers one step request for `agent` (SPEC.md section 5), aside
+    /// from the async workers while the brain is slow.
     pub fn step(&self, agent: &AgentId, req: &StepRequest) -> Result<Outcome, ProtoError> {
+        let (out, aside) = aside::run(self.is_slow(), || self.step_here(agent, req));
+        if aside {
+            self.steps_aside.fetch_add(1, Ordering::Relaxed);
+        }
+        out
+    }
+
+    fn step_here(&self, agent: &AgentId, req: &StepRequest) -> Result<Outcome, ProtoError> {
         let now = Instant::now();
-        let mut st = self.lock();
+        let mut st = self.lock_here();
+        let held = Instant::now();
         let State {
             learner,
             agents,
@@ -263,6 +298,8 @@ impl Brain {
             self.dirty.store(true, Ordering::Release);
             self.episode_ended.store(true, Ordering::Release);
         }
+        self.slow
+            .store(held.elapsed() >= aside::SLOW_STEP, Ordering::Relaxed);
         Ok(out)
     }
 

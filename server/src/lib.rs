@@ -4,6 +4,7 @@
 //!
 //! - [`learn`]: the learner core (no I/O, no clock, no network).
 //! - [`session`]: the step protocol of SPEC.md section 5 for one agent.
+//! - [`aside`]: a slow brain's work moved aside from tokio's workers.
 //! - [`brain`]: a named brain (one learner, many agent sessions) and the
 //!   [`brain::Registry`] of all brains, with their limits.
 //! - [`metrics`]: atomic counters rendered as Prometheus text.
@@ -17,6 +18,7 @@
 //! - [`daemon`]: start-up, wiring and graceful shutdown.
 //!
 //! The last six need the `service` feature (on by default).
+pub mod aside;
 pub mod brain;
 #[cfg(feature = "service")]
 pub mod daemon;

@@ -243,6 +243,21 @@ impl Metrics {
                 b.id, i.learner_steps
             );
         }
+        let _ = writeln!(
+            o,
+            "# HELP topoq_steps_aside_total Steps run aside from the async workers, \
+             their brain's previous step having held its lock for {} us or more, per brain.\n\
+             # TYPE topoq_steps_aside_total counter",
+            crate::aside::SLOW_STEP.as_micros()
+        );
+        for b in registry.brains() {
+            let _ = writeln!(
+                o,
+                "topoq_steps_aside_total{{brain=\"{}\"}} {}",
+                b.id,
+                b.steps_aside()
+            );
+        }
         o
     }
 }

@@ -756,3 +756,70 @@ async fn a_flooded_queue_counts_every_query_it_drops() {
     t(c.close()).await.unwrap();
     t(d.shutdown()).await.unwrap();
 }
+
+/// A brain with a 401 x 401 field takes about 10 ms a step (release build,
+/// this project's 2-core host), ten times `aside::SLOW_STEP`: its steps after the first
+/// run aside from the async workers (the hand-off itself is tested in
+/// `server/src/aside.rs`), `/metrics` counts them, and the replies and
+/// the quick brain beside it are as before.
+#[tokio::test(flavor = "multi_thread", worker_threads = 1)]
+async fn a_slow_brains_steps_run_aside_and_metrics_count_them() {
+    use topoq_proto::BrainId;
+    use topoq_server::daemon::{self, BrainSpec, Options};
+    use topoq_server::learn::config::LearnerConfig;
+
+    let mut slow = LearnerConfig::default();
+    for a in &mut slow.axes {
+        a.cells = 401;
+    }
+    slow.state_map.neurons = 8;
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("slow.json");
+    std::fs::write(&file, serde_json::to_vec(&slow).unwrap()).unwrap();
+    let ep = format!("tcp/127.0.0.1:{}", common::free_port());
+    let d = t(daemon::start(Options {
+        listen: vec![ep.clone()],
+        http: Some("127.0.0.1:0".parse().unwrap()),
+        brains: vec![
+            BrainSpec {
+                name: BrainId::default_brain(),
+                config: None,
+            },
+            BrainSpec {
+                name: BrainId::new("slow").unwrap(),
+                config: Some(file),
+            },
+        ],
+        ..Options::default()
+    }))
+    .await
+    .unwrap();
+    let addr = d.http_addr.unwrap();
+    let c = client(&ep).await;
+    let (slow_brain, quick_brain) = (c.brain("slow").unwrap(), c.brain("default").unwrap());
+    let mut robot = t(slow_brain.agent("r")).await.unwrap();
+    let mut quick = t(quick_brain.agent("q")).await.unwrap();
+    let first = t(robot.step(&sensors(0), None)).await.unwrap();
+    assert_eq!(first.seq, 0);
+    assert!(d.registry.get("slow").unwrap().is_slow());
+    for i in 1..3 {
+        let r = t(robot.step(&sensors(i), Some(0.1))).await.unwrap();
+        assert_eq!(r.seq, i as u64);
+        let a = r.action.expect("an action");
+        assert!(a.iter().all(|v| v.is_finite()), "{a:?}");
+        let q = t(quick.step(&sensors(i), if i == 1 { None } else { Some(0.1) }))
+            .await
+            .unwrap();
+        assert_eq!(q.seq, i as u64 - 1);
+    }
+    let (status, body) = t(http(addr, "GET", "/metrics", None)).await;
+    assert_eq!(status, 200);
+    let text = String::from_utf8(body).unwrap();
+    // The first step found the brain quick; the two after it ran aside.
+    assert!(
+        text.contains("topoq_steps_aside_total{brain=\"slow\"} 2\n"),
+        "{text}"
+    );
+    assert_eq!(d.registry.get("slow").unwrap().info().learner_steps, 2);
+    t(d.shutdown()).await.unwrap();
+}
