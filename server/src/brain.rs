@@ -168,16 +168,16 @@ impl Brain {
         }
     }
 
-    /// A poisoned lock is still used. Inputs are checked before anything
-    /// changes, so only a bug can panic under the lock, and it may leave
-    /// that one step part-done; serving on (the panic is logged, the step
-    /// answered `internal`) beats refusing every agent from then on.
-    /// While the brain is slow, the wait for its lock runs aside from the
-    /// async workers, since a step may hold it for long.
+    /// The brain's lock. While the brain is slow, the wait for it runs
+    /// aside from the async workers, since a step may hold it for long.
     fn lock(&self) -> MutexGuard<'_, State> {
         aside::run(self.is_slow(), || self.lock_here()).0
     }
 
+    /// A poisoned lock is still used. Inputs are checked before anything
+    /// changes, so only a bug can panic under the lock, and it may leave
+    /// that one step part-done; serving on (the panic is logged, the step
+    /// answered `internal`) beats refusing every agent from then on.
     fn lock_here(&self) -> MutexGuard<'_, State> {
         self.state.lock().unwrap_or_else(|p| p.into_inner())
     }
