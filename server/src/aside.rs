@@ -4,11 +4,13 @@
 //! microseconds a step, handing it to another thread would cost more than
 //! the step. A brain with a large field can take milliseconds or more a
 //! step, and then the worker it runs on serves nothing else meanwhile, nor
-//! does any worker whose task waits for that brain's lock (an HTTP view of
-//! it, a suggestion). So once a step has held a brain's lock for
+//! does any worker whose task waits for that brain's lock (an HTTP view
+//! of it, `/metrics`, the zenoh `info` queryable, an agent leaving, the
+//! idle sweep). So once a decision has held a brain's lock for
 //! [`SLOW_STEP`], the brain's next steps, and every wait for its lock, run
 //! under tokio's `block_in_place`, which first hands the worker's other
-//! tasks to a fresh worker thread. A step that is quick again ends it.
+//! tasks to another thread (one of tokio's blocking pool). A decision
+//! that is quick again ends it.
 
 use std::time::Duration;
 
@@ -17,8 +19,9 @@ pub const SLOW_STEP: Duration = Duration::from_millis(1);
 
 /// Whether [`run`] can step aside here: on a multi-threaded tokio runtime
 /// (a current-thread runtime has no other worker to hand its tasks to, and
-/// `block_in_place` panics there). Outside any runtime there is nothing to
-/// step aside from.
+/// `block_in_place` panics there; so it would inside a `LocalSet`, which
+/// this crate does not use). Outside any runtime there is nothing to step
+/// aside from.
 #[cfg(feature = "service")]
 pub fn possible() -> bool {
     use tokio::runtime::{Handle, RuntimeFlavor};

@@ -8,7 +8,7 @@
 
 use std::collections::{BTreeMap, HashMap, VecDeque};
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::{Arc, Mutex, MutexGuard};
+use std::sync::{Arc, Mutex, MutexGuard, TryLockError};
 use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
@@ -168,10 +168,15 @@ impl Brain {
         }
     }
 
-    /// The brain's lock. While the brain is slow, the wait for it runs
-    /// aside from the async workers, since a step may hold it for long.
+    /// The brain's lock. While the brain is slow and the lock is taken,
+    /// the wait for it runs aside from the async workers, since a step
+    /// may hold it for long; a free lock is taken at once.
     fn lock(&self) -> MutexGuard<'_, State> {
-        aside::run(self.is_slow(), || self.lock_here()).0
+        match self.state.try_lock() {
+            Ok(st) => st,
+            Err(TryLockError::Poisoned(p)) => p.into_inner(),
+            Err(TryLockError::WouldBlock) => aside::run(self.is_slow(), || self.lock_here()).0,
+        }
     }
 
     /// A poisoned lock is still used. Inputs are checked before anything
@@ -182,8 +187,9 @@ impl Brain {
         self.state.lock().unwrap_or_else(|p| p.into_inner())
     }
 
-    /// Whether the last step held the lock for [`aside::SLOW_STEP`] or
-    /// more.
+    /// Whether the last decision served held the lock for
+    /// [`aside::SLOW_STEP`] or more. Retries and episode ends, which
+    /// decide nothing, leave it as it was.
     pub fn is_slow(&self) -> bool {
         self.slow.load(Ordering::Relaxed)
     }
@@ -298,8 +304,10 @@ impl Brain {
             self.dirty.store(true, Ordering::Release);
             self.episode_ended.store(true, Ordering::Release);
         }
-        self.slow
-            .store(held.elapsed() >= aside::SLOW_STEP, Ordering::Relaxed);
+        if out.fresh && out.reply.action.is_some() {
+            self.slow
+                .store(held.elapsed() >= aside::SLOW_STEP, Ordering::Relaxed);
+        }
         Ok(out)
     }
 

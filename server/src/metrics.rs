@@ -246,7 +246,7 @@ impl Metrics {
         let _ = writeln!(
             o,
             "# HELP topoq_steps_aside_total Steps run aside from the async workers, \
-             their brain's previous step having held its lock for {} us or more, per brain.\n\
+             their brain's last decision having held its lock for {} us or more, per brain.\n\
              # TYPE topoq_steps_aside_total counter",
             crate::aside::SLOW_STEP.as_micros()
         );

@@ -758,10 +758,13 @@ async fn a_flooded_queue_counts_every_query_it_drops() {
 }
 
 /// A brain with a 401 x 401 field takes about 10 ms a step (release build,
-/// this project's 2-core host), ten times `aside::SLOW_STEP`: its steps after the first
-/// run aside from the async workers (the hand-off itself is tested in
-/// `server/src/aside.rs`), `/metrics` counts them, and the replies and
-/// the quick brain beside it are as before.
+/// this project's 2-core host; the test profile optimises too), ten times
+/// `aside::SLOW_STEP`: its steps after the first run aside from the async
+/// workers (the hand-off itself is tested in `server/src/aside.rs`),
+/// `/metrics` counts them, and the replies, and the docking brain's
+/// beside it, are well formed. (The docking brain's count is not asserted:
+/// on a busy host one of its 40 us steps may be preempted for a
+/// millisecond, and then it rightly steps aside.)
 #[tokio::test(flavor = "multi_thread", worker_threads = 1)]
 async fn a_slow_brains_steps_run_aside_and_metrics_count_them() {
     use topoq_proto::BrainId;
@@ -821,5 +824,14 @@ async fn a_slow_brains_steps_run_aside_and_metrics_count_them() {
         "{text}"
     );
     assert_eq!(d.registry.get("slow").unwrap().info().learner_steps, 2);
+    // An episode's end decides nothing, however quick: the brain stays
+    // slow, and the next episode's first step runs aside too.
+    let end = t(robot.end(&sensors(3), 1.0, Done::Terminated))
+        .await
+        .unwrap();
+    assert!(end.action.is_none());
+    assert!(d.registry.get("slow").unwrap().is_slow());
+    t(robot.step(&sensors(4), None)).await.unwrap();
+    assert_eq!(d.registry.get("slow").unwrap().steps_aside(), 4);
     t(d.shutdown()).await.unwrap();
 }
