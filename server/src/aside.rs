@@ -14,7 +14,7 @@
 
 use std::time::Duration;
 
-/// A step that holds its brain's lock this long makes the brain slow.
+/// A decision that holds its brain's lock this long makes the brain slow.
 pub const SLOW_STEP: Duration = Duration::from_millis(1);
 
 /// Whether [`run`] can step aside here: on a multi-threaded tokio runtime
@@ -28,14 +28,9 @@ pub fn possible() -> bool {
     Handle::try_current().is_ok_and(|h| h.runtime_flavor() == RuntimeFlavor::MultiThread)
 }
 
-/// Without the service there is no runtime to step aside from.
-#[cfg(not(feature = "service"))]
-pub fn possible() -> bool {
-    false
-}
-
-/// Runs `f`, aside from the async workers when `aside` is set and
-/// [`possible`]. Returns what `f` returns and whether it ran aside.
+/// Runs `f`, aside from the async workers when `aside` is set and it is
+/// `possible` (never without the service: there is no runtime then).
+/// Returns what `f` returns and whether it ran aside.
 pub fn run<T>(aside: bool, f: impl FnOnce() -> T) -> (T, bool) {
     #[cfg(feature = "service")]
     if aside && possible() {

@@ -210,9 +210,10 @@ impl Brain {
     }
 
     fn step_here(&self, agent: &AgentId, req: &StepRequest) -> Result<Outcome, ProtoError> {
-        let now = Instant::now();
         let mut st = self.lock_here();
-        let held = Instant::now();
+        // After the lock: both the session times and how long this
+        // decision held the lock count from here.
+        let now = Instant::now();
         let State {
             learner,
             agents,
@@ -306,7 +307,7 @@ impl Brain {
         }
         if out.fresh && out.reply.action.is_some() {
             self.slow
-                .store(held.elapsed() >= aside::SLOW_STEP, Ordering::Relaxed);
+                .store(now.elapsed() >= aside::SLOW_STEP, Ordering::Relaxed);
         }
         Ok(out)
     }
