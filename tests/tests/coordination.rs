@@ -8,11 +8,11 @@ mod common;
 
 use std::time::Duration;
 
-use common::{client, free_port, subscribed, t};
+use common::{brain_file, client, daemon, subscribed, t, Setup};
 use topoq_client::coordinate::FollowOptions;
 use topoq_client::{Agent, Brain, Info, Mode, StepReply, Suggestion, Version, Width};
 use topoq_proto::BrainId;
-use topoq_server::daemon::{self, BrainSpec, Daemon, Options};
+use topoq_server::daemon::{BrainSpec, Daemon};
 use topoq_server::learn::config::LearnerConfig;
 
 /// Serves `default` (docking defaults, Q-maps with their initial noise)
@@ -20,11 +20,7 @@ use topoq_server::learn::config::LearnerConfig;
 async fn start(dir: &std::path::Path) -> (Daemon, String) {
     let mut flat = LearnerConfig::default();
     flat.motor_map.q_noise = 0.0;
-    let file = dir.join("flat.json");
-    std::fs::write(&file, serde_json::to_vec(&flat).unwrap()).unwrap();
-    let ep = format!("tcp/127.0.0.1:{}", free_port());
-    let d = t(daemon::start(Options {
-        listen: vec![ep.clone()],
+    daemon(Setup {
         brains: vec![
             BrainSpec {
                 name: BrainId::default_brain(),
@@ -32,14 +28,12 @@ async fn start(dir: &std::path::Path) -> (Daemon, String) {
             },
             BrainSpec {
                 name: BrainId::new("flat").unwrap(),
-                config: Some(file),
+                config: Some(brain_file(dir, &flat)),
             },
         ],
-        ..Options::default()
-    }))
+        ..Setup::default()
+    })
     .await
-    .unwrap();
-    (d, ep)
 }
 
 fn sensors(i: usize) -> Vec<f64> {

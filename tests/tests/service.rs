@@ -768,7 +768,7 @@ async fn a_flooded_queue_counts_every_query_it_drops() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 1)]
 async fn a_slow_brains_steps_run_aside_and_metrics_count_them() {
     use topoq_proto::BrainId;
-    use topoq_server::daemon::{self, BrainSpec, Options};
+    use topoq_server::daemon::BrainSpec;
     use topoq_server::learn::config::LearnerConfig;
 
     let mut slow = LearnerConfig::default();
@@ -777,12 +777,7 @@ async fn a_slow_brains_steps_run_aside_and_metrics_count_them() {
     }
     slow.state_map.neurons = 8;
     let dir = tempfile::tempdir().unwrap();
-    let file = dir.path().join("slow.json");
-    std::fs::write(&file, serde_json::to_vec(&slow).unwrap()).unwrap();
-    let ep = format!("tcp/127.0.0.1:{}", common::free_port());
-    let d = t(daemon::start(Options {
-        listen: vec![ep.clone()],
-        http: Some("127.0.0.1:0".parse().unwrap()),
+    let (d, ep) = daemon(Setup {
         brains: vec![
             BrainSpec {
                 name: BrainId::default_brain(),
@@ -790,13 +785,12 @@ async fn a_slow_brains_steps_run_aside_and_metrics_count_them() {
             },
             BrainSpec {
                 name: BrainId::new("slow").unwrap(),
-                config: Some(file),
+                config: Some(common::brain_file(dir.path(), &slow)),
             },
         ],
-        ..Options::default()
-    }))
-    .await
-    .unwrap();
+        ..Setup::default()
+    })
+    .await;
     let addr = d.http_addr.unwrap();
     let c = client(&ep).await;
     let (slow_brain, quick_brain) = (c.brain("slow").unwrap(), c.brain("default").unwrap());

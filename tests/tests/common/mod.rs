@@ -20,6 +20,8 @@ pub struct Setup {
     pub limits: Limits,
     pub state_dir: Option<PathBuf>,
     pub http_token: Option<String>,
+    /// The brains served; none means `default` alone.
+    pub brains: Vec<BrainSpec>,
 }
 
 /// A daemon listening on a free loopback port, HTTP on 127.0.0.1:0.
@@ -31,6 +33,7 @@ pub async fn daemon(s: Setup) -> (Daemon, String) {
         state_dir: s.state_dir,
         http_token: s.http_token,
         limits: s.limits,
+        brains: s.brains,
         ..Options::default()
     }))
     .await
