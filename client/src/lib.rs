@@ -126,6 +126,9 @@ fn zerr(e: impl std::fmt::Display) -> Error {
 
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 
+/// The longest per-request timeout [`Client::with_timeout`] sets: a day.
+pub const MAX_TIMEOUT: Duration = Duration::from_secs(86_400);
+
 /// A zenoh session to the topoq network.
 #[derive(Clone)]
 pub struct Client {
@@ -138,8 +141,11 @@ pub struct Client {
 pub fn check_endpoint(endpoint: &str) -> Result<()> {
     endpoint
         .parse::<zenoh::config::EndPoint>()
-        .map(drop)
-        .map_err(|_| Error::Usage(topoq_proto::bad_endpoint(endpoint)))
+        .map_err(|_| Error::Usage(topoq_proto::bad_endpoint(endpoint)))?;
+    match topoq_proto::endpoint_problem(endpoint) {
+        Some(problem) => Err(Error::Usage(problem)),
+        None => Ok(()),
+    }
 }
 
 /// A peer-mode config that connects to `endpoint`, with multicast
@@ -191,9 +197,12 @@ impl Client {
         }
     }
 
-    /// The per-request timeout for handles made from now on.
+    /// The per-request timeout for handles made from now on, at most
+    /// [`MAX_TIMEOUT`] (a longer one, such as `Duration::MAX` for "wait for
+    /// ever", is taken as that: a deadline past the clock's range would
+    /// panic).
     pub fn with_timeout(mut self, timeout: Duration) -> Client {
-        self.timeout = timeout;
+        self.timeout = timeout.min(MAX_TIMEOUT);
         self
     }
 
@@ -311,6 +320,7 @@ async fn query(
     payload: Option<Vec<u8>>,
     timeout: Duration,
 ) -> Result<Option<Vec<u8>>> {
+    let timeout = timeout.min(MAX_TIMEOUT);
     let deadline = Instant::now() + timeout;
     let mut pause = REASK_PAUSE;
     let mut unknown: Option<Error> = None;

@@ -404,3 +404,18 @@ fn connecting_outside_a_tokio_runtime_is_a_usage_error() {
         Poll::Pending => panic!("pending outside a runtime"),
     }
 }
+
+/// `Duration::MAX` reads as "wait for ever": it is taken as a day, and a
+/// step with it is answered instead of panicking on the deadline.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_unbounded_timeout_is_taken_as_a_day() {
+    let ep = free_endpoint();
+    let f = fake(&ep).await;
+    let (c, _) = started(&ep).await;
+    let c = c.with_timeout(Duration::MAX);
+    let mut agent = t(c.brain("fake").unwrap().agent("patient")).await.unwrap();
+    let reply = t(agent.step(&[0.0], None)).await.unwrap();
+    assert_eq!(reply.seq, 0);
+    f.serve.abort();
+    t(c.close()).await.unwrap();
+}

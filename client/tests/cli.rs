@@ -179,6 +179,86 @@ async fn watch_prints_the_action_events_of_steps() {
     d.shutdown().await.unwrap();
 }
 
+/// A client-mode file with no router at its endpoints fails with what to
+/// check, not only zenoh's "Unable to connect".
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn a_client_mode_file_without_a_router_says_what_to_check() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("client.json5");
+    let nobody = free_endpoint();
+    std::fs::write(
+        &file,
+        format!(r#"{{mode: "client", connect: {{endpoints: ["{nobody}"]}}, scouting: {{multicast: {{enabled: false}}}}}}"#),
+    )
+    .unwrap();
+    let mut c = Command::new(env!("CARGO_BIN_EXE_topoq"));
+    c.arg("--zenoh-config").arg(&file).arg("info");
+    let run = tokio::task::spawn_blocking(move || c.output().unwrap());
+    let out = tokio::time::timeout(HANG, run).await.unwrap().unwrap();
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(err.contains("zenoh opened no session"), "{err}");
+    assert!(
+        err.contains("needs a router answering at the file's connect endpoints"),
+        "{err}"
+    );
+}
+
+/// A watch without --count ends, with a message and exit 1, when the
+/// daemon serving its brain goes: silence alone would look like a brain
+/// nobody steps.
+#[tokio::test(flavor = "multi_thread", worker_threads = 4)]
+async fn watch_ends_when_the_daemon_serving_its_brain_goes() {
+    use std::io::BufRead;
+    let (d, ep) = start_daemon().await;
+    let mut watcher = Command::new(env!("CARGO_BIN_EXE_topoq"))
+        .args(["-e", &ep, "watch"])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Its first line says it is in its loop, past its subscriptions.
+    let stdout = watcher.stdout.take().unwrap();
+    let (tx, mut rx) = tokio::sync::mpsc::unbounded_channel();
+    std::thread::spawn(move || {
+        for line in std::io::BufReader::new(stdout).lines() {
+            let _ = tx.send(line);
+        }
+    });
+    let c = topoq_client::Client::connect(&ep).await.unwrap();
+    let mut agent = c.brain("default").unwrap().agent("g").await.unwrap();
+    agent.step(&[0.5; 8], None).await.unwrap();
+    let seen = tokio::time::timeout(HANG, async {
+        loop {
+            tokio::select! {
+                line = rx.recv() => break line,
+                _ = tokio::time::sleep(Duration::from_millis(100)) => {
+                    agent.step(&[0.4; 8], Some(0.0)).await.unwrap();
+                }
+            }
+        }
+    })
+    .await
+    .expect("the watcher prints an event");
+    assert!(seen.is_some());
+    agent.close().await.unwrap();
+    c.close().await.unwrap();
+    d.shutdown().await.unwrap();
+    let out = tokio::time::timeout(
+        HANG,
+        tokio::task::spawn_blocking(move || watcher.wait_with_output().unwrap()),
+    )
+    .await
+    .expect("watch ends once the daemon has gone")
+    .unwrap();
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("the daemon serving brain `default` has gone"),
+        "{err}"
+    );
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn bench_prints_one_named_figure_per_line() {
     let (d, ep) = start_daemon().await;
@@ -300,6 +380,22 @@ async fn a_mistyped_endpoint_is_named_with_the_expected_form() {
         );
         assert_eq!(out.stdout, b"");
     }
+    // Endpoints zenoh's parser takes but that cannot work are refused at
+    // once too, not reported later as "no daemon answered".
+    for (ep, want) in [
+        ("tcp/127.0.0.1", "the address must be a host and a port"),
+        (
+            "tcp/127.0.0.1:99999",
+            "the address must be a host and a port",
+        ),
+        ("udp/127.0.0.1:7447", "protocol `udp` is not built in"),
+    ] {
+        let out = topoq(ep, &["info"]).await;
+        let err = stderr(&out);
+        assert_eq!(out.status.code(), Some(1), "{ep}: {err}");
+        assert!(err.contains(want), "{ep}: {err}");
+        assert!(!err.contains("no daemon answered"), "{ep}: {err}");
+    }
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
@@ -332,7 +428,7 @@ async fn refusals_are_printed_as_one_error_line() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn bad_numbers_are_refused_before_anything_is_sent() {
     let (d, ep) = start_daemon().await;
-    let cases: [(&[&str], &str); 11] = [
+    let cases: [(&[&str], &str); 14] = [
         (
             &["step", "--agent", "a2", "--sensors", "nan,0,0,0,0,0,0,0"],
             "'nan' for '--sensors <SENSORS>': nan is not a finite number",
@@ -378,6 +474,19 @@ async fn bad_numbers_are_refused_before_anything_is_sent() {
         (
             &["bench", "--agents", "100000000"],
             "'100000000' for '--agents <AGENTS>': must be at most 4096, got 100000000",
+        ),
+        // A negative count is a bad value, not an unknown flag.
+        (
+            &["watch", "--count", "-1"],
+            "invalid value '-1' for '--count <COUNT>'",
+        ),
+        (
+            &["bench", "--steps", "-5"],
+            "invalid value '-5' for '--steps <STEPS>'",
+        ),
+        (
+            &["suggest", "--center", "0,1", "--gain", "1", "--ttl", "-1"],
+            "invalid value '-1' for '--ttl <TTL>'",
         ),
     ];
     for (args, want) in cases {

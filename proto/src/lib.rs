@@ -42,7 +42,7 @@ pub use info::{Axis, Info, LearnerInfo, Method};
 pub use keyexpr::{Key, KeyError, SuggestTarget};
 pub use limits::Limits;
 pub use nested::{flatten, nest, NestError};
-pub use network::{bad_endpoint, plain_zenoh_error, DEFAULT_ENDPOINT};
+pub use network::{bad_endpoint, endpoint_problem, plain_zenoh_error, DEFAULT_ENDPOINT};
 pub use snapshot::{NeuronSnapshot, Snapshot};
 pub use step::{Done, Mode, StepReply, StepRequest};
 pub use suggestion::{Suggestion, Width};

@@ -487,10 +487,10 @@ impl Brain {
     }
 
     /// What a document holds, copied under the lock so that the JSON is
-    /// written after it is released: at the defaults the copy takes about
-    /// 10 us and the JSON 1.2 ms, which every checkpoint (up to one per
-    /// 0.8 s while episodes end) would otherwise hold all the brain's
-    /// agents up for.
+    /// written after it is released: at 128 neurons the copy takes about
+    /// 10 us and the JSON 1.2 ms (the default 256 write twice the bytes),
+    /// which every checkpoint (up to one per 0.8 s while episodes end)
+    /// would otherwise hold all the brain's agents up for.
     fn copy_for_document(st: &State) -> (AnyLearner, ServiceRecord) {
         let record = ServiceRecord {
             episodes: EpisodeLog {

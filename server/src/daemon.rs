@@ -33,6 +33,14 @@ impl std::str::FromStr for BrainSpec {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
         let (name, cfg) = match s.split_once('=') {
+            // `NAME=` (a variable that expanded to nothing) would be read as
+            // a file named "", reported as `cannot read : ...`.
+            Some((n, "")) => {
+                return Err(format!(
+                    "`{n}=` gives no configuration file: write NAME=FILE, or NAME alone for \
+                     the docking defaults"
+                ))
+            }
             Some((n, c)) => (n, Some(PathBuf::from(c))),
             None => (s, None),
         };
@@ -150,8 +158,11 @@ fn zen(e: impl std::fmt::Display) -> String {
 /// typed `--connect 127.0.0.1:7447` needs the expected form instead.
 fn check_endpoint(ep: &str) -> anyhow::Result<()> {
     ep.parse::<zenoh::config::EndPoint>()
-        .map(drop)
-        .map_err(|_| anyhow!("{}", topoq_proto::bad_endpoint(ep)))
+        .map_err(|_| anyhow!("{}", topoq_proto::bad_endpoint(ep)))?;
+    match topoq_proto::endpoint_problem(ep) {
+        Some(problem) => bail!("{problem}"),
+        None => Ok(()),
+    }
 }
 
 fn read_config(path: &Path) -> anyhow::Result<LearnerConfig> {
@@ -190,7 +201,12 @@ pub fn load_brains(o: &Options) -> anyhow::Result<Registry> {
         saved_configs.insert(id.clone(), l.config().clone());
         let brain = Brain::new(id, l, &o.limits);
         brain.restore(record);
-        reg.insert(brain).map_err(|e| anyhow!("{e}"))?;
+        reg.insert(brain).map_err(|e| {
+            anyhow!(
+                "{e}: the state directory holds more saved brains than that (saved brains \
+                 count; raise --max-brains, or move brain files out of the directory)"
+            )
+        })?;
     }
     let mut specs = o.brains.clone();
     for (i, spec) in specs.iter().enumerate() {
@@ -246,8 +262,12 @@ pub fn load_brains(o: &Options) -> anyhow::Result<Registry> {
             continue;
         }
         let l = AnyLearner::new(cfg).map_err(|e| anyhow!("brain {}: {e}", spec.name))?;
+        let saved = match saved_configs.len() {
+            0 => String::new(),
+            n => format!(", and the state directory's {n} saved brains count"),
+        };
         reg.insert(Brain::new(spec.name, l, &o.limits))
-            .map_err(|e| anyhow!("{e}"))?;
+            .map_err(|e| anyhow!("{e}{saved}"))?;
     }
     Ok(reg)
 }
@@ -755,6 +775,50 @@ mod tests {
         assert_eq!(
             differing_keys(&saved, &file),
             ["field.beta", "qlearn.gamma", "sensor_dim"]
+        );
+    }
+
+    /// Saved brains count towards --max-brains, and the refusal says so
+    /// (a limit below what the directory holds looks like a bug otherwise).
+    #[test]
+    fn the_brain_limit_names_the_saved_brains() {
+        let dir = tempfile::tempdir().unwrap();
+        let o = Options {
+            brains: vec![spec("a", None), spec("b", None)],
+            state_dir: Some(dir.path().to_path_buf()),
+            ..Options::default()
+        };
+        let reg = load_brains(&o).unwrap();
+        for b in reg.brains() {
+            crate::persist::save(dir.path(), &b.id, &b.document()).unwrap();
+        }
+        let limits = Limits {
+            max_brains: 1,
+            ..Limits::default()
+        };
+        let saved_only = Options {
+            brains: Vec::new(),
+            limits,
+            ..o.clone()
+        };
+        let e = format!("{:#}", load_brains(&saved_only).err().expect("refused"));
+        assert!(
+            e.contains("at most 1 brain per daemon (--max-brains)"),
+            "{e}"
+        );
+        assert!(e.contains("saved brains count"), "{e}");
+        let one_more = Options {
+            brains: vec![spec("c", None)],
+            limits: Limits {
+                max_brains: 2,
+                ..limits
+            },
+            ..o
+        };
+        let e = format!("{:#}", load_brains(&one_more).err().expect("refused"));
+        assert!(
+            e.contains("the state directory's 2 saved brains count"),
+            "{e}"
         );
     }
 

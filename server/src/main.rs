@@ -132,7 +132,18 @@ async fn main() -> anyhow::Result<()> {
         );
         std::process::exit(130);
     });
-    d.shutdown().await
+    // One line, as at the start, not anyhow's report (with a backtrace
+    // when RUST_BACKTRACE is set); logged first, as stderr may be gone.
+    if let Err(e) = d.shutdown().await {
+        tracing::error!("final checkpoint failed: {e:#}");
+        use std::io::Write;
+        let _ = writeln!(
+            std::io::stderr(),
+            "topoq-server: final checkpoint failed: {e:#}"
+        );
+        std::process::exit(1);
+    }
+    Ok(())
 }
 
 /// `--http`: clap's own message for a host name is only "invalid socket

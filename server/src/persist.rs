@@ -29,16 +29,23 @@ pub const SUFFIX: &str = ".brain.json";
 /// Reads a configuration file of at most [`MAX_CONFIG_BYTES`] (a pipe
 /// too: it is read up to one byte past the cap, never whole).
 pub fn read_config_file(path: &Path) -> anyhow::Result<Vec<u8>> {
-    use std::io::Read;
     use topoq_proto::limits::{config_too_large, MAX_CONFIG_BYTES};
-    let mut bytes = Vec::new();
-    File::open(path)
-        .and_then(|f| f.take(MAX_CONFIG_BYTES + 1).read_to_end(&mut bytes))
-        .with_context(|| format!("cannot read {}", path.display()))?;
-    if bytes.len() as u64 > MAX_CONFIG_BYTES {
-        bail!("{}", config_too_large(path));
+    match read_at_most(path, MAX_CONFIG_BYTES)
+        .with_context(|| format!("cannot read {}", path.display()))?
+    {
+        Some(bytes) => Ok(bytes),
+        None => bail!("{}", config_too_large(path)),
     }
-    Ok(bytes)
+}
+
+/// `path`'s bytes if it holds at most `cap` of them, else `None`: it is
+/// read up to one byte past the cap, never whole (a pipe, a device, a
+/// huge file).
+fn read_at_most(path: &Path, cap: u64) -> std::io::Result<Option<Vec<u8>>> {
+    use std::io::Read;
+    let mut bytes = Vec::new();
+    File::open(path)?.take(cap + 1).read_to_end(&mut bytes)?;
+    Ok((bytes.len() as u64 <= cap).then_some(bytes))
 }
 
 /// Parses a configuration file's JSON, naming the key an error is at:
@@ -46,6 +53,16 @@ pub fn read_config_file(path: &Path) -> anyhow::Result<Vec<u8>> {
 /// where serde's own message gives only a line and a column, which say
 /// little in a file written on one line.
 pub fn parse_config<T: serde::de::DeserializeOwned>(bytes: &[u8]) -> Result<T, String> {
+    // serde would name the type it expected (`struct LearnerDocument`),
+    // which means nothing to whoever wrote the file.
+    if let Some(&first) = bytes.iter().find(|b| !b.is_ascii_whitespace()) {
+        if first != b'{' {
+            return Err(format!(
+                "a configuration is a JSON object: the file must begin with `{{`, not `{}`",
+                char::from(first).escape_default()
+            ));
+        }
+    }
     let mut de = serde_json::Deserializer::from_slice(bytes);
     let value = serde_path_to_error::deserialize(&mut de)
         .map_err(|e| crate::learn::config::keyed_error("", e))?;
@@ -197,7 +214,6 @@ pub fn load_all(dir: &Path) -> anyhow::Result<Vec<(BrainId, AnyLearner, ServiceR
         let path = e.path();
         let id = BrainId::new(stem)
             .map_err(|err| anyhow!("{}: not a valid brain name: {err}", path.display()))?;
-        let bytes = fs::read(&path).with_context(|| format!("reading {}", path.display()))?;
         let refuse = |err: &dyn std::fmt::Display| {
             anyhow!(
                 "refusing to start: brain file {} cannot be loaded: {err}; \
@@ -205,12 +221,38 @@ pub fn load_all(dir: &Path) -> anyhow::Result<Vec<(BrainId, AnyLearner, ServiceR
                 path.display()
             )
         };
+        let bytes = read_brain_file(&path).map_err(|e| refuse(&e))?;
         let (learner, record) =
             from_document_with::<ServiceRecord>(&bytes).map_err(|e| refuse(&e))?;
         let record = record.unwrap_or_default().check().map_err(|e| refuse(&e))?;
         out.push((id, learner, record));
     }
     Ok(out)
+}
+
+/// The largest brain file read at start: the biggest brain the
+/// configuration limits allow (two maps of `MAX_MAP_VALUES` numbers, at
+/// about 25 bytes each in JSON, and its traces) stays well below it, and
+/// a file beyond it (or a link to `/dev/zero`) is not read into memory.
+pub const MAX_BRAIN_FILE_BYTES: u64 = 1 << 30;
+
+/// A saved brain's bytes, if it is a regular file of at most
+/// [`MAX_BRAIN_FILE_BYTES`]: opening a FIFO would wait for a writer
+/// forever, before any log line or the HTTP server is up.
+fn read_brain_file(path: &Path) -> anyhow::Result<Vec<u8>> {
+    let meta = fs::metadata(path).with_context(|| format!("reading {}", path.display()))?;
+    if !meta.is_file() {
+        bail!("not a regular file");
+    }
+    match read_at_most(path, MAX_BRAIN_FILE_BYTES)
+        .with_context(|| format!("reading {}", path.display()))?
+    {
+        Some(bytes) => Ok(bytes),
+        None => bail!(
+            "more than {} GiB, larger than any brain",
+            MAX_BRAIN_FILE_BYTES >> 30
+        ),
+    }
 }
 
 /// Shortest time between two saves of one brain after episodes end.
@@ -357,6 +399,25 @@ mod tests {
         assert!(due(true, true, 2 * MIN_INTERVAL, 2));
         assert!(due(true, true, PERIODIC, u32::MAX));
         assert_eq!(PERIODIC, Duration::from_secs(30));
+    }
+
+    /// A FIFO named like a brain would block the start forever in open(2);
+    /// it is refused, and left where it is.
+    #[test]
+    fn a_brain_file_that_is_not_a_regular_file_stops_the_start() {
+        let dir = tempfile::tempdir().unwrap();
+        let fifo = dir.path().join("x.brain.json");
+        let made = std::process::Command::new("mkfifo").arg(&fifo).status();
+        if !made.is_ok_and(|s| s.success()) {
+            // Directory entries that are not files are refused the same way.
+            fs::create_dir(&fifo).unwrap();
+        }
+        let err = format!("{:#}", load_all(dir.path()).expect_err("refused"));
+        assert!(
+            err.contains("x.brain.json") && err.contains("not a regular file"),
+            "{err}"
+        );
+        assert!(fifo.exists());
     }
 
     #[test]

@@ -36,6 +36,29 @@ fn a_host_name_for_http_is_refused_with_the_form_expected() {
     assert!(!dir.path().join("state").exists());
 }
 
+/// A listen or connect endpoint with no port, or a protocol this build
+/// lacks, is refused at once with what to give instead.
+#[test]
+fn an_endpoint_zenoh_cannot_use_is_refused_by_what_it_lacks() {
+    for (flag, ep, want) in [
+        (
+            "--listen",
+            "tcp/127.0.0.1",
+            "the address must be a host and a port",
+        ),
+        (
+            "--connect",
+            "udp/127.0.0.1:7447",
+            "protocol `udp` is not built in",
+        ),
+    ] {
+        let (out, dir) = daemon(&["--no-http", flag, ep]);
+        let err = refused(&out);
+        assert!(err.contains(want), "{flag} {ep}: {err}");
+        assert!(!dir.path().join("state").exists());
+    }
+}
+
 /// `--no-http` with an `--http` address is a contradiction, not a daemon
 /// that quietly ignores the address.
 #[test]
@@ -67,6 +90,18 @@ fn a_simulator_config_file_is_refused_with_its_learner_part_named() {
     let (out, _state) = daemon(&["--no-http", "--brain", &brain]);
     let err = refused(&out);
     assert!(err.contains("seeed") && !err.contains("topoq-sim"), "{err}");
+
+    // An array is not read field by field as a configuration.
+    std::fs::write(&file, r#"["random", 7]"#).unwrap();
+    let (out, state) = daemon(&["--no-http", "--brain", &brain]);
+    let err = refused(&out);
+    assert!(err.contains("a configuration is a JSON object"), "{err}");
+    assert!(!state.path().join("state").exists());
+
+    // `NAME=` names no file.
+    let (out, _state) = daemon(&["--no-http", "--brain", "dock="]);
+    let err = refused(&out);
+    assert!(err.contains("`dock=` gives no configuration file"), "{err}");
 }
 
 /// A value of the wrong type is named by its key, not only by a line

@@ -59,6 +59,15 @@ pub fn method_colour(method: &str) -> RGBColor {
 pub fn save_line_panels(path: &Path, panels: &[Panel], size: (u32, u32)) -> Result<(), PlotError> {
     fonts()?;
     let root = bitmap_area(path, size)?;
+    draw_line_panels(&root, panels)?;
+    present(&root, path)
+}
+
+/// [`save_line_panels`] onto any drawing area (a test draws into memory).
+fn draw_line_panels<DB: DrawingBackend>(
+    root: &DrawingArea<DB, plotters::coord::Shift>,
+    panels: &[Panel],
+) -> Result<(), PlotError> {
     root.fill(&WHITE).map_err(err)?;
     let areas = root.split_evenly((1, panels.len().max(1)));
     for (panel, area) in panels.iter().zip(areas) {
@@ -74,10 +83,14 @@ pub fn save_line_panels(path: &Path, panels: &[Panel], size: (u32, u32)) -> Resu
             .y_label_area_size(55)
             .build_cartesian_2d(0.0..x_max, panel.y_range.0..panel.y_range.1)
             .map_err(err)?;
+        // The x axis counts trials: on a short run the default ten ticks
+        // would fall between whole trials and print the same label twice.
+        let x_ticks = (x_max.ceil() as usize + 1).min(11);
         chart
             .configure_mesh()
             .x_desc(panel.x_label)
             .y_desc(panel.y_label)
+            .x_labels(x_ticks)
             .x_label_formatter(&|x| format!("{x:.0}"))
             .y_label_formatter(&|y| format!("{y:.2}"))
             .label_style(("sans-serif", 14))
@@ -95,6 +108,13 @@ pub fn save_line_panels(path: &Path, panels: &[Panel], size: (u32, u32)) -> Resu
                 .legend(move |(x, y)| {
                     PathElement::new(vec![(x, y), (x + 18, y)], colour.stroke_width(2))
                 });
+            // A line through one point draws nothing: a one-trial run
+            // shows its point.
+            if let [only] = s.points.as_slice() {
+                chart
+                    .draw_series(std::iter::once(Circle::new(*only, 4, colour.filled())))
+                    .map_err(err)?;
+            }
         }
         chart
             .configure_series_labels()
@@ -105,7 +125,7 @@ pub fn save_line_panels(path: &Path, panels: &[Panel], size: (u32, u32)) -> Resu
             .draw()
             .map_err(err)?;
     }
-    present(&root, path)
+    Ok(())
 }
 
 /// Grouped bars: for each group (a start), one bar per method.
@@ -208,4 +228,47 @@ pub fn save_top_view_grid(
         draw_top_view(&view, sim, episodes, px)?;
     }
     present(&root, path)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Pixels of `colour` in a 600 x 300 chart of one series.
+    fn painted(points: Vec<(f64, f64)>, colour: RGBColor) -> usize {
+        fonts().unwrap();
+        let (w, h) = (600u32, 300u32);
+        let mut buf = vec![0u8; (w * h * 3) as usize];
+        {
+            let root = BitMapBackend::with_buffer(&mut buf, (w, h)).into_drawing_area();
+            let panel = Panel {
+                title: "t",
+                x_label: "trial",
+                y_label: "rate",
+                y_range: (0.0, 1.0),
+                series: vec![Series {
+                    name: "nfq",
+                    colour,
+                    points,
+                }],
+            };
+            draw_line_panels(&root, &[panel]).unwrap();
+            root.present().unwrap();
+        }
+        buf.chunks(3)
+            .filter(|p| p == &[colour.0, colour.1, colour.2])
+            .count()
+    }
+
+    #[test]
+    fn a_one_trial_curve_shows_its_point() {
+        let colour = method_colour("nfq");
+        // The legend's swatch alone, then with the one point drawn.
+        let legend = painted(Vec::new(), colour);
+        let point = painted(vec![(1.0, 0.5)], colour);
+        assert!(
+            point >= legend + 30,
+            "legend {legend}, with the point {point}"
+        );
+    }
 }

@@ -6,6 +6,7 @@
 //! *(ours)* there are our own choices. Units: cm and radians.
 
 use serde::{Deserialize, Serialize};
+use topoq_server::learn::config::number;
 
 /// A configuration value that cannot be used, naming the field.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -280,7 +281,7 @@ fn positive(field: &'static str, v: f64) -> Result<(), ConfigError> {
     } else {
         Err(ConfigError {
             field,
-            reason: format!("must be finite and > 0, got {v}"),
+            reason: format!("must be finite and > 0, got {}", number(v)),
         })
     }
 }
@@ -291,7 +292,7 @@ fn non_negative(field: &'static str, v: f64) -> Result<(), ConfigError> {
     } else {
         Err(ConfigError {
             field,
-            reason: format!("must be finite and >= 0, got {v}"),
+            reason: format!("must be finite and >= 0, got {}", number(v)),
         })
     }
 }
@@ -302,7 +303,12 @@ fn in_range(field: &'static str, v: f64, lo: f64, hi: f64) -> Result<(), ConfigE
     } else {
         Err(ConfigError {
             field,
-            reason: format!("must be in [{lo}, {hi}], got {v}"),
+            reason: format!(
+                "must be in [{}, {}], got {}",
+                number(lo),
+                number(hi),
+                number(v)
+            ),
         })
     }
 }
@@ -341,7 +347,7 @@ impl SimConfig {
             check(
                 field,
                 side <= MAX_ARENA_SIDE,
-                &format!("must be at most {MAX_ARENA_SIDE} cm, got {side}"),
+                &format!("must be at most {MAX_ARENA_SIDE} cm, got {}", number(side)),
             )?;
         }
         positive("arena.wall_height", a.wall_height)?;

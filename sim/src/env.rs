@@ -126,8 +126,25 @@ pub enum EnvError {
     NonFiniteAction { index: usize, value: f64 },
     #[error("the episode has ended; call reset first")]
     EpisodeOver,
-    #[error("no valid start found in {0} attempts; the configuration leaves no room")]
-    NoValidStart(u32),
+    /// Why the draws failed, so that a configuration that rules out every
+    /// start says whether room or the view is what is missing.
+    #[error(
+        "no valid start found in {} attempts: {} found no place for the station, {} put the \
+         robot outside the arena, against a wall or with its way in blocked, and {} saw too \
+         little of the black back (every black fit below reward.theta_b2 = {})",
+        .0.attempts, .0.no_station, .0.blocked, .0.dark, .0.theta_b2
+    )]
+    NoValidStart(StartFailures),
+}
+
+/// A reset's rejected draws, by reason; they add up to `attempts`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StartFailures {
+    pub attempts: u32,
+    pub no_station: u32,
+    pub blocked: u32,
+    pub dark: u32,
+    pub theta_b2: f64,
 }
 
 /// The docking simulator.
@@ -301,8 +318,14 @@ impl DockingEnv {
         // arena's waiting robot stays at its station, where the others see
         // it), not at the last candidate it drew.
         let before = (self.world.clone(), self.pose, self.fits, self.image.clone());
+        let mut failed = StartFailures {
+            attempts: max_attempts,
+            theta_b2: self.config.reward.theta_b2,
+            ..StartFailures::default()
+        };
         for _ in 0..max_attempts {
             let Some(station) = self.sample_station() else {
+                failed.no_station += 1;
                 continue;
             };
             let pose = self.sample_start(&station, start);
@@ -313,12 +336,14 @@ impl DockingEnv {
                 || world.clearance(&p) < clear
                 || !self.way_in_is_clear(&world, &p)
             {
+                failed.blocked += 1;
                 continue;
             }
             self.world = world;
             self.pose = pose;
             self.observe_now();
             if self.fits.max_black() < self.config.reward.theta_b2 {
+                failed.dark += 1;
                 continue;
             }
             self.steps = 0;
@@ -330,7 +355,7 @@ impl DockingEnv {
         }
         self.done = true;
         (self.world, self.pose, self.fits, self.image) = before;
-        Err(EnvError::NoValidStart(max_attempts))
+        Err(EnvError::NoValidStart(failed))
     }
 
     /// A station pose inside the arena whose mouth opens onto free floor,

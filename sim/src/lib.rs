@@ -31,7 +31,7 @@ pub mod world;
 
 pub use camera::RgbImage;
 pub use config::{ConfigError, SimConfig};
-pub use env::{DockingEnv, EnvError, Info, Observation, Start, Step};
+pub use env::{DockingEnv, EnvError, Info, Observation, Start, StartFailures, Step};
 pub use reward::Outcome;
 pub use vision::Fits;
 pub use world::{Pose, StationPose};

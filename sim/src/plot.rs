@@ -99,6 +99,16 @@ pub fn save_camera_png(
     } else {
         0
     };
+    // Each is within bounds alone; together they may not be, and then it
+    // is the scale that the user can change.
+    let pixels = u64::from(w) * u64::from(h + extra);
+    if pixels > MAX_PIXELS {
+        return Err(PlotError(format!(
+            "the camera image's scale {scale} makes a {w} x {} picture, over {MAX_PIXELS} \
+             pixels: use a smaller --scale",
+            h + extra
+        )));
+    }
     let root = bitmap_area(path, (w, h + extra))?;
     root.fill(&WHITE).map_err(err)?;
     for y in 0..image.height {

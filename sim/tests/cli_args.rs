@@ -221,6 +221,16 @@ fn render_refuses_names_that_are_not_pngs_and_one_file_for_both() {
     ));
     assert!(err.contains("would replace the camera picture"), "{err}");
     assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 0);
+    // The same file spelt another way is refused too.
+    std::fs::create_dir_all(dir.join("sub")).unwrap();
+    let other = format!("{}/sub/../c.png", dir.display());
+    let err = refused(&topoq_sim(
+        &["render", "--top-view", &other],
+        Some(&same.into()),
+    ));
+    assert!(err.contains("would replace the camera picture"), "{err}");
+    std::fs::remove_dir(dir.join("sub")).unwrap();
+    assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 0);
     // Upper-case extensions are PNGs too.
     succeeded(&topoq_sim(&["render"], Some(&dir.join("C.PNG"))));
     let _ = std::fs::remove_dir_all(dir);
@@ -310,6 +320,11 @@ fn counts_beyond_their_bounds_are_refused() {
             "--gain must be a positive number at most 1e9",
         ),
         (
+            // Written as people write it, not as 301 digits.
+            &["teach", "--gain", "1e300"][..],
+            "at most 1e9 (a teacher excites), got 1e300",
+        ),
+        (
             &["teach", "--width-cells", "0.0001"][..],
             "--width-cells must be at least 0.001 and at most 1e6",
         ),
@@ -318,6 +333,59 @@ fn counts_beyond_their_bounds_are_refused() {
         assert!(err.contains(message), "{args:?}: {err}");
         assert!(!out.exists(), "{args:?} created the output folder");
     }
+}
+
+/// Flags each within their bounds that the configuration makes too large
+/// together are refused naming the flag, before anything is written.
+#[test]
+fn flags_too_large_for_the_configuration_are_refused_by_name() {
+    let dir = scratch("flag-and-config");
+    std::fs::create_dir_all(&dir).unwrap();
+    let out = dir.join("out");
+    let wide = dir.join("wide.json");
+    std::fs::write(
+        &wide,
+        r#"{"learner":{"axes":[
+            {"name":"steering","unit":"rad","min":-1e9,"max":1e9,"cells":21},
+            {"name":"speed","unit":"cm/step","min":0,"max":6,"cells":21,"limit":[0,4]}]}}"#,
+    )
+    .unwrap();
+    let err = refused(&topoq_sim(
+        &[
+            "teach",
+            "--runs",
+            "1",
+            "--trials",
+            "4",
+            "--taught",
+            "2",
+            "--width-cells",
+            "1e6",
+            "--config",
+            wide.to_str().unwrap(),
+        ],
+        Some(&out),
+    ));
+    assert!(
+        err.contains("--width-cells 1e6 is 1e14 rad on the steering axis"),
+        "{err}"
+    );
+    assert!(!out.exists(), "teach created the output folder");
+    let big = dir.join("big.json");
+    std::fs::write(
+        &big,
+        r#"{"sim":{"camera":{"width_px":1024,"height_px":1024}}}"#,
+    )
+    .unwrap();
+    let picture = dir.join("camera.png");
+    let err = refused(&topoq_sim(
+        &["render", "--scale", "8", "--config", big.to_str().unwrap()],
+        Some(&picture),
+    ));
+    assert!(err.contains("scale 8 makes a 8192 x 8320 picture"), "{err}");
+    assert!(err.contains("use a smaller --scale"), "{err}");
+    assert!(!picture.exists(), "render left a file");
+    let _ = std::fs::remove_dir_all(dir);
 }
 
 /// A configuration the simulator cannot run (a start it cannot draw, an
@@ -502,6 +570,27 @@ fn share_refuses_more_robots_than_one_arena_has_room_for() {
     assert!(err.contains("--robots must be at most 64"), "{err}");
 }
 
+/// A configuration in which no robot finds a start is not a matter of
+/// room: the refusal says why the draws failed instead of suggesting
+/// separate arenas, which would fail the same way.
+#[test]
+fn share_names_the_view_when_not_even_one_robot_finds_a_start() {
+    let out = scratch("share-no-start");
+    let dir = scratch("share-no-start-cfg");
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("dark.json");
+    std::fs::write(&file, r#"{"sim":{"reward":{"theta_b2":1.0}}}"#).unwrap();
+    let err = refused(&topoq_sim(
+        &["share", "--trials", "3", "--config", file.to_str().unwrap()],
+        Some(&out),
+    ));
+    assert!(err.contains("not even one robot finds a start"), "{err}");
+    assert!(err.contains("reward.theta_b2 = 1"), "{err}");
+    assert!(!err.contains("--arena separate"), "{err}");
+    assert!(!out.exists(), "nothing is written");
+    let _ = std::fs::remove_dir_all(dir);
+}
+
 #[test]
 fn share_in_separate_arenas_writes_its_results_and_pictures_the_robots_that_fit() {
     let out = scratch("share-separate");
@@ -656,6 +745,10 @@ fn axes_that_differ_from_the_robot_are_noted() {
     );
     succeeded(&o);
     assert!(!String::from_utf8_lossy(&o.stderr).contains("note: learner.axes"));
+    // render runs no learner: the same file gets no note there.
+    let o = topoq_sim(&["render", "--config", c], Some(&dir.join("camera.png")));
+    succeeded(&o);
+    assert!(!String::from_utf8_lossy(&o.stderr).contains("note: learner.axes"));
     let _ = std::fs::remove_dir_all(dir);
 }
 
@@ -690,6 +783,21 @@ fn reproduce_says_when_its_rates_come_from_fewer_than_50_episodes() {
     );
     assert!(!run("50").contains("fewer than"));
     assert!(out.join("summary.json").exists());
+    // Writing brain configurations evaluates nothing: no note.
+    let o = topoq_sim(
+        &[
+            "reproduce",
+            "--runs",
+            "1",
+            "--eval-episodes",
+            "3",
+            "--brain-configs",
+            out.join("brains").to_str().unwrap(),
+        ],
+        None,
+    );
+    succeeded(&o);
+    assert!(!String::from_utf8_lossy(&o.stderr).contains("fewer than"));
     let _ = std::fs::remove_dir_all(out);
 }
 

@@ -467,7 +467,15 @@ fn impossible_arena_fails_reset_instead_of_hanging() {
     cfg.starts.c.0 = 10.0;
     cfg.starts.max_attempts = 2000;
     let mut env = DockingEnv::new(cfg).unwrap();
-    assert_eq!(env.reset(1, Start::A), Err(EnvError::NoValidStart(2000)));
+    // Every draw fails for room, none for the view, and the message says so.
+    let Err(EnvError::NoValidStart(why)) = env.reset(1, Start::A) else {
+        panic!("the reset found a start in an arena with no room");
+    };
+    assert_eq!(why.attempts, 2000);
+    assert_eq!(why.dark, 0);
+    assert_eq!(why.no_station + why.blocked, 2000);
+    let text = EnvError::NoValidStart(why).to_string();
+    assert!(text.contains("2000 attempts"), "{text}");
     assert!(env.is_done());
     assert!(matches!(env.step(&[0.0, 1.0]), Err(EnvError::EpisodeOver)));
 }
@@ -483,7 +491,17 @@ fn a_reset_that_finds_no_start_leaves_the_robot_where_it_was() {
     cfg.starts.max_attempts = 50;
     let mut env = DockingEnv::new(cfg).unwrap();
     let (pose, station) = (env.pose(), env.station());
-    assert_eq!(env.reset(3, Start::Random), Err(EnvError::NoValidStart(50)));
+    // The message names the view and its threshold, not room.
+    let Err(EnvError::NoValidStart(why)) = env.reset(3, Start::Random) else {
+        panic!("a start passed a view threshold of 1");
+    };
+    assert_eq!(
+        (why.attempts, why.dark, why.theta_b2),
+        (50, 50 - why.no_station - why.blocked, 1.0)
+    );
+    assert!(why.dark > 0);
+    let text = EnvError::NoValidStart(why).to_string();
+    assert!(text.contains("reward.theta_b2 = 1"), "{text}");
     assert_eq!(env.pose(), pose);
     assert_eq!(env.station(), station);
 }

@@ -97,7 +97,7 @@ enum Cmd {
         #[arg(long, allow_hyphen_values = true, value_parser = finite)]
         gain: f64,
         /// The receiving agent's decisions the suggestion lives for (>= 1).
-        #[arg(long, default_value_t = 1, value_parser = ttl_steps)]
+        #[arg(long, default_value_t = 1, allow_hyphen_values = true, value_parser = ttl_steps)]
         ttl: u32,
         /// Who suggests: the message's `source` field.
         #[arg(long, default_value = "topoq-cli")]
@@ -106,7 +106,7 @@ enum Cmd {
     /// Print every ActionEvent of the brain, one JSON per line.
     Watch {
         /// Stop after this many events (default: run until interrupted).
-        #[arg(long)]
+        #[arg(long, allow_hyphen_values = true)]
         count: Option<u64>,
     },
     /// Measure the step round trip: agents stepping at once, each with its
@@ -116,24 +116,24 @@ enum Cmd {
     Bench {
         /// Agents stepping at once, each with its own session (a daemon
         /// takes up to its --max-agents per brain, 1024 by default).
-        #[arg(long, default_value_t = 1, value_parser = agent_count)]
+        #[arg(long, default_value_t = 1, allow_hyphen_values = true, value_parser = agent_count)]
         agents: usize,
         /// Steps in all, spread evenly over the agents.
-        #[arg(long, default_value_t = 10_000, value_parser = one_or_more)]
+        #[arg(long, default_value_t = 10_000, allow_hyphen_values = true, value_parser = one_or_more)]
         steps: u64,
         /// Steps per episode, at least 2 (a first step, and the last one,
         /// which ends it, truncated).
-        #[arg(long, default_value_t = 50, value_parser = episode_len)]
+        #[arg(long, default_value_t = 50, allow_hyphen_values = true, value_parser = episode_len)]
         episode_len: u64,
         /// Greedy steps: no exploration, no learning, the brain unchanged.
         #[arg(long)]
         greedy: bool,
         /// Seed of the agents' random sensors and rewards (agent i uses
         /// seed + i); episode ids come from the clock.
-        #[arg(long, default_value_t = 1)]
+        #[arg(long, default_value_t = 1, allow_hyphen_values = true)]
         seed: u64,
         /// Reply timeout before a query counts as lost, ms.
-        #[arg(long, default_value_t = 2000, value_parser = one_or_more)]
+        #[arg(long, default_value_t = 2000, allow_hyphen_values = true, value_parser = one_or_more)]
         timeout_ms: u64,
         /// Print the report as JSON instead of lines.
         #[arg(long)]
@@ -300,7 +300,18 @@ async fn open(cli: &Cli) -> Result<Client, Failure> {
             .insert_json5("connect/endpoints", &eps)
             .map_err(|e| bad(&e))?;
     }
-    Ok(Client::with_config(config).await?)
+    // zenoh's own words ("timeout", "Unable to connect to any of [..]")
+    // do not say that it is the file's mode and endpoints at fault.
+    Client::with_config(config).await.map_err(|e| match e {
+        Error::Zenoh(m) => Failure::Other(format!(
+            "{}: zenoh opened no session: {m} (in client mode it needs a router answering at \
+             the file's connect endpoints, or -e ENDPOINT; check that the router or daemon runs \
+             and that ROUTER_HOST-style placeholders are filled in)",
+            file.display(),
+            m = m.trim_end()
+        )),
+        e => e.into(),
+    })
 }
 
 async fn run(cli: Cli) -> Result<(), Failure> {
@@ -309,9 +320,24 @@ async fn run(cli: Cli) -> Result<(), Failure> {
         Ok(brain) => command(&client, &brain, cli.cmd).await,
         Err(e) => Err(e.into()),
     };
-    let closed = client.close().await;
+    let closed = closed_within(client.close()).await;
     r?;
     Ok(closed?)
+}
+
+/// How long a command waits for its session (or agent) to close before it
+/// exits anyway.
+const CLOSE_WAIT: std::time::Duration = std::time::Duration::from_secs(1);
+
+/// A close that waits for a stopped or half-connected peer (zenoh gives
+/// an open handshake 10 s) would keep the command running long after the
+/// wait its error names; the process's exit closes the sockets anyway.
+async fn closed_within(
+    close: impl std::future::Future<Output = topoq_client::Result<()>>,
+) -> topoq_client::Result<()> {
+    tokio::time::timeout(CLOSE_WAIT, close)
+        .await
+        .unwrap_or(Ok(()))
 }
 
 async fn command(client: &Client, brain: &Brain, cmd: Cmd) -> Result<(), Failure> {
@@ -341,7 +367,7 @@ async fn command(client: &Client, brain: &Brain, cmd: Cmd) -> Result<(), Failure
                 Ok(reply) => print(&reply),
                 Err(e) => Err(e.into()),
             };
-            let closed = a.close().await;
+            let closed = closed_within(a.close()).await;
             r?;
             Ok(closed?)
         }
@@ -395,13 +421,51 @@ async fn command(client: &Client, brain: &Brain, cmd: Cmd) -> Result<(), Failure
             // subscribing, so no event is missed) shows that a daemon
             // serves the brain, or names what is missing.
             brain.info().await?;
+            // Nor does silence: the serving daemons' liveliness tokens say
+            // when the last of them has gone, so that watch ends instead
+            // of waiting for events that cannot come.
+            let gone = client
+                .session()
+                .liveliness()
+                .declare_subscriber(topoq_proto::keyexpr::learners_wildcard())
+                .await
+                .map_err(|e| Error::Zenoh(e.to_string()))?;
+            let mut serving: Vec<String> = client
+                .learners()
+                .await?
+                .into_iter()
+                .filter(|l| l.brains.contains(brain.id()))
+                .map(|l| l.learner.to_string())
+                .collect();
             let mut seen = 0u64;
             while count.is_none_or(|c| seen < c) {
-                let Ok(s) = sub.recv_async().await else { break };
-                let mut line = String::from_utf8_lossy(&s.payload().to_bytes()).into_owned();
-                line.push('\n');
-                out(&line)?;
-                seen += 1;
+                tokio::select! {
+                    s = sub.recv_async() => {
+                        let Ok(s) = s else { break };
+                        let mut line = String::from_utf8_lossy(&s.payload().to_bytes()).into_owned();
+                        line.push('\n');
+                        out(&line)?;
+                        seen += 1;
+                    }
+                    t = gone.recv_async() => {
+                        let Ok(t) = t else { break };
+                        if t.kind() != zenoh::sample::SampleKind::Delete {
+                            continue;
+                        }
+                        let Ok(id) = topoq_proto::keyexpr::parse_learner_token(t.key_expr().as_str()) else {
+                            continue;
+                        };
+                        let before = serving.len();
+                        serving.retain(|l| l != id.as_str());
+                        if serving.len() < before && serving.is_empty() {
+                            return Err(Failure::Other(format!(
+                                "the daemon serving brain `{}` has gone (its learner token \
+                                 {id} ended): no more events will come",
+                                brain.id()
+                            )));
+                        }
+                    }
+                }
             }
             Ok(())
         }

@@ -640,7 +640,10 @@ fn finite(field: &str, v: f64) -> Result<(), ConfigError> {
     if v.is_finite() {
         Ok(())
     } else {
-        Err(ConfigError::new(field, format!("must be finite, got {v}")))
+        Err(ConfigError::new(
+            field,
+            format!("must be finite, got {}", number(v)),
+        ))
     }
 }
 
@@ -649,7 +652,10 @@ fn positive(field: &str, v: f64) -> Result<(), ConfigError> {
     if v > 0.0 {
         Ok(())
     } else {
-        Err(ConfigError::new(field, format!("must be > 0, got {v}")))
+        Err(ConfigError::new(
+            field,
+            format!("must be > 0, got {}", number(v)),
+        ))
     }
 }
 
@@ -658,7 +664,10 @@ fn non_negative(field: &str, v: f64) -> Result<(), ConfigError> {
     if v >= 0.0 {
         Ok(())
     } else {
-        Err(ConfigError::new(field, format!("must be >= 0, got {v}")))
+        Err(ConfigError::new(
+            field,
+            format!("must be >= 0, got {}", number(v)),
+        ))
     }
 }
 
@@ -669,7 +678,7 @@ fn unit_interval(field: &str, v: f64) -> Result<(), ConfigError> {
     } else {
         Err(ConfigError::new(
             field,
-            format!("must be in [0, 1], got {v}"),
+            format!("must be in [0, 1], got {}", number(v)),
         ))
     }
 }
@@ -752,13 +761,19 @@ fn within(field: &str, v: f64, lo: f64, hi: f64) -> Result<(), ConfigError> {
     } else {
         Err(ConfigError::new(
             field,
-            format!("must be in [{}, {}], got {v}", number(lo), number(hi)),
+            format!(
+                "must be in [{}, {}], got {}",
+                number(lo),
+                number(hi),
+                number(v)
+            ),
         ))
     }
 }
 
-/// A bound as people write it: 0.5 and 1000, but 1e-12 and 1e9.
-fn number(x: f64) -> String {
+/// A number as people write it: 0.5 and 1000, but 1e-12, 1e9 and 1e300
+/// (not 301 digits), for the bounds and values of refusals.
+pub fn number(x: f64) -> String {
     if x == 0.0 || (1e-3..1e6).contains(&x.abs()) {
         format!("{x}")
     } else {
@@ -1337,6 +1352,13 @@ mod tests {
         let plain = crate::persist::parse_config::<Experiment>(br#"{"learner": {"seed": "x"}}"#)
             .unwrap_err();
         assert!(plain.starts_with("learner.seed: invalid type"), "{plain}");
+        // A file that is not an object says so, not which struct serde
+        // wanted.
+        for text in [&b"[1]"[..], b" 3", b"\"x\"", b"null"] {
+            let err = crate::persist::parse_config::<Experiment>(text).unwrap_err();
+            assert!(err.starts_with("a configuration is a JSON object"), "{err}");
+            assert!(!err.contains("struct"), "{err}");
+        }
     }
 
     #[test]

@@ -41,7 +41,9 @@ pub enum FieldEnd {
     /// for the action and for the learning gate.
     Fallback,
     /// k_max was reached without settling: the action is the argmax of the
-    /// input and, as eq. (9) says, y^dmm = 0, so the step does not learn.
+    /// input and, as eq. (9) says, y^dmm = 0, so eq. (7) updates nothing
+    /// for this decision (its TD error still reaches earlier traces, and
+    /// the state map still adapts).
     Unsettled,
 }
 
@@ -396,7 +398,8 @@ impl NeuralField {
         }
     }
 
-    /// Brings `lateral` to the unit kernel applied to y, to within
+    /// Eq. (8)'s lateral sum: brings `lateral` to the unit kernel applied
+    /// to y, to within
     /// [`LATERAL_TOLERANCE`] per cell of y: the cells that moved further
     /// than that since they were last spread are spread again, by their
     /// change. When so many moved that spreading them costs more than the
@@ -443,8 +446,9 @@ impl NeuralField {
         (self.y.len() * self.space.dims()).div_ceil(self.row_weight.len() * SPREAD_COST)
     }
 
-    /// Spreads the change y - y_lat of every cell in `changed` through
-    /// the kernel, and brings their y_lat to y.
+    /// Eq. (8)'s lateral sum, kept up to date: spreads the change
+    /// y - y_lat of every cell in `changed` through the kernel, and brings
+    /// their y_lat to y.
     #[inline(always)]
     fn spread_changed<const BUILD: u8>(&mut self) {
         if let [rows, cols] = self.space.axes() {
@@ -459,14 +463,15 @@ impl NeuralField {
         }
     }
 
-    /// [`Self::spread_changed`] on a plane of `rows` x `cols` cells, the
-    /// default field's shape, separably: each change is first spread
-    /// along its row into `stage`, then each row of `stage` that was
-    /// touched is spread across the rows around it, one axpy per tap over
-    /// the touched span. The changed cells are the rim of one blob and
-    /// share rows, so this is a fraction of the work of stamping the whole
-    /// (2R + 1)^2 kernel per cell, in loops long enough to vectorise. The
-    /// sums are the same up to single precision's rounding, not to the bit.
+    /// [`Self::spread_changed`] (eq. 8's lateral sum) on a plane of
+    /// `rows` x `cols` cells, the default field's shape, separably: each
+    /// change is first spread along its row into `stage`, then each row of
+    /// `stage` that was touched is spread across the rows around it, one
+    /// axpy per tap over the touched span. The changed cells are the rim
+    /// of one blob and share rows, so this is a fraction of the work of
+    /// stamping the whole (2R + 1)^2 kernel per cell, in loops long enough
+    /// to vectorise. The sums are the same up to single precision's
+    /// rounding, not to the bit.
     #[inline(always)]
     fn spread_changed_2d<const BUILD: u8>(&mut self, rows: usize, cols: usize) {
         for n in 0..self.changed.len() {
@@ -504,9 +509,10 @@ impl NeuralField {
         self.stage_rows.clear();
     }
 
-    /// Adds `delta` times the unit kernel centred on cell `i` to
-    /// `lateral`, row by row along the last axis, clipped at the borders
-    /// (the zero padding of the separable passes).
+    /// One cell's share of eq. (8)'s lateral sum: adds `delta` times the
+    /// unit kernel centred on cell `i` to `lateral`, row by row along the
+    /// last axis, clipped at the borders (the zero padding of the
+    /// separable passes).
     #[inline(always)]
     fn spread<const BUILD: u8>(&mut self, i: usize, delta: f32) {
         let d = self.space.dims();
@@ -560,7 +566,8 @@ impl NeuralField {
             .collect()
     }
 
-    /// `lateral` := the unit Gaussian applied to y, one 1-D pass per axis
+    /// Eq. (8)'s lateral sum from scratch: `lateral` := the unit Gaussian
+    /// applied to y, one 1-D pass per axis
     /// (axis 0 first) with zero padding at the borders, run in the padded
     /// layout of [`PaddedGrid`] so that every pass is one long shifted axpy
     /// per tap.

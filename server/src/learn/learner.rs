@@ -57,7 +57,8 @@ pub struct Decision {
 /// Counters of a brain.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Counters {
-    /// Learning updates applied (eq. 6 and 7 once each).
+    /// Learning steps taken (eq. 6 once each, and eq. 7 unless
+    /// `only_on_state_change` skipped it).
     pub learner_steps: u64,
     /// Episodes ended, in any mode.
     pub episodes: u64,
@@ -347,8 +348,8 @@ impl<M: ActionModel> Tabular<M> {
         self.state_map.fits(&c.state_map, c.sensor_dim) && self.model.fits(c)
     }
 
-    /// Steps 12 and 13 for x(t+1): SM2 activity and the values over the
-    /// action cells, into the scratch buffers. Step 11's SM1 ranking
+    /// Steps 12 and 13 for x(t+1): SM2 activity (eq. 3) and the values
+    /// over the action cells (eq. 4), into the scratch buffers. Step 11's SM1 ranking
     /// (eq. 2) is needed only by step 14, so the state map's `adapt` does
     /// it there.
     fn perceive(&mut self, x: &[f64]) {

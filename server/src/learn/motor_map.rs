@@ -73,9 +73,9 @@ impl MotorMap {
         self.field_input_portable(sm2, out);
     }
 
-    /// The sum starts from +0 (as a zeroed buffer would, so a -0 product
-    /// still sums to +0), and the first weighted map writes the buffer
-    /// instead of adding to zeros.
+    /// Eq. (4)'s sum, portably. The sum starts from +0 (as a zeroed
+    /// buffer would, so a -0 product still sums to +0), and the first
+    /// weighted map writes the buffer instead of adding to zeros.
     #[inline(always)]
     fn field_input_portable(&self, sm2: &[f64], out: &mut Vec<f64>) {
         out.clear();

@@ -27,7 +27,8 @@ pub enum TraceEnd {
     Winner,
     /// No cell rose above 0.5: a kernel blob at the input's maximum stood in.
     Fallback,
-    /// k_max was reached: the action is the input's argmax, nothing learns.
+    /// k_max was reached: the action is the input's argmax, and eq. (7)
+    /// updates nothing for this decision (earlier traces still learn).
     Unsettled,
     /// The discrete table chose directly; there is no field.
     Table,

@@ -54,6 +54,15 @@ pub fn update_rule(q: &topoq_server::learn::config::QLearnConfig) -> String {
 /// half as each method, since the flags may run any of them with it (and
 /// nf-Q's limits are its own: the field's padding).
 pub fn load_experiment_config(path: Option<&Path>) -> anyhow::Result<ExperimentConfig> {
+    let cfg = load_quietly(path)?;
+    warn_on_axes_beside_the_robot(&cfg);
+    Ok(cfg)
+}
+
+/// [`load_experiment_config`] for a command that runs no learner
+/// (`render`): the same checks, without the note on the learner's axes,
+/// which would be about nothing it does.
+pub fn load_quietly(path: Option<&Path>) -> anyhow::Result<ExperimentConfig> {
     let cfg = match path {
         None => ExperimentConfig::default(),
         Some(p) => {
@@ -95,7 +104,6 @@ pub fn load_experiment_config(path: Option<&Path>) -> anyhow::Result<ExperimentC
         "learner.axes: the robot takes two action parts (steering, then speed), got {} axes",
         cfg.learner.axes.len()
     );
-    warn_on_axes_beside_the_robot(&cfg);
     Ok(cfg)
 }
 

@@ -75,12 +75,29 @@ fn check_folder(path: &Path) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Whether two picture paths name the same file, however they are
+/// spelt (`a.png`, `./a.png`, `dir/../a.png`): their folders, which
+/// exist, are resolved, and the files need not exist yet.
+fn same_place(a: &Path, b: &Path) -> bool {
+    let place = |p: &Path| {
+        let folder = match p.parent() {
+            Some(f) if !f.as_os_str().is_empty() => f,
+            _ => Path::new("."),
+        };
+        (
+            std::fs::canonicalize(folder).ok(),
+            p.file_name().map(|n| n.to_owned()),
+        )
+    };
+    a == b || place(a) == place(b)
+}
+
 pub fn run(args: RenderArgs) -> anyhow::Result<()> {
-    let config = super::load_experiment_config(args.config.as_deref())?.sim;
+    let config = super::load_quietly(args.config.as_deref())?.sim;
     check_folder(&args.out)?;
     if let Some(path) = &args.top_view {
         check_folder(path)?;
-        if path == &args.out {
+        if same_place(path, &args.out) {
             anyhow::bail!(
                 "--top-view and --out are both {}: the top view would replace the camera picture",
                 path.display()

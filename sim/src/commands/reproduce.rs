@@ -75,7 +75,8 @@ pub fn run(args: ReproduceArgs) -> anyhow::Result<()> {
     super::check_count("--trials", args.trials, 1, super::MAX_TRIALS)?;
     super::check_eval_episodes(args.eval_episodes)?;
     check_methods(&args.methods)?;
-    if args.eval_episodes < SPEC_EVAL_EPISODES {
+    // With --brain-configs nothing is evaluated, so there is nothing to warn of.
+    if args.eval_episodes < SPEC_EVAL_EPISODES && args.brain_configs.is_none() {
         // summary.json has no key to say so, and its readers expect SPEC's.
         eprintln!(
             "note: summary.json's success rates will come from {} greedy episodes per start and \

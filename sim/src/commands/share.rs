@@ -131,6 +131,20 @@ fn check_room(sim: &crate::SimConfig, robots: usize) -> anyhow::Result<()> {
     if room >= robots {
         return Ok(());
     }
+    if room == 0 {
+        // Not the team's size but the configuration: no arena layout
+        // helps, so the advice below would send the user round in a circle.
+        let alone = crate::DockingEnv::new(sim.clone())?.reset(0, crate::Start::Random);
+        anyhow::bail!(
+            "not even one robot finds a start in this configuration{}",
+            match alone {
+                Err(e) => format!(": {e}"),
+                Ok(_) =>
+                    " in every arena layout tried; check sim.starts, sim.station and sim.arena"
+                        .into(),
+            }
+        );
+    }
     let fewer = if room >= 2 {
         format!("--robots {room}, ")
     } else {

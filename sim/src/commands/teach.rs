@@ -12,7 +12,7 @@ use std::path::PathBuf;
 
 use clap::Args;
 use serde::Serialize;
-use topoq_server::learn::config::Method;
+use topoq_server::learn::config::{number, Method};
 
 use super::brains::{self, RunBrain};
 use crate::experiment::{teach_run, train_run, train_taught, ExperimentConfig, RunResult, Teacher};
@@ -141,13 +141,13 @@ pub fn run(args: TeachArgs) -> anyhow::Result<()> {
     anyhow::ensure!(
         args.gain.is_finite() && args.gain > 0.0 && args.gain <= most,
         "--gain must be a positive number at most {most:e} (a teacher excites), got {}",
-        args.gain
+        number(args.gain)
     );
     let least = topoq_server::learn::suggestion::MIN_WIDTH_CELLS;
     anyhow::ensure!(
         args.width_cells.is_finite() && (least..=1e6).contains(&args.width_cells),
         "--width-cells must be at least {least} and at most 1e6 (cells), got {}",
-        args.width_cells
+        number(args.width_cells)
     );
     let mut cfg = super::load_experiment_config(args.config.as_deref())?;
     cfg.learner.method = Method::Nfq;
@@ -162,6 +162,19 @@ pub fn run(args: TeachArgs) -> anyhow::Result<()> {
             .map(|a| args.width_cells * (a.max - a.min) / (a.cells.max(2) - 1) as f64)
             .collect(),
     };
+    // In action units too: wide axes make a width in cells that the
+    // learner would refuse at the first suggestion, after the runs began.
+    for (axis, w) in cfg.learner.axes.iter().zip(&teacher.width) {
+        anyhow::ensure!(
+            *w <= most,
+            "--width-cells {} is {} {} on the {} axis of --config, beyond the learner's \
+             bound of {most:e}: use fewer cells",
+            number(args.width_cells),
+            number(*w),
+            axis.unit,
+            axis.name
+        );
+    }
 
     let jobs: Vec<Job> = [true, false]
         .into_iter()
