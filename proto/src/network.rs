@@ -1,7 +1,9 @@
 //! What every side says about the network: the zenoh endpoint they meet on
-//! by default, the message for an endpoint that does not parse, and
-//! zenoh's errors without their source locations. Parsing and the errors
-//! themselves are zenoh's; they live with the sides that link zenoh.
+//! by default, the message for an endpoint that does not parse, the
+//! checks zenoh's parser leaves out (a port, a protocol these builds
+//! link), and zenoh's errors without their source locations. Parsing
+//! itself is zenoh's; it lives with the sides that link zenoh, since this
+//! crate does not.
 
 /// Where the daemon listens and the CLI connects when told nothing else.
 pub const DEFAULT_ENDPOINT: &str = "tcp/127.0.0.1:7447";

@@ -6,7 +6,7 @@
 //! *(ours)* there are our own choices. Units: cm and radians.
 
 use serde::{Deserialize, Serialize};
-use topoq_server::learn::config::number;
+use topoq_server::learn::config::{number, two_numbers};
 
 /// A configuration value that cannot be used, naming the field.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -161,8 +161,11 @@ pub struct StartConfig {
     /// Fixed starts: uniform heading perturbation, +- rad.
     pub perturb_heading: f64,
     /// Start A, B, C: (distance from mouth centre, angle off the axis in rad).
+    #[serde(deserialize_with = "two_numbers")]
     pub a: (f64, f64),
+    #[serde(deserialize_with = "two_numbers")]
     pub b: (f64, f64),
+    #[serde(deserialize_with = "two_numbers")]
     pub c: (f64, f64),
     /// Clearance between a start disc and any wall.
     pub clearance: f64,

@@ -442,8 +442,8 @@ fn configurations_the_simulator_cannot_run_are_refused_by_key() {
     let _ = std::fs::remove_dir_all(dir);
 }
 
-/// A value of the wrong type deep in a configuration is named by its
-/// path, which a one-line file's "line 1 column 34" does not give.
+/// A value of the wrong type or shape deep in a configuration is named by
+/// its path, which a one-line file's "line 1 column 34" does not give.
 #[test]
 fn a_mistyped_config_value_is_named_by_its_path() {
     let out = scratch("mistyped-config");
@@ -464,6 +464,15 @@ fn a_mistyped_config_value_is_named_by_its_path() {
         (
             r#"{"learner": {"state_map": {"neurnos": 3}}}"#,
             "learner.state_map.neurnos: unknown field",
+        ),
+        // A pair given three numbers (serde_json alone: "trailing characters").
+        (
+            r#"{"sim": {"starts": {"a": [20, 0.3, 1]}}}"#,
+            "sim.starts.a: invalid length 3, expected 2 numbers",
+        ),
+        (
+            r#"{"learner": {"axes": [{"name": "a", "unit": "u", "min": 0, "max": 1, "cells": 21, "limit": [0, 1, 1]}]}}"#,
+            "learner.axes[0].limit: invalid length 3, expected 2 numbers",
         ),
     ] {
         std::fs::write(&file, doc).unwrap();

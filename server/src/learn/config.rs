@@ -66,7 +66,11 @@ pub struct AxisConfig {
     /// map is full speed, which the exploration blob then finds a third of
     /// the time, and a winner blob can reach it although its centre of
     /// gravity never touches the field's last cell (README, tuning).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "maybe_two_numbers"
+    )]
     pub limit: Option<[f64; 2]>,
 }
 
@@ -781,6 +785,33 @@ pub fn number(x: f64) -> String {
     }
 }
 
+/// A `[a, b]` pair in a configuration document (an axis's `limit`, the
+/// simulator's starts A, B, C). serde's fixed-size arrays and tuples read
+/// the first two numbers of a longer list and leave serde_json to say
+/// only "trailing characters", which names neither the field nor its
+/// shape; this says how many numbers it got.
+pub fn two_numbers<'de, D, T>(d: D) -> Result<T, D::Error>
+where
+    D: serde::Deserializer<'de>,
+    T: From<[f64; 2]>,
+{
+    let v = Vec::<f64>::deserialize(d)?;
+    <[f64; 2]>::try_from(v.as_slice())
+        .map(T::from)
+        .map_err(|_| serde::de::Error::invalid_length(v.len(), &"2 numbers, [a, b]"))
+}
+
+/// [`two_numbers`] for a pair that may be left out or `null`.
+pub fn maybe_two_numbers<'de, D, T>(d: D) -> Result<Option<T>, D::Error>
+where
+    D: serde::Deserializer<'de>,
+    T: From<[f64; 2]>,
+{
+    #[derive(Deserialize)]
+    struct Pair<T: From<[f64; 2]>>(#[serde(deserialize_with = "two_numbers")] T);
+    Ok(Option::<Pair<T>>::deserialize(d)?.map(|p| p.0))
+}
+
 /// |v| <= [`MAX_MAGNITUDE`].
 fn magnitude(field: &str, v: f64) -> Result<(), ConfigError> {
     within(field, v, -MAX_MAGNITUDE, MAX_MAGNITUDE)
@@ -1144,6 +1175,27 @@ mod tests {
         let json = serde_json::to_value(&LearnerConfig::default().axes).unwrap();
         assert_eq!(json[1]["limit"], serde_json::json!([0.0, 4.0]));
         assert!(json[0].get("limit").is_none());
+    }
+
+    /// A limit of other than two numbers says how many it got, not
+    /// serde_json's bare "trailing characters"; `null` is no limit.
+    #[test]
+    fn an_axis_limit_of_other_than_two_numbers_says_how_many() {
+        let axis = |limit: &str| {
+            serde_json::from_str::<AxisConfig>(&format!(
+                r#"{{"name": "v", "unit": "cm", "min": 0, "max": 6, "cells": 21, "limit": {limit}}}"#
+            ))
+        };
+        assert_eq!(axis("[0, 4]").unwrap().limit, Some([0.0, 4.0]));
+        assert_eq!(axis("null").unwrap().limit, None);
+        for (bad, n) in [("[0, 4, 5]", 3), ("[4]", 1), ("[]", 0)] {
+            let e = axis(bad).unwrap_err().to_string();
+            assert!(
+                e.contains(&format!("invalid length {n}, expected 2 numbers")),
+                "{bad}: {e}"
+            );
+        }
+        assert!(axis(r#""0-4""#).is_err());
     }
 
     #[test]
