@@ -313,14 +313,15 @@ pub struct Brain {
 /// of other daemons through the one it connected to). So a query that got
 /// only silence or `unknown_brain` is asked again, with the same bytes (a
 /// step retry is answered from the daemon's cache), until `timeout` is up;
-/// then `unknown_brain`, if some daemon said so, is the answer.
+/// then `unknown_brain`, if some daemon said so, is the answer. `timeout`
+/// is a handle's, so at most [`MAX_TIMEOUT`] ([`Client::with_timeout`]):
+/// the deadline stays in the clock's range.
 async fn query(
     session: &Session,
     key: &KeyExpr<'_>,
     payload: Option<Vec<u8>>,
     timeout: Duration,
 ) -> Result<Option<Vec<u8>>> {
-    let timeout = timeout.min(MAX_TIMEOUT);
     let deadline = Instant::now() + timeout;
     let mut pause = REASK_PAUSE;
     let mut unknown: Option<Error> = None;
