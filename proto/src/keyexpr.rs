@@ -122,9 +122,48 @@ pub fn brain_segment(key: &str) -> Option<&str> {
     after_prefix(key).and_then(|rest| rest.split('/').next())
 }
 
+/// Who answers a query on a concrete key, by its shape alone (ids
+/// unchecked): the daemon's catch-all must answer exactly the queries that
+/// no other queryable will, or a mistyped key would end in silence.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum QueryShape<'a> {
+    /// `<brain>/step/<agent>`, `<brain>/maps` or `<brain>/info`: the
+    /// queryables of the brain it names, where that brain is served.
+    Brain(&'a str),
+    /// `learners/<learner-id>`: that learner's own queryable.
+    Learner,
+    /// Anything else: no learner declares a queryable of its shape.
+    Other,
+}
+
+/// The [`QueryShape`] of `key`; looks at no more than four segments, since
+/// the catch-all asks this of every query under `topoq/v1`.
+pub fn query_shape(key: &str) -> QueryShape<'_> {
+    let Some(rest) = after_prefix(key) else {
+        return QueryShape::Other;
+    };
+    let mut segs = rest.split('/');
+    let shape = (segs.next(), segs.next(), segs.next(), segs.next());
+    match shape {
+        (Some(LEARNERS), Some(_), None, _) => QueryShape::Learner,
+        (Some(brain), Some("step"), Some(_), None)
+        | (Some(brain), Some("maps" | "info"), None, _) => QueryShape::Brain(brain),
+        _ => QueryShape::Other,
+    }
+}
+
+/// The key expressions a learner answers queries on, for an error that
+/// has to say where a query should have gone.
+pub const QUERY_KEYS: &str =
+    "topoq/v1/<brain>/step/<agent>, topoq/v1/<brain>/maps and topoq/v1/<brain>/info";
+
 impl Key {
     /// Parses a concrete key (no wildcards).
     pub fn parse(key: &str) -> Result<Key, KeyError> {
+        if key == PREFIX {
+            // The root alone starts with the prefix; it is only not a key.
+            return Err(KeyError::Shape { key: shown(key) });
+        }
         let rest = after_prefix(key).ok_or_else(|| KeyError::Prefix { key: shown(key) })?;
         let id_err = |source| KeyError::Id {
             key: shown(key),
@@ -343,6 +382,30 @@ mod tests {
         assert_eq!(brain_segment("topoq/v1"), None);
     }
 
+    #[test]
+    fn a_query_shape_names_who_answers_it() {
+        use QueryShape::*;
+        for (key, want) in [
+            ("topoq/v1/default/step/r1", Brain("default")),
+            ("topoq/v1/default/step/bad.name", Brain("default")),
+            ("topoq/v1/nobrain/maps", Brain("nobrain")),
+            ("topoq/v1/default/info", Brain("default")),
+            ("topoq/v1/learners/step/r1", Brain("learners")),
+            ("topoq/v1/learners/abc", Learner),
+            ("topoq/v1/default/step/a/b", Other),
+            ("topoq/v1/default/step", Other),
+            ("topoq/v1/default/maps/x", Other),
+            ("topoq/v1/default/action/r1", Other),
+            ("topoq/v1/default/suggest/all", Other),
+            ("topoq/v1/default", Other),
+            ("topoq/v1/learners", Other),
+            ("topoq/v1", Other),
+            ("topoq/v2/default/info", Other),
+        ] {
+            assert_eq!(query_shape(key), want, "{key}");
+        }
+    }
+
     fn b(s: &str) -> BrainId {
         BrainId::new(s).unwrap()
     }
@@ -465,7 +528,6 @@ mod tests {
         let bad_prefix = [
             "",
             "topoq",
-            "topoq/v1",
             "topoq/v2/default/maps",
             "topoq/v1default/maps",
             "other/v1/default/maps",
@@ -476,7 +538,10 @@ mod tests {
                 "{k:?}"
             );
         }
+        // The bare root starts with the prefix: it is the shape that is
+        // wrong ("does not start with topoq/v1" would be untrue).
         let bad_shape = [
+            "topoq/v1",
             "topoq/v1/",
             "topoq/v1/default",
             "topoq/v1/default/step",

@@ -39,7 +39,7 @@ pub use codec::{decode, decode_step_request, decode_suggestion, encode};
 pub use error::{ErrorBody, ErrorCode, ErrorReply, ProtoError};
 pub use id::{AgentId, BrainId, Id, IdError, MAX_ID_LEN};
 pub use info::{Axis, Info, LearnerInfo, Method};
-pub use keyexpr::{Key, KeyError, SuggestTarget};
+pub use keyexpr::{Key, KeyError, QueryShape, SuggestTarget};
 pub use limits::Limits;
 pub use nested::{flatten, nest, NestError};
 pub use network::{bad_endpoint, endpoint_problem, plain_zenoh_error, DEFAULT_ENDPOINT};

@@ -23,6 +23,7 @@ pub struct Metrics {
     errors: [AtomicU64; 8],
     suggestions_applied: AtomicU64,
     suggestions_rejected: AtomicU64,
+    suggestions_unheard: AtomicU64,
     latency_buckets: [AtomicU64; LATENCY_BUCKETS.len()],
     latency_count: AtomicU64,
     latency_sum_ns: AtomicU64,
@@ -121,6 +122,16 @@ impl Metrics {
         self.suggestions_rejected.load(Relaxed)
     }
 
+    /// A valid suggestion for `all` that found no agent with a session: a
+    /// teacher talking to nobody should see it, not an applied count.
+    pub fn suggestion_unheard(&self) {
+        self.suggestions_unheard.fetch_add(1, Relaxed);
+    }
+
+    pub fn suggestions_unheard(&self) -> u64 {
+        self.suggestions_unheard.load(Relaxed)
+    }
+
     pub fn save(&self, ok: bool) {
         if ok {
             self.saves.fetch_add(1, Relaxed);
@@ -167,13 +178,18 @@ impl Metrics {
         );
         counter(
             "topoq_suggestions_applied_total",
-            "Suggestions accepted.",
+            "Suggestions accepted into at least one agent's field (or held for its first step).",
             self.suggestions_applied.load(Relaxed),
         );
         counter(
             "topoq_suggestions_rejected_total",
             "Suggestions refused as invalid.",
             self.suggestions_rejected.load(Relaxed),
+        );
+        counter(
+            "topoq_suggestions_unheard_total",
+            "Valid suggestions for all agents that found no agent with a session.",
+            self.suggestions_unheard.load(Relaxed),
         );
         counter(
             "topoq_checkpoints_total",

@@ -1,18 +1,23 @@
 //! The zenoh side of the daemon (SPEC.md section 5): per brain, queryables
 //! on `step/*`, `maps` and `info`, a subscriber on `suggest/*`, a liveliness
 //! subscriber on `agents/*`, and an ActionEvent put after each step. A
-//! daemon-wide queryables on `topoq/v1/*/step/*`, `*/maps` and `*/info`
-//! answer `unknown_brain` for brains this daemon does not serve.
+//! daemon-wide catch-all on `topoq/v1/**` answers every other concrete
+//! query: `unknown_brain` for a brain this daemon does not serve,
+//! `malformed` for a key that is no query key (an extra segment, a
+//! publication's key), so that no mistyped key ends in silence.
 //!
 //! Per-brain queryables are declared `complete`, so a `BestMatching` query
-//! for a served brain goes to them; the catch-all stays silent for served
-//! brains in any case, so it can never shadow a real answer.
+//! for a served brain goes to them; the catch-all stays silent for the
+//! keys they answer in any case, so it can never shadow a real answer.
 
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use tokio::task::JoinHandle;
-use topoq_proto::{codec, keyexpr, ActionEvent, BrainId, ErrorCode, ErrorReply, Key, ProtoError};
+use topoq_proto::{
+    codec, keyexpr, ActionEvent, BrainId, ErrorCode, ErrorReply, Key, KeyError, ProtoError,
+    QueryShape,
+};
 use zenoh::bytes::Encoding;
 use zenoh::query::Query;
 use zenoh::sample::{Sample, SampleKind};
@@ -154,8 +159,12 @@ fn handle_suggestion(ctx: &Ctx, brain: &Brain, sample: &Sample) {
         let s = codec::decode_suggestion(&sample.payload().to_bytes(), limit)?;
         guarded("the suggestion", || brain.suggest(&target, &s))
     })();
-    ctx.metrics.suggestion(res.is_ok());
     match res {
+        Ok(0) => ctx.metrics.suggestion_unheard(),
+        ref r => ctx.metrics.suggestion(r.is_ok()),
+    }
+    match res {
+        Ok(0) => tracing::debug!(brain = %brain.id, "a suggestion for all found no agent"),
         Ok(n) => tracing::debug!(brain = %brain.id, agents = n, "suggestion applied"),
         Err(e) => {
             if let Some(suppressed) = ctx.refused_suggestions.admit(Instant::now()) {
@@ -217,12 +226,6 @@ async fn handle_step(session: &Session, ctx: &Ctx, brain: &Brain, query: Query) 
         }
         Err(e) => reply_error(&query, &ctx.metrics, e).await,
     }
-}
-
-/// Whether `key` names a brain served here: its queries are that brain's
-/// queryables' to answer, never the daemon-wide ones'.
-fn served(registry: &Registry, key: &str) -> bool {
-    keyexpr::brain_segment(key).is_some_and(|b| registry.contains(b))
 }
 
 /// How many queries or samples wait for one handler. zenoh's own channel
@@ -363,52 +366,84 @@ pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Vec<JoinHandle
         tracing::info!(brain = %id, "serving on {}", keyexpr::step_wildcard(&id));
     }
 
-    for pattern in ["*/step/*", "*/maps", "*/info"] {
-        let q = session
-            .declare_queryable(format!("{}/{pattern}", keyexpr::PREFIX))
-            .with(ctx.ring(QUEUE, Queue::UnknownBrain, None).only({
-                let registry = ctx.registry.clone();
-                move |q: &Query| !served(&registry, q.key_expr().as_str())
-            }))
-            .await
-            .map_err(zerr)?;
-        let c = ctx.clone();
-        tasks.push(tokio::spawn(async move {
-            // The ring admits only keys whose brain is not served here (the
-            // registry is fixed at start), so every query that reaches this
-            // loop is one to refuse, or a wildcard to leave alone.
-            while let Some(query) = q.recv_async().await {
-                let key = query.key_expr().as_str();
-                let unknown = |brain: &str| {
-                    ProtoError::new(
-                        ErrorCode::UnknownBrain,
-                        format!(
-                            "no brain named {brain:?} is served here (this daemon serves {})",
-                            c.registry.names(8)
-                        ),
-                    )
-                };
-                let e = match Key::parse(key) {
-                    Ok(k) => unknown(k.brain().map(|b| b.as_str()).unwrap_or_default()),
-                    // Wildcard queries name no single brain: not ours to
-                    // refuse. A concrete key with a bad brain name is, or
-                    // the client would hear nothing at all (one with a bad
-                    // agent name under a brain served here never gets here:
-                    // that brain's queryable refuses it, once).
-                    Err(_) if key.contains(['*', '$']) => continue,
-                    // A valid brain name that is not served is the first
-                    // thing wrong, whatever the rest of the key holds: fixing
-                    // the agent's name would only bring this answer next.
-                    Err(e) => match keyexpr::brain_segment(key).map(BrainId::new) {
-                        Some(Ok(brain)) => unknown(brain.as_str()),
-                        _ => ProtoError::from(e),
-                    },
-                };
-                reply_error(&query, &c.metrics, e).await;
-            }
-        }));
-    }
+    // One catch-all under the whole root: a query on any concrete key that
+    // no queryable of ours answers gets an error reply, not silence (a
+    // step key with an extra segment used to wait out its timeout).
+    let q = session
+        .declare_queryable(format!("{}/**", keyexpr::PREFIX))
+        .with(ctx.ring(QUEUE, Queue::UnknownBrain, None).only({
+            let registry = ctx.registry.clone();
+            move |q: &Query| for_the_catch_all(&registry, q.key_expr().as_str())
+        }))
+        .await
+        .map_err(zerr)?;
+    let c = ctx.clone();
+    tasks.push(tokio::spawn(async move {
+        // The ring admits only the keys [`for_the_catch_all`] gives it (the
+        // registry is fixed at start), so every query that reaches this
+        // loop is one to refuse.
+        while let Some(query) = q.recv_async().await {
+            let e = catch_all_error(&c.registry, query.key_expr().as_str());
+            reply_error(&query, &c.metrics, e).await;
+        }
+    }));
     Ok(tasks)
+}
+
+/// Whether the daemon-wide catch-all answers a query on `key`: a concrete
+/// key that neither a served brain's queryables nor a learner's own one
+/// will answer. Wildcard queries name no single key: not ours to refuse.
+fn for_the_catch_all(registry: &Registry, key: &str) -> bool {
+    if key.contains(['*', '$']) {
+        return false;
+    }
+    match keyexpr::query_shape(key) {
+        QueryShape::Brain(brain) => !registry.contains(brain),
+        // A learner's key with a bad id has no learner to answer it.
+        QueryShape::Learner => keyexpr::parse_learner_token(key).is_err(),
+        QueryShape::Other => true,
+    }
+}
+
+/// The catch-all's answer to a query on `key`, one that
+/// [`for_the_catch_all`] admitted.
+fn catch_all_error(registry: &Registry, key: &str) -> ProtoError {
+    let unknown = |brain: &str| {
+        ProtoError::new(
+            ErrorCode::UnknownBrain,
+            format!(
+                "no brain named {brain:?} is served here (this daemon serves {})",
+                registry.names(8)
+            ),
+        )
+    };
+    let not_a_query = |what: &str| {
+        ProtoError::malformed(format!(
+            "key {:?} is {what}, not a queryable: a learner answers queries on {}",
+            keyexpr::shown(key),
+            keyexpr::QUERY_KEYS
+        ))
+    };
+    match Key::parse(key) {
+        Ok(Key::Step { brain, .. } | Key::Maps { brain } | Key::Info { brain }) => {
+            unknown(brain.as_str())
+        }
+        // Every daemon says the same of these, served brain or not.
+        Ok(Key::Action { .. }) => not_a_query("where ActionEvents are put (subscribe to it)"),
+        Ok(Key::Suggest { .. }) => not_a_query("where suggestions are put"),
+        Ok(Key::Agent { .. }) => not_a_query("an agent's liveliness token"),
+        Ok(Key::Learner { .. }) => not_a_query("a learner's liveliness token"),
+        // A valid brain name that is not served is the first thing wrong,
+        // whatever the rest of the key holds: fixing the rest would only
+        // bring this answer next.
+        Err(e) => match keyexpr::brain_segment(key).map(BrainId::new) {
+            Some(Ok(brain)) if !registry.contains(brain.as_str()) => unknown(brain.as_str()),
+            _ => match e {
+                KeyError::Shape { .. } => not_a_query("not one of the topoq/v1 key expressions"),
+                e => ProtoError::from(e),
+            },
+        },
+    }
 }
 
 #[cfg(test)]

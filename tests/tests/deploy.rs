@@ -130,6 +130,32 @@ async fn two_peer_daemons_serve_their_brains_and_a_brain_has_one_owner() {
     let mut want: Vec<String> = p.learners.iter().map(|l| l.to_string()).collect();
     want.sort();
     assert_eq!(keys, want);
+    // A query on one learner's own key is its alone to answer: the other
+    // daemon's catch-all (which answers keys no queryable has) keeps out.
+    for l in &want {
+        let replies = t(c.session().get(format!("topoq/v1/learners/{l}")))
+            .await
+            .unwrap();
+        let mut n = 0;
+        while let Ok(r) = t(replies.recv_async()).await {
+            r.result().expect("a LearnerInfo");
+            n += 1;
+        }
+        assert_eq!(n, 1, "{l}");
+    }
+    // A step key with an extra segment under alpha: its owner says
+    // malformed, the other daemon unknown_brain, and nobody is silent.
+    let replies = t(c.session().get("topoq/v1/alpha/step/robot/x"))
+        .await
+        .unwrap();
+    let mut codes = Vec::new();
+    while let Ok(r) = t(replies.recv_async()).await {
+        let e = r.result().expect_err("an error reply");
+        let e: topoq_proto::ErrorReply = serde_json::from_slice(&e.payload().to_bytes()).unwrap();
+        codes.push(e.error.code.to_string());
+    }
+    codes.sort();
+    assert_eq!(codes, ["malformed", "unknown_brain"]);
 
     // A third daemon that claims alpha is refused, and alpha is untouched.
     let err = start(Some(ep()), Some(&ea), &["alpha"], ZenohMode::Peer)

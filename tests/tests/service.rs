@@ -214,6 +214,40 @@ async fn bad_inputs_get_their_code_and_change_nothing() {
             ErrorCode::Malformed,
         ),
         (
+            // Keys no queryable of a brain has are answered, not left to
+            // time out: one segment too many or too few, or a query on a
+            // key that is put to.
+            "extra segment",
+            "topoq/v1/default/step/r1/x",
+            enc(&StepRequest::start(1, sensors(0))),
+            ErrorCode::Malformed,
+        ),
+        (
+            "no agent segment",
+            "topoq/v1/default/step",
+            enc(&StepRequest::start(1, sensors(0))),
+            ErrorCode::Malformed,
+        ),
+        (
+            "maps, extra segment",
+            "topoq/v1/default/maps/x",
+            vec![],
+            ErrorCode::Malformed,
+        ),
+        (
+            "a publication's key",
+            "topoq/v1/default/action/r1",
+            vec![],
+            ErrorCode::Malformed,
+        ),
+        ("the root", "topoq/v1", vec![], ErrorCode::Malformed),
+        (
+            "unknown brain, extra segment",
+            "topoq/v1/nobrain/step/r1/x",
+            enc(&StepRequest::start(1, sensors(0))),
+            ErrorCode::UnknownBrain,
+        ),
+        (
             "agents",
             "topoq/v1/default/step/r3",
             enc(&StepRequest::start(1, sensors(0))),
@@ -267,6 +301,17 @@ async fn bad_inputs_get_their_code_and_change_nothing() {
     let all = every_reply(&c, "topoq/v1/default/step/bad.name").await;
     assert_eq!(all.len(), 1, "{all:?}");
     assert!(all[0].1.is_err(), "{all:?}");
+    // The catch-all's answer to a key of the wrong shape says where
+    // queries go.
+    let e = raw(&c, "topoq/v1/default/step/r1/x", vec![])
+        .await
+        .expect_err("extra segment");
+    for part in [
+        "topoq/v1/default/step/r1/x",
+        "topoq/v1/<brain>/step/<agent>",
+    ] {
+        assert!(e.error.message.contains(part), "{}", e.error.message);
+    }
     // A wildcard query's replies name who answered.
     for pattern in ["topoq/v1/*/info", "topoq/v1/*/maps"] {
         let all = every_reply(&c, pattern).await;
@@ -637,6 +682,30 @@ async fn two_agents_share_a_brain_and_suggestions_are_validated() {
     })
     .await;
     t(b.close()).await.unwrap();
+    t(async {
+        while d.registry.get("default").unwrap().agents() > 0 {
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    })
+    .await;
+    // A valid suggestion for all with no agent there reached no field: it
+    // is counted apart, not as applied.
+    t(brain.suggest(None, &good)).await.unwrap();
+    t(async {
+        while d.metrics.suggestions_unheard() < 1 {
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    })
+    .await;
+    let (_, body) = http(d.http_addr.unwrap(), "GET", "/metrics", None).await;
+    let text = String::from_utf8(body).unwrap();
+    for line in [
+        "topoq_suggestions_applied_total 2",
+        "topoq_suggestions_rejected_total 1",
+        "topoq_suggestions_unheard_total 1",
+    ] {
+        assert!(text.contains(line), "{line}: {text}");
+    }
     t(c.close()).await.unwrap();
     t(d.shutdown()).await.unwrap();
 }

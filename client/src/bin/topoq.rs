@@ -76,7 +76,9 @@ enum Cmd {
     /// no session (it has not stepped yet, or its process exited, as after
     /// a one-shot `topoq step --agent X`), the daemon holds the suggestion
     /// for the first step of X's next session, until the idle timeout
-    /// drops it; so a mistyped name is held too, not refused.
+    /// drops it; so a mistyped name is held too, not refused. Without
+    /// --agent, a suggestion while no agent has a session reaches nobody:
+    /// the daemon counts it in topoq_suggestions_unheard_total.
     Suggest {
         /// The receiving agent; every agent with a session when absent.
         #[arg(long, value_parser = agent_id)]
@@ -406,7 +408,8 @@ async fn command(client: &Client, brain: &Brain, cmd: Cmd) -> Result<(), Failure
                 std::io::stderr(),
                 "suggestion published for {}; the daemon sends no reply: it logs a refusal and counts it \
                  in topoq_suggestions_rejected_total (for an agent without a session it holds the suggestion \
-                 until that agent's first step)",
+                 until that agent's first step; for every agent while none has a session, it counts it in \
+                 topoq_suggestions_unheard_total)",
                 agent.as_deref().unwrap_or("every agent")
             );
             Ok(())
