@@ -41,7 +41,8 @@ pub enum Queue {
     Maps,
     Info,
     Agents,
-    /// The daemon-wide queryables that refuse brains served elsewhere.
+    /// The daemon-wide catch-all, which refuses brains served elsewhere and
+    /// keys of no query's shape (the label predates the second).
     UnknownBrain,
     /// Other learners' liveliness tokens, and the LearnerInfo queries on
     /// this learner's own key.

@@ -432,7 +432,12 @@ fn catch_all_error(registry: &Registry, key: &str) -> ProtoError {
         Ok(Key::Action { .. }) => not_a_query("where ActionEvents are put (subscribe to it)"),
         Ok(Key::Suggest { .. }) => not_a_query("where suggestions are put"),
         Ok(Key::Agent { .. }) => not_a_query("an agent's liveliness token"),
-        Ok(Key::Learner { .. }) => not_a_query("a learner's liveliness token"),
+        // Never admitted (its learner answers it); were it, this is what
+        // its silence would mean.
+        Ok(Key::Learner { id }) => ProtoError::malformed(format!(
+            "no learner {id} answered: it is not this daemon, and learners' ids come from \
+             a query on topoq/v1/learners/*"
+        )),
         // A valid brain name that is not served is the first thing wrong,
         // whatever the rest of the key holds: fixing the rest would only
         // bring this answer next.

@@ -667,11 +667,13 @@ async fn two_agents_share_a_brain_and_suggestions_are_validated() {
     .await;
     let (_, body) = http(d.http_addr.unwrap(), "GET", "/metrics", None).await;
     let text = String::from_utf8(body).unwrap();
-    assert!(text.contains("topoq_suggestions_applied_total 2"), "{text}");
-    assert!(
-        text.contains("topoq_suggestions_rejected_total 1"),
-        "{text}"
-    );
+    for line in [
+        "topoq_suggestions_applied_total 2",
+        "topoq_suggestions_rejected_total 1",
+        "topoq_suggestions_unheard_total 0",
+    ] {
+        assert!(text.lines().any(|l| l == line), "{line}: {text}");
+    }
 
     // An agent that leaves (token undeclared) loses its session.
     t(a.close()).await.unwrap();
@@ -704,7 +706,7 @@ async fn two_agents_share_a_brain_and_suggestions_are_validated() {
         "topoq_suggestions_rejected_total 1",
         "topoq_suggestions_unheard_total 1",
     ] {
-        assert!(text.contains(line), "{line}: {text}");
+        assert!(text.lines().any(|l| l == line), "{line}: {text}");
     }
     t(c.close()).await.unwrap();
     t(d.shutdown()).await.unwrap();
