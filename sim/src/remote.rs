@@ -196,18 +196,39 @@ pub fn missing_brains(
             .map(|(name, _)| name.clone())
             .collect();
         // The served ones are worth checking only once none is missing:
-        // then a refusal is the whole story.
+        // then a refusal is the whole story. Every brain is checked, so
+        // that the refusal names all the brains to start afresh, not one
+        // a try.
+        let mut refused = Vec::new();
         if missing.is_empty() {
             for (name, config) in brains {
-                let info = client
-                    .brain(name)?
-                    .info()
-                    .await
-                    .with_context(|| format!("brain {name} at {endpoint}"))?;
-                check_info(&info, config, 0)?;
+                let checked = async {
+                    let info = client
+                        .brain(name)?
+                        .info()
+                        .await
+                        .with_context(|| format!("brain {name} at {endpoint}"))?;
+                    check_info(&info, config, 0)
+                }
+                .await;
+                if let Err(e) = checked {
+                    refused.push((name.as_str(), e));
+                }
             }
         }
         client.close().await?;
+        let mut refused = refused.into_iter();
+        if let Some((_, first)) = refused.next() {
+            let others: Vec<&str> = refused.map(|(name, _)| name).collect();
+            if others.is_empty() {
+                return Err(first);
+            }
+            bail!(
+                "{first:#} (and {} more of this run's brains are refused: {})",
+                others.len(),
+                others.join(", ")
+            );
+        }
         Ok(missing)
     })
 }

@@ -72,6 +72,8 @@ fn zero_jobs_are_refused() {
         let o = topoq_sim(&[cmd, "--trials", "1", "--jobs", "0"], Some(&out));
         let err = refused(&o);
         assert!(err.contains("'0' for '--jobs"), "{cmd}: {err}");
+        assert!(err.contains("at least 1 worker"), "{cmd}: {err}");
+        assert!(!err.contains("18446744073709551615"), "{cmd}: {err}");
         assert!(!out.exists(), "nothing is written");
     }
 }

@@ -214,6 +214,14 @@ fn remote_reproduce_gives_the_embedded_figures() {
         .expect_err("trained brains are refused")
         .to_string();
     assert!(err.contains("not fresh"), "{err}");
+    // Every trained brain is named at once, not one a try.
+    for name in ["repro-nfq-0", "repro-nfq-1"] {
+        assert!(err.contains(name), "{name}: {err}");
+    }
+    assert!(
+        err.contains("more of this run's brains are refused"),
+        "{err}"
+    );
     assert!(!dir.path().join("again").exists(), "nothing written");
 
     rt.block_on(t(d.shutdown())).unwrap();

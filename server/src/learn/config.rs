@@ -217,7 +217,13 @@ const OVERLAID: [&str; 2] = [FIELD, STATE_MAP];
 /// `learner: field.beta: ...`.
 pub fn keyed_error(prefix: &str, e: serde_path_to_error::Error<serde_json::Error>) -> String {
     let path = e.path().to_string();
-    let key = match (prefix, path.as_str()) {
+    // A segment serde_path_to_error cannot name (a syntax error where a
+    // key should be, as in `{bad`) is written `?`: no help to a reader.
+    let mut path = path.as_str();
+    while let Some(rest) = path.strip_suffix('?') {
+        path = rest.strip_suffix('.').unwrap_or(rest);
+    }
+    let key = match (prefix, path) {
         (_, "" | ".") => prefix.to_string(),
         ("", path) => path.to_string(),
         (prefix, path) => format!("{prefix}.{path}"),
@@ -1404,6 +1410,15 @@ mod tests {
         let plain = crate::persist::parse_config::<Experiment>(br#"{"learner": {"seed": "x"}}"#)
             .unwrap_err();
         assert!(plain.starts_with("learner.seed: invalid type"), "{plain}");
+        // A syntax error where a key should be names the key it is in,
+        // or none, never serde_path_to_error's `?`.
+        let top = crate::persist::parse_config::<Experiment>(b"{bad").unwrap_err();
+        assert!(top.starts_with("key must be a string at line 1"), "{top}");
+        let inner = crate::persist::parse_config::<Experiment>(br#"{"learner": {bad"#).unwrap_err();
+        assert!(
+            inner.starts_with("learner: key must be a string at line 1"),
+            "{inner}"
+        );
         // A file that is not an object says so, not which struct serde
         // wanted.
         for text in [&b"[1]"[..], b" 3", b"\"x\"", b"null"] {

@@ -176,9 +176,18 @@ pub fn check_remote(remote: Option<&str>) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// `--jobs`: at least one worker (0 would be quietly run as one).
-pub fn jobs_parser() -> clap::builder::RangedU64ValueParser<usize> {
-    clap::builder::RangedU64ValueParser::new().range(1..)
+/// `--jobs`: at least one worker (0 would be quietly run as one). Not
+/// clap's ranged parser, whose refusal reads "0 is not in
+/// 1..18446744073709551615".
+pub fn jobs_parser(s: &str) -> Result<usize, String> {
+    let n: usize = s
+        .trim()
+        .parse()
+        .map_err(|_| format!("{s:?} is not a whole number"))?;
+    if n == 0 {
+        return Err("must be at least 1 worker, got 0".into());
+    }
+    Ok(n)
 }
 
 /// The cores this process may use (1 if that cannot be told).

@@ -44,7 +44,7 @@ pub struct ReproduceArgs {
     pub eval_episodes: u32,
     /// Worker threads (default: the number of cores; with --remote four
     /// per core, since a remote run mostly waits for its round trips).
-    #[arg(long, value_parser = super::jobs_parser())]
+    #[arg(long, value_parser = super::jobs_parser)]
     pub jobs: Option<usize>,
     /// Run against a running topoq-server daemon at this zenoh endpoint
     /// instead of embedded learners (a build with `--features remote`).

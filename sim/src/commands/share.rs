@@ -49,7 +49,7 @@ pub struct ShareArgs {
     pub config: Option<PathBuf>,
     /// Worker threads (default: the number of cores; not with --remote,
     /// whose robots step in turn).
-    #[arg(long, value_parser = super::jobs_parser(), conflicts_with = "remote")]
+    #[arg(long, value_parser = super::jobs_parser, conflicts_with = "remote")]
     pub jobs: Option<usize>,
     /// `one`: the robots share one arena; `separate`: each has its own copy.
     #[arg(long, value_enum, default_value_t = ArenaArg::One)]
