@@ -160,13 +160,16 @@ fn handle_suggestion(ctx: &Ctx, brain: &Brain, sample: &Sample) {
         guarded("the suggestion", || brain.suggest(&target, &s))
     })();
     match res {
-        Ok(0) => ctx.metrics.suggestion_unheard(),
-        ref r => ctx.metrics.suggestion(r.is_ok()),
-    }
-    match res {
-        Ok(0) => tracing::debug!(brain = %brain.id, "a suggestion for all found no agent"),
-        Ok(n) => tracing::debug!(brain = %brain.id, agents = n, "suggestion applied"),
+        Ok(0) => {
+            ctx.metrics.suggestion_unheard();
+            tracing::debug!(brain = %brain.id, "a suggestion for all found no agent");
+        }
+        Ok(n) => {
+            ctx.metrics.suggestion(true);
+            tracing::debug!(brain = %brain.id, agents = n, "suggestion applied");
+        }
         Err(e) => {
+            ctx.metrics.suggestion(false);
             if let Some(suppressed) = ctx.refused_suggestions.admit(Instant::now()) {
                 // `suppressed`: refusals since the last line, not logged.
                 tracing::info!(

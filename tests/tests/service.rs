@@ -665,15 +665,7 @@ async fn two_agents_share_a_brain_and_suggestions_are_validated() {
         }
     })
     .await;
-    let (_, body) = http(d.http_addr.unwrap(), "GET", "/metrics", None).await;
-    let text = String::from_utf8(body).unwrap();
-    for line in [
-        "topoq_suggestions_applied_total 2",
-        "topoq_suggestions_rejected_total 1",
-        "topoq_suggestions_unheard_total 0",
-    ] {
-        assert!(text.lines().any(|l| l == line), "{line}: {text}");
-    }
+    suggestion_counts_are(&d, 2, 1, 0).await;
 
     // An agent that leaves (token undeclared) loses its session.
     t(a.close()).await.unwrap();
@@ -699,17 +691,29 @@ async fn two_agents_share_a_brain_and_suggestions_are_validated() {
         }
     })
     .await;
-    let (_, body) = http(d.http_addr.unwrap(), "GET", "/metrics", None).await;
-    let text = String::from_utf8(body).unwrap();
-    for line in [
-        "topoq_suggestions_applied_total 2",
-        "topoq_suggestions_rejected_total 1",
-        "topoq_suggestions_unheard_total 1",
-    ] {
-        assert!(text.lines().any(|l| l == line), "{line}: {text}");
-    }
+    suggestion_counts_are(&d, 2, 1, 1).await;
     t(c.close()).await.unwrap();
     t(d.shutdown()).await.unwrap();
+}
+
+/// `/metrics` shows these suggestion counters, each as a whole line (so
+/// that 2 is not passed by 20).
+async fn suggestion_counts_are(
+    d: &topoq_server::daemon::Daemon,
+    applied: u64,
+    rejected: u64,
+    unheard: u64,
+) {
+    let (_, body) = http(d.http_addr.unwrap(), "GET", "/metrics", None).await;
+    let text = String::from_utf8(body).unwrap();
+    for (name, n) in [
+        ("applied", applied),
+        ("rejected", rejected),
+        ("unheard", unheard),
+    ] {
+        let line = format!("topoq_suggestions_{name}_total {n}");
+        assert!(text.lines().any(|l| l == line), "{line}: {text}");
+    }
 }
 
 /// The per-brain queues are sized from the agent limit, and allocated up
