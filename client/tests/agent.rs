@@ -113,13 +113,16 @@ async fn fake(ep: &str) -> Fake {
     }
 }
 
-/// An agent of brain `fake` whose steps are sent once and wait 1 s, with
+/// An agent of brain `fake` whose steps are sent once and wait 3 s, with
 /// an episode started (asked again until the fake's queryable is routed).
+/// The tests that expect a timeout wait all of it; an answered step must
+/// come back within it, with room for a loaded 2-core machine running this
+/// file's tests at once.
 async fn started(ep: &str) -> (Client, Agent) {
     let c = t(Client::connect(ep))
         .await
         .unwrap()
-        .with_timeout(Duration::from_secs(1));
+        .with_timeout(Duration::from_secs(3));
     let mut agent = t(c.brain("fake").unwrap().agent("robot")).await.unwrap();
     agent.set_attempts(1);
     t(async { while agent.step(&[0.0], None).await.is_err() {} }).await;

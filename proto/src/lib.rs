@@ -1,7 +1,9 @@
 //! topoq wire protocol: the JSON messages, key expressions, ids, error codes
 //! and limits that the learner daemon, the client library and the simulator
-//! share (SPEC.md section 5). No I/O and no zenoh here, so every side can
-//! depend on it and the protocol can be tested without a network.
+//! share (SPEC.md section 5). No networking and no zenoh here (the one
+//! file-system call is [`limits::check_config_file`]'s size check), so
+//! every side can depend on it and the protocol can be tested without a
+//! network.
 //!
 //! One concern per module:
 //!

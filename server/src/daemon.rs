@@ -1021,7 +1021,11 @@ mod tests {
         // The refused start gave back nothing it did not hold: the first
         // daemon's lock is still there, and still refuses.
         assert!(dir.path().join(persist::LOCK_FILE).exists());
-        assert!(start(on(free())).await.is_err());
+        let again = start(on(free())).await.err().expect("still refused");
+        assert!(
+            format!("{again:#}").contains("is in use by another topoq-server"),
+            "{again:#}"
+        );
         first.shutdown().await.unwrap();
         // The first one's checkpoint is there, and the directory is free.
         assert!(persist::path_of(dir.path(), &BrainId::default_brain()).exists());

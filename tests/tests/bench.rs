@@ -33,7 +33,15 @@ async fn many_agents_get_every_reply_once_and_greedy_changes_nothing() {
         r.lines()
     );
     assert!(r.p50_us <= r.p99_us && r.p99_us <= r.max_us && r.p50_us > 0);
-    assert!(r.steps_per_s > 0.0);
+    // The rate is the answered steps over the run's time, not a constant.
+    assert!(r.elapsed_s > 0.0, "{}", r.lines());
+    let rate = r.steps as f64 / r.elapsed_s;
+    assert!(
+        (r.steps_per_s - rate).abs() <= 1e-9 * rate,
+        "{} vs {rate}: {}",
+        r.steps_per_s,
+        r.lines()
+    );
     // 403 steps over 8 agents: 51 for three of them, 50 for five; an
     // episode of 10 requests learns 9 times (the first has no transition
     // behind it) and every tenth request ends one.

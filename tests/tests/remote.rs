@@ -91,10 +91,6 @@ fn remote_train_gives_the_embedded_numbers() {
     rt.block_on(t(d.shutdown())).unwrap();
 }
 
-/// `reproduce --remote`: every run on its own daemon brain, whose
-/// configurations `--brain-configs` wrote, gives byte for byte the
-/// figures and summary of the embedded `reproduce`; brains that are
-/// missing or already trained are refused before any output is written.
 /// One first step of an episode learns nothing (no reward yet), so it
 /// leaves `learner_steps` and `episodes` at 0, but its decision drew the
 /// exploration blob from the brain's random numbers: a remote run from
@@ -136,6 +132,10 @@ fn a_brain_that_has_decided_once_is_not_fresh() {
     rt.block_on(t(d.shutdown())).unwrap();
 }
 
+/// `reproduce --remote`: every run on its own daemon brain, whose
+/// configurations `--brain-configs` wrote, gives byte for byte the
+/// figures and summary of the embedded `reproduce`; brains that are
+/// missing or already trained are refused before any output is written.
 #[test]
 fn remote_reproduce_gives_the_embedded_figures() {
     use topoq_sim::commands::reproduce::{run, ReproduceArgs};

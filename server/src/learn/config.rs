@@ -1092,12 +1092,38 @@ impl LearnerConfig {
         within("field.beta", f.beta, 0.0, MAX_GAIN)?;
         rate("field.a1", f.a1)?;
         rate("field.a2", f.a2)?;
+        // Eq. (9) compares two low-pass filters of the summed activity: at
+        // one rate they are the same filter, h_1 = h_2 always, and every
+        // relaxation would "settle" at k_min whatever the field is doing.
+        if f.a1 == f.a2 {
+            return Err(ConfigError::new(
+                "field.a2",
+                format!(
+                    "must differ from field.a1 ({}): eq. (9) ends a relaxation when the two \
+                     end-detection neurons agree, and at one rate they always do",
+                    f.a1
+                ),
+            ));
+        }
         positive("field.theta_d", f.theta_d)?;
         within("field.theta_d", f.theta_d, 0.0, MAX_GAIN)?;
         if !(1..=MAX_K).contains(&f.k_max) {
             return Err(ConfigError::new(
                 "field.k_max",
                 format!("must be in 1..={MAX_K}, got {}", f.k_max),
+            ));
+        }
+        // After one iteration both end-detection neurons still hold the
+        // sum of y from rest, 0: eq. (9) would end the relaxation before
+        // any competition between blobs.
+        if f.k_min < 2 {
+            return Err(ConfigError::new(
+                "field.k_min",
+                format!(
+                    "must be at least 2, got {}: after one iteration h_1 = h_2 = 0, so eq. (9) \
+                     would end every relaxation before a winner blob forms",
+                    f.k_min
+                ),
             ));
         }
         if f.k_min > f.k_max {

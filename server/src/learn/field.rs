@@ -118,7 +118,8 @@ const EMPTY_SPAN: (usize, usize) = (1, 0);
 #[derive(Clone, Copy)]
 struct Rates {
     a: f32,
-    rest: f32,
+    /// 1 - a: the share of z(k) that z(k+1) keeps (not `FieldConfig::rest`).
+    keep: f32,
     lateral_gain: f32,
     beta: f32,
     half_beta: f32,
@@ -129,7 +130,7 @@ impl Rates {
     fn of(c: &FieldConfig) -> Self {
         Rates {
             a: c.a as f32,
-            rest: (1.0 - c.a) as f32,
+            keep: (1.0 - c.a) as f32,
             lateral_gain: (c.w_s * c.w0) as f32,
             beta: c.beta as f32,
             half_beta: (0.5 * c.beta) as f32,
@@ -232,8 +233,9 @@ impl NeuralField {
         &self.space
     }
 
-    /// The settled activity y^dmm(k) of the last relaxation, before the
-    /// winner was cut out.
+    /// The activity y^dmm(k) the last relaxation ended with, before the
+    /// winner was cut out: settled by eq. (9), or, when it reached k_max
+    /// without settling, the unsettled activity of that last iteration.
     pub fn activity(&self) -> &[f64] {
         &self.settled
     }
@@ -383,7 +385,7 @@ impl NeuralField {
     fn update_cells(&mut self, from: usize, global: f32) {
         let Rates {
             a,
-            rest,
+            keep,
             lateral_gain,
             beta,
             half_beta,
@@ -391,7 +393,7 @@ impl NeuralField {
         let (z, y) = (&mut self.z[from..], &mut self.y[from..]);
         let (input, lateral) = (&self.input[from..], &self.lateral[from..]);
         for ((z, input), lat) in z.iter_mut().zip(input).zip(lateral) {
-            *z = rest * *z + a * (input - global + lateral_gain * lat);
+            *z = keep * *z + a * (input - global + lateral_gain * lat);
         }
         for (y, z) in y.iter_mut().zip(&*z) {
             *y = logistic(beta * z - half_beta);

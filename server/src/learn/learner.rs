@@ -349,9 +349,11 @@ impl<M: ActionModel> Tabular<M> {
     }
 
     /// Steps 12 and 13 for x(t+1): SM2 activity (eq. 3) and the values
-    /// over the action cells (eq. 4), into the scratch buffers. Step 11's SM1 ranking
-    /// (eq. 2) is needed only by step 14, so the state map's `adapt` does
-    /// it there.
+    /// over the action cells (eq. 4), into the scratch buffers. Step 11's
+    /// SM1 ranking (eq. 2) is needed only by step 14, so the state map's
+    /// `adapt` makes it there, one step later than the paper: against the
+    /// reference vectors after eq. (6) for x(t) (and, on a shared brain,
+    /// other agents' inputs) has moved them (README, choices).
     fn perceive(&mut self, x: &[f64]) {
         self.state_map
             .activity(x, self.config.state_map.sm2_nearest, &mut self.activity);

@@ -549,14 +549,14 @@ const GROWING: &str = "the growing steps run on growing maps only";
 /// same SM2 uses, so that the error that drives insertion is measured in
 /// the metric the map quantises in.
 impl StateMap {
-    /// Fritzke's steps 1 to 9 for one input. Under
-    /// [`StateMapInit::FirstInputs`] the first `growing.start` inputs only
-    /// place the starting neurons (his step 0, with "random" positions
-    /// drawn from the input distribution itself).
     fn growth_mut(&mut self) -> &mut Growth {
         self.growth.as_mut().expect(GROWING)
     }
 
+    /// Fritzke's steps 1 to 9 for one input. Under
+    /// [`StateMapInit::FirstInputs`] the first `growing.start` inputs only
+    /// place the starting neurons (his step 0, with "random" positions
+    /// drawn from the input distribution itself).
     fn grow(&mut self, x: &[f64]) -> Vec<Change> {
         self.ensure_placed(x);
         self.t = self.t.saturating_add(1);

@@ -258,7 +258,7 @@ impl NeuralField {
 /// Eq. (8)'s constants splat into registers of `R`, for the sweep.
 struct Step<R> {
     a: R,
-    rest: R,
+    keep: R,
     gain: R,
     global: R,
     beta: R,
@@ -277,7 +277,7 @@ impl<R: Reg> Step<R> {
         let k = |x| unsafe { R::splat(x) };
         Step {
             a: k(rates.a),
-            rest: k(rates.rest),
+            keep: k(rates.keep),
             gain: k(rates.lateral_gain),
             global: k(global),
             beta: k(rates.beta),
@@ -301,7 +301,7 @@ impl<R: Reg> Step<R> {
             let drive = R::load(input.add(at))
                 .sub(self.global)
                 .add(self.gain.mul(R::load(lateral.add(at))));
-            let z = self.rest.mul(R::load(zp.add(at))).add(self.a.mul(drive));
+            let z = self.keep.mul(R::load(zp.add(at))).add(self.a.mul(drive));
             z.store(zp.add(at));
             let x = self.beta.mul(z).sub(self.half_beta);
             let y = if x.all_le(self.clamp) {
