@@ -668,6 +668,13 @@ fn bad_configurations_are_rejected_naming_the_field() {
         ("field.k_min", Box::new(|c| c.field.k_min = 500)),
         ("field.k_min", Box::new(|c| c.field.k_min = 1)),
         ("field.k_min", Box::new(|c| c.field.k_min = 0)),
+        (
+            "field.k_max",
+            Box::new(|c| {
+                c.field.k_min = 1;
+                c.field.k_max = 1;
+            }),
+        ),
         ("field.a2", Box::new(|c| c.field.a2 = c.field.a1)),
         ("qlearn.gamma", Box::new(|c| c.qlearn.gamma = 1.5)),
         ("qlearn.lambda", Box::new(|c| c.qlearn.lambda = -0.5)),
@@ -791,6 +798,11 @@ fn corrupt_or_foreign_documents_are_refused() {
             "huge Q-value",
             "beyond 1e30",
             Box::new(|v| v["learner"]["nfq"]["model"]["maps"]["q"][0] = 1.7e308.into()),
+        ),
+        (
+            "misspelt top-level key",
+            "unknown field `servce`",
+            Box::new(|v| v["servce"] = serde_json::json!({"episodes": 3})),
         ),
         (
             "method",

@@ -28,6 +28,11 @@ pub struct Episode {
     pub geometric_docked: bool,
     /// The exploration temperature T during the episode.
     pub temperature: f64,
+    /// Turns the robot waited for room for this episode's station and
+    /// start in a crowded shared arena ([`shared_run`]); 0 for a robot
+    /// alone.
+    #[serde(default)]
+    pub waited: u32,
 }
 
 /// Derives the simulator seed of trial `trial` of run `seed`: decorrelated
@@ -177,6 +182,7 @@ pub fn run_taught_episode<P: Policy + ?Sized>(
                 docked: step.info.outcome == Outcome::Docked,
                 geometric_docked: step.info.geometric_docked,
                 temperature,
+                waited: 0,
             };
             return Ok((episode, env.trajectory().to_vec()));
         }
@@ -448,6 +454,8 @@ struct Robot {
     /// Turns this robot has waited for room for its next episode (0 when
     /// it is in one).
     waited: u32,
+    /// Turns the episode in progress waited before it began.
+    waited_before: u32,
 }
 
 /// Turns a robot of a shared arena waits for room for its next episode,
@@ -545,6 +553,7 @@ pub fn shared_run_with<B: TeamBrain + ?Sized>(
         let x = first_draw(&mut arena, r, 0)?;
         team.push(Robot {
             waited: u32::from(x.is_none()),
+            waited_before: 0,
             // A waiting robot's observation is replaced before it acts.
             x: x.unwrap_or_else(|| arena.robot(r).observation()),
             reward: None,
@@ -564,6 +573,7 @@ pub fn shared_run_with<B: TeamBrain + ?Sized>(
                 match arena.reset(r, draw, Start::Random) {
                     Ok(x) => {
                         robot.x = x;
+                        robot.waited_before = robot.waited;
                         robot.waited = 0;
                     }
                     Err(EnvError::NoValidStart(_)) if robot.waited < MAX_WAIT_TURNS => {
@@ -598,6 +608,7 @@ pub fn shared_run_with<B: TeamBrain + ?Sized>(
                 docked: step.info.outcome == Outcome::Docked,
                 geometric_docked: step.info.geometric_docked,
                 temperature: robot.temperature,
+                waited: std::mem::take(&mut robot.waited_before),
             });
             progress();
             let t = robot.episodes.len() as u64;

@@ -37,7 +37,8 @@ fn one_robot_is_train_run_and_two_learn_sooner_per_robot() {
 /// Three robots crowd the default arena: a reset finds no room in a few
 /// percent of draws while the others are out in it. Such a robot waits for
 /// room instead of failing every robot's run (each of these seeds failed
-/// before, at its first reset or later), and the run stays deterministic.
+/// before, at its first reset or later, and each run has a robot that
+/// waited), and the run stays deterministic.
 #[test]
 fn a_robot_without_room_waits_instead_of_ending_the_run() {
     let cfg = ExperimentConfig::default();
@@ -46,6 +47,8 @@ fn a_robot_without_room_waits_instead_of_ending_the_run() {
             .unwrap_or_else(|e| panic!("seed {seed}: {e:#}"));
         assert_eq!(team.len(), 3);
         assert!(team.iter().all(|l| l.len() == 40), "seed {seed}");
+        let waits: u32 = team.iter().flatten().map(|e| e.waited).sum();
+        assert!(waits > 0, "seed {seed}: no robot waited for room");
         if seed == 0 {
             let again = shared_run(&cfg, seed, 3, 40, Layout::OneArena, || {}).unwrap();
             assert_eq!(again, team);

@@ -717,8 +717,8 @@ async fn suggestion_counts_are(
 }
 
 /// The per-brain queues are sized from the agent limit (and grow on
-/// demand up to that size): a huge limit (or usize::MAX) must still start a daemon that
-/// serves, not abort on the allocation or overflow.
+/// demand up to that size): a huge limit (or usize::MAX) must still
+/// start a daemon that serves, not abort on the allocation or overflow.
 #[tokio::test(flavor = "multi_thread", worker_threads = 4)]
 async fn a_huge_agent_limit_still_starts() {
     for max_agents_per_brain in [100_000_000, usize::MAX] {

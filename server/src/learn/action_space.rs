@@ -82,13 +82,16 @@ impl ActionSpace {
 
     /// A (fractional) cell coordinate along an axis in action units. Step 8
     /// of the paper's algorithm: the action is read off continuously, not
-    /// snapped to a cell. A one-cell axis sits at the middle of its range.
+    /// snapped to a cell. A one-cell axis sits at the middle of the actions
+    /// it can give ([`AxisConfig::range`]), so that a `limit` moves it too
+    /// rather than clamping the axis's middle onto the limit's end.
     pub fn to_action(&self, axis: usize, coord: f64) -> f64 {
         let a = &self.axes[axis];
         if a.cells > 1 {
             a.min + coord * self.cell_width(axis)
         } else {
-            0.5 * (a.min + a.max)
+            let (lo, hi) = a.range();
+            0.5 * (lo + hi)
         }
     }
 
@@ -158,5 +161,15 @@ mod tests {
         assert!((s.cell_center(10)[0]).abs() < 1e-12);
         assert_eq!(s.nearest_cell(&[0.49]), 20);
         assert_eq!(s.nearest_cell(&[7.0]), 20);
+    }
+
+    /// A one-cell axis has one action: the middle of what the robot can
+    /// do there, which with a limit is the limit's middle, not the axis's.
+    #[test]
+    fn a_one_cell_axis_acts_at_the_middle_of_its_limit() {
+        let mut limited = axis(1, 0.0, 6.0);
+        limited.limit = Some([0.0, 2.0]);
+        let s = ActionSpace::new(&[axis(1, -1.0, 3.0), limited]);
+        assert_eq!(s.cell_center(0), vec![1.0, 1.0]);
     }
 }

@@ -1107,10 +1107,11 @@ impl LearnerConfig {
         }
         positive("field.theta_d", f.theta_d)?;
         within("field.theta_d", f.theta_d, 0.0, MAX_GAIN)?;
-        if !(1..=MAX_K).contains(&f.k_max) {
+        // 2, not 1: field.k_min must be at least 2 (below) and at most this.
+        if !(2..=MAX_K).contains(&f.k_max) {
             return Err(ConfigError::new(
                 "field.k_max",
-                format!("must be in 1..={MAX_K}, got {}", f.k_max),
+                format!("must be in 2..={MAX_K}, got {}", f.k_max),
             ));
         }
         // After one iteration both end-detection neurons still hold the
@@ -1129,7 +1130,7 @@ impl LearnerConfig {
         if f.k_min > f.k_max {
             return Err(ConfigError::new(
                 "field.k_min",
-                "must not exceed field.k_max",
+                format!("must not exceed field.k_max ({}), got {}", f.k_max, f.k_min),
             ));
         }
 

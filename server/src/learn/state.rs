@@ -30,9 +30,15 @@ struct DocumentRef<'a, S: Serialize> {
     service: Option<&'a S>,
 }
 
+/// Unknown keys are refused, as in a configuration: a misspelt `service`
+/// would otherwise load the brain without its record, and say nothing.
 #[derive(Deserialize)]
-#[serde(bound = "S: DeserializeOwned")]
+#[serde(bound = "S: DeserializeOwned", deny_unknown_fields)]
 struct Document<S> {
+    /// Read (and checked) by [`VersionOnly`] first; named here only so
+    /// that it is not an unknown key.
+    #[allow(dead_code)]
+    version: IgnoredAny,
     learner: AnyLearner,
     service: Option<S>,
 }
@@ -106,7 +112,9 @@ pub fn from_document_with<S: DeserializeOwned>(
         }
         None => return Err(StateError::Invalid("no \"version\" field".into())),
     };
-    let Document { learner, service } = doc;
+    let Document {
+        learner, service, ..
+    } = doc;
     let cfg = learner.config();
     cfg.validate()?;
     // An edited method would serve one learner and report, validate and
