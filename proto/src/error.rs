@@ -21,10 +21,12 @@ pub enum ErrorCode {
     Malformed,
     /// A vector has the wrong length for the brain it was sent to.
     BadDimension,
-    /// NaN or infinity where a number is needed; refused so a brain is never
+    /// NaN or infinity where a number is needed, or a number beyond 1e9 in
+    /// magnitude (it could overflow into one); refused so a brain is never
     /// poisoned.
     NonFinite,
-    /// A `seq` lower than the last answered one, or a gap.
+    /// A `seq` lower than the last answered one, or a gap; also a new
+    /// episode that does not start at seq 0, and a step after `done`.
     StaleSeq,
     /// The key names a brain this learner does not serve.
     UnknownBrain,

@@ -457,8 +457,9 @@ fn check_options(o: &Options) -> anyhow::Result<zenoh::Config> {
 
 /// The start once the state directory is ours: `lock` moves into the
 /// daemon when it is up, and stays with the caller if anything fails.
-/// Everything that can fail comes before the saver thread and the tasks
-/// that would outlive a failed start.
+/// Everything that can fail comes before the saver thread; the zenoh
+/// tasks started before a failure are aborted and the session closed
+/// ([`serve_zenoh`]), so a failed start leaves nothing serving.
 async fn start_with(
     o: Options,
     zconfig: zenoh::Config,
@@ -467,27 +468,91 @@ async fn start_with(
     let registry = Arc::new(load_brains(&o)?);
     let metrics = Arc::new(Metrics::default());
     let listener = match o.http {
-        Some(addr) => Some(
-            tokio::net::TcpListener::bind(addr)
+        Some(addr) => {
+            let l = tokio::net::TcpListener::bind(addr)
                 .await
-                .with_context(|| format!("cannot bind HTTP on {addr}"))?,
-        ),
+                .with_context(|| format!("cannot bind HTTP on {addr}"))?;
+            let bound = l.local_addr()?;
+            Some((l, bound))
+        }
         None => None,
     };
     let session = zenoh::open(zconfig)
         .await
         .map_err(|e| anyhow!("cannot open the zenoh session: {}", zen(e)))?;
-    // Only a daemon that joins a network can meet another owner at start;
-    // one that only listens is met by those that connect to it later.
-    if !o.connect.is_empty() || o.zenoh_config.is_some() || o.multicast {
-        if let Err(e) = refuse_claimed_brains(&session, &registry).await {
+    let heavy = crate::heavy::HeavyWork::default();
+    let presence = Arc::new(Presence::default());
+    let ctx = zenoh_io::Ctx::new(registry.clone(), metrics.clone(), heavy.clone());
+    let tasks = match serve_zenoh(&o, &session, ctx, &presence).await {
+        Ok(tasks) => tasks.into_inner(),
+        Err(e) => {
             let _ = session.close().await;
             return Err(e);
         }
+    };
+
+    let persister = o.state_dir.as_ref().map(|d| {
+        let p = Arc::new(Persister::new(d.clone(), registry.clone(), metrics.clone()));
+        let t = p.spawn();
+        (p, t)
+    });
+
+    let (mut http_addr, mut http) = (None, None);
+    if let Some((listener, addr)) = listener {
+        http_addr = Some(addr);
+        let app = http::router(http::AppState {
+            registry: registry.clone(),
+            metrics: metrics.clone(),
+            token: o.http_token.clone(),
+            persister: persister.as_ref().map(|(p, _)| p.clone()),
+            presence: presence.clone(),
+            heavy,
+        });
+        let (tx, rx) = oneshot::channel::<()>();
+        let conns = o.http_conns;
+        let task = tokio::spawn(async move {
+            let listener = crate::http_conn::Bounded::new(listener, conns);
+            let r = crate::http_conn::serve(listener, app)
+                .with_graceful_shutdown(async {
+                    let _ = rx.await;
+                })
+                .await;
+            if let Err(e) = r {
+                tracing::error!("HTTP server: {e}");
+            }
+        });
+        tracing::info!("HTTP on http://{addr}");
+        http = Some((tx, task));
     }
-    let ctx = zenoh_io::Ctx::new(registry.clone(), metrics.clone());
-    let mut tasks = zenoh_io::serve(&session, ctx.clone()).await?;
-    let presence = Arc::new(Presence::default());
+    Ok(Daemon {
+        registry,
+        metrics,
+        http_addr,
+        session,
+        tasks,
+        http,
+        persister,
+        _state_lock: lock.take(),
+    })
+}
+
+/// Everything the daemon serves over zenoh: the brains' keys, the
+/// learner presence it shows, its own learner token and queryable, and
+/// the idle-agent sweep. On an error the tasks started so far are
+/// aborted (dropping [`zenoh_io::Tasks`]); the caller closes the session.
+async fn serve_zenoh(
+    o: &Options,
+    session: &Session,
+    ctx: zenoh_io::Ctx,
+    presence: &Arc<Presence>,
+) -> anyhow::Result<zenoh_io::Tasks> {
+    let registry = ctx.registry.clone();
+    // Only a daemon that joins a network can meet another owner at start;
+    // one that only listens is met by those that connect to it later.
+    if !o.connect.is_empty() || o.zenoh_config.is_some() || o.multicast {
+        refuse_claimed_brains(session, &registry).await?;
+    }
+    let mut tasks = zenoh_io::serve(session, ctx.clone()).await?;
     // Declared before our own token, with history: the set then holds
     // every learner already up, this one included.
     let learners = session
@@ -574,50 +639,7 @@ async fn start_with(
         }
     }));
 
-    let persister = o.state_dir.as_ref().map(|d| {
-        let p = Arc::new(Persister::new(d.clone(), registry.clone(), metrics.clone()));
-        let t = p.spawn();
-        (p, t)
-    });
-
-    let (mut http_addr, mut http) = (None, None);
-    if let Some(listener) = listener {
-        let addr = listener.local_addr()?;
-        http_addr = Some(addr);
-        let app = http::router(http::AppState {
-            registry: registry.clone(),
-            metrics: metrics.clone(),
-            token: o.http_token.clone(),
-            persister: persister.as_ref().map(|(p, _)| p.clone()),
-            presence: presence.clone(),
-            heavy: http::HeavyWork::default(),
-        });
-        let (tx, rx) = oneshot::channel::<()>();
-        let conns = o.http_conns;
-        let task = tokio::spawn(async move {
-            let listener = crate::http_conn::Bounded::new(listener, conns);
-            let r = crate::http_conn::serve(listener, app)
-                .with_graceful_shutdown(async {
-                    let _ = rx.await;
-                })
-                .await;
-            if let Err(e) = r {
-                tracing::error!("HTTP server: {e}");
-            }
-        });
-        tracing::info!("HTTP on http://{addr}");
-        http = Some((tx, task));
-    }
-    Ok(Daemon {
-        registry,
-        metrics,
-        http_addr,
-        session,
-        tasks,
-        http,
-        persister,
-        _state_lock: lock.take(),
-    })
+    Ok(tasks)
 }
 
 impl Daemon {
@@ -627,7 +649,8 @@ impl Daemon {
     }
 
     /// Stops serving, writes a final checkpoint of every brain, closes the
-    /// zenoh session.
+    /// zenoh session. An error is the checkpoint's; one closing the
+    /// session is logged.
     pub async fn shutdown(self) -> anyhow::Result<()> {
         if let Some((tx, mut task)) = self.http {
             let _ = tx.send(());
@@ -658,10 +681,12 @@ impl Daemon {
             }
             None => Ok(()),
         };
-        self.session
-            .close()
-            .await
-            .map_err(|e| anyhow!("closing zenoh: {}", zen(e)))?;
+        // The result is the final checkpoint's, which is what the caller
+        // reports (and exits 1 on): a session that does not close cleanly
+        // at exit loses nothing, so it is only logged.
+        if let Err(e) = self.session.close().await {
+            tracing::warn!("closing zenoh: {}", zen(e));
+        }
         saved
     }
 }

@@ -18,6 +18,8 @@ use topoq_proto::keyexpr;
 
 use crate::brain::{Brain, Registry};
 use crate::dashboard::{self, Presence};
+use crate::heavy::{self, HeavyError};
+pub use crate::heavy::{HeavyWork, HEAVY_JOBS, HEAVY_WAIT};
 use crate::metrics::Metrics;
 use crate::persist::Persister;
 
@@ -32,45 +34,6 @@ pub struct AppState {
     pub persister: Option<Arc<Persister>>,
     pub presence: Arc<Presence>,
     pub heavy: HeavyWork,
-}
-
-/// How many HTTP requests may do heavy work (see [`off_the_workers`]) at
-/// once; the others wait their turn. Each holds a copy of a brain's maps
-/// or the nested JSON built from it, a few hundred MB for the largest
-/// brain the limits allow, so 256 connections asking at once could
-/// otherwise take tens of GB.
-pub const HEAVY_JOBS: usize = 4;
-
-/// How long a heavy request waits for its turn before it is answered
-/// 503: as long as a connection may stay silent by default. Without a
-/// bound, jobs
-/// that never end (checkpoints on a stalled disk) would leave every later
-/// snapshot waiting, each holding a connection slot, until none is left.
-pub const HEAVY_WAIT: std::time::Duration = std::time::Duration::from_secs(30);
-
-/// The permits of [`HEAVY_JOBS`], shared by every request of one daemon,
-/// and how long a request waits for one.
-#[derive(Clone, Debug)]
-pub struct HeavyWork {
-    permits: Arc<tokio::sync::Semaphore>,
-    jobs: usize,
-    wait: std::time::Duration,
-}
-
-impl HeavyWork {
-    pub fn new(jobs: usize, wait: std::time::Duration) -> Self {
-        HeavyWork {
-            permits: Arc::new(tokio::sync::Semaphore::new(jobs)),
-            jobs,
-            wait,
-        }
-    }
-}
-
-impl Default for HeavyWork {
-    fn default() -> Self {
-        HeavyWork::new(HEAVY_JOBS, HEAVY_WAIT)
-    }
 }
 
 /// A JSON error `{"error": message}` with a status.
@@ -154,40 +117,16 @@ async fn brains(State(st): State<AppState>) -> Json<serde_json::Value> {
     Json(json!({ "brains": list }))
 }
 
-/// Runs `work` on tokio's blocking pool: nesting and serialising a large
-/// brain's maps, drawing its picture, projecting its state map or writing
-/// its file takes long enough to hold up the async workers, which also
-/// serve the robots' steps. At most [`HEAVY_JOBS`] run at once: `work`
-/// holds its permit until it ends, even if its client has gone (the
-/// blocking pool cannot stop it, and its memory is what the bound is
-/// for); one that gets no turn within [`HEAVY_WAIT`] is a 503. An error
-/// of `work` is a 500.
+/// [`heavy::run`] for a handler: no turn within [`HEAVY_WAIT`] is a 503,
+/// an error of `work` a 500.
 pub async fn off_the_workers<T: Send + 'static>(
     heavy: &HeavyWork,
     work: impl FnOnce() -> Result<T, String> + Send + 'static,
 ) -> HttpResult<T> {
-    let turn = tokio::time::timeout(heavy.wait, heavy.permits.clone().acquire_owned());
-    let permit = turn
-        .await
-        .map_err(|_| {
-            HttpError(
-                StatusCode::SERVICE_UNAVAILABLE,
-                format!(
-                    "busy: this request waited {} s while {} snapshot, picture or checkpoint \
-                     requests ran; try again later",
-                    heavy.wait.as_secs_f64(),
-                    heavy.jobs
-                ),
-            )
-        })?
-        .map_err(|e| HttpError(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()))?;
-    tokio::task::spawn_blocking(move || {
-        let _permit = permit;
-        work()
+    heavy::run(heavy, work).await.map_err(|e| match e {
+        HeavyError::Busy(m) => HttpError(StatusCode::SERVICE_UNAVAILABLE, m),
+        HeavyError::Failed(m) => HttpError(StatusCode::INTERNAL_SERVER_ERROR, m),
     })
-    .await
-    .map_err(|e| HttpError(StatusCode::INTERNAL_SERVER_ERROR, e.to_string()))?
-    .map_err(|e| HttpError(StatusCode::INTERNAL_SERVER_ERROR, e))
 }
 
 async fn snapshot_response(st: &AppState, b: Arc<Brain>) -> HttpResult<Response> {
@@ -199,8 +138,16 @@ async fn snapshot_response(st: &AppState, b: Arc<Brain>) -> HttpResult<Response>
     Ok(([(header::CONTENT_TYPE, "application/json")], body).into_response())
 }
 
+/// `/maps` is the `default` brain's; a daemon that serves none says
+/// which it serves, since the README's first `curl` is this one.
 async fn default_maps(State(st): State<AppState>) -> HttpResult<Response> {
-    snapshot_response(&st, brain(&st, "default")?.clone()).await
+    let b = st.registry.get("default").ok_or_else(|| {
+        not_found(format!(
+            "no brain named \"default\": this daemon serves {}; use /brains/{{brain}}/maps",
+            st.registry.names(8)
+        ))
+    })?;
+    snapshot_response(&st, b.clone()).await
 }
 
 async fn maps(
@@ -397,6 +344,19 @@ mod tests {
         let status = res.status();
         let body = res.into_body().collect().await.unwrap().to_bytes().to_vec();
         (status, body)
+    }
+
+    /// `/maps` on a daemon without a `default` brain names the brains it
+    /// serves and the route that reaches them.
+    #[tokio::test]
+    async fn maps_without_a_default_brain_says_where_to_look() {
+        let dock = serving_with("dock", LearnerConfig::default(), None);
+        let (st, body) = call(dock, "GET", "/maps", None).await;
+        assert_eq!(st, StatusCode::NOT_FOUND);
+        let v: serde_json::Value = serde_json::from_slice(&body).unwrap();
+        let msg = v["error"].as_str().unwrap();
+        assert!(msg.contains("serves dock;"), "{msg}");
+        assert!(msg.contains("/brains/{brain}/maps"), "{msg}");
     }
 
     #[tokio::test]

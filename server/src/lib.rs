@@ -12,18 +12,21 @@
 //! - [`persist`]: versioned brain files, atomic writes, the saver thread.
 //! - [`zenoh_io`]: queryables, subscribers and publications over zenoh.
 //! - [`ring`]: the queues between zenoh and the brains, counting drops.
+//! - [`heavy`]: the turns HTTP and zenoh share for snapshots and saves.
 //! - [`http`]: the axum router (SPEC.md section 6).
 //! - [`http_conn`]: the HTTP listener's connection cap and idle timeout.
 //! - [`dashboard`]: the live web page and its JSON views.
 //! - [`daemon`]: start-up, wiring and graceful shutdown.
 //!
-//! The last six need the `service` feature (on by default).
+//! The last seven need the `service` feature (on by default).
 pub mod aside;
 pub mod brain;
 #[cfg(feature = "service")]
 pub mod daemon;
 #[cfg(feature = "service")]
 pub mod dashboard;
+#[cfg(feature = "service")]
+pub mod heavy;
 #[cfg(feature = "service")]
 pub mod http;
 #[cfg(feature = "service")]

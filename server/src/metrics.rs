@@ -81,13 +81,15 @@ impl Metrics {
     pub fn step(&self, fresh: bool, ended: bool, iterations: u32, latency: Duration) {
         if fresh {
             self.steps.fetch_add(1, Relaxed);
+            // A retry's reply carries its step's iterations, but no
+            // relaxation ran for it.
+            self.iterations.fetch_add(iterations as u64, Relaxed);
         } else {
             self.retries.fetch_add(1, Relaxed);
         }
         if ended {
             self.episodes.fetch_add(1, Relaxed);
         }
-        self.iterations.fetch_add(iterations as u64, Relaxed);
         let s = latency.as_secs_f64();
         for (b, le) in self.latency_buckets.iter().zip(LATENCY_BUCKETS) {
             if s <= le {

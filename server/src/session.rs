@@ -47,7 +47,11 @@ pub fn step_error(e: StepError) -> ProtoError {
             ErrorCode::BadDimension
         }
         StepError::NonFinite { .. } => ErrorCode::NonFinite,
-        StepError::BadSuggestion(_) | StepError::BadAgentState(_) => ErrorCode::Malformed,
+        StepError::BadSuggestion(_) => ErrorCode::Malformed,
+        // The daemon's agent states come only from its own learner (never
+        // from a file or a client), so a broken one is our bug, not the
+        // request's.
+        StepError::BadAgentState(_) => ErrorCode::Internal,
     };
     ProtoError::new(code, e.to_string())
 }

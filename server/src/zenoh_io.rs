@@ -24,6 +24,7 @@ use zenoh::sample::{Sample, SampleKind};
 use zenoh::Session;
 
 use crate::brain::{Brain, Registry};
+use crate::heavy::{self, HeavyError, HeavyWork};
 use crate::log_limit::LogLimit;
 use crate::metrics::{Metrics, Queue};
 use crate::ring::{Budget, DropOldest};
@@ -39,6 +40,9 @@ pub struct Ctx {
     pub dropped: Arc<LogLimit>,
     /// The bytes every queue of the daemon holds together.
     pub budget: Arc<Budget>,
+    /// The turns for heavy work, shared with HTTP: one `*/maps` query
+    /// reaches every brain's snapshot at once.
+    pub heavy: HeavyWork,
 }
 
 /// The pool of bytes a daemon's queues share beyond their reserves: a
@@ -55,7 +59,7 @@ pub(crate) fn queue_budget(max_payload: usize) -> usize {
 pub(crate) const QUEUE_RESERVE: usize = 512 << 10;
 
 impl Ctx {
-    pub fn new(registry: Arc<Registry>, metrics: Arc<Metrics>) -> Ctx {
+    pub fn new(registry: Arc<Registry>, metrics: Arc<Metrics>, heavy: HeavyWork) -> Ctx {
         let budget = Budget::new(
             queue_budget(registry.limits.max_payload_bytes),
             QUEUE_RESERVE,
@@ -66,6 +70,7 @@ impl Ctx {
             refused_suggestions: Arc::new(LogLimit::new(Duration::from_secs(1))),
             dropped: Arc::new(LogLimit::new(Duration::from_secs(1))),
             budget,
+            heavy,
         }
     }
 
@@ -242,9 +247,33 @@ pub(crate) const QUEUE: usize = 256;
 /// every agent of 4096 with a step and a retry waiting.
 const MAX_STEP_QUEUE: usize = 8448;
 
+/// Serving tasks that are aborted when dropped: a start that fails half
+/// way (a declaration refused) leaves none of them serving on the session.
+#[derive(Default)]
+pub struct Tasks(Vec<JoinHandle<()>>);
+
+impl Tasks {
+    pub fn push(&mut self, task: JoinHandle<()>) {
+        self.0.push(task);
+    }
+
+    /// The tasks, now the caller's to stop.
+    pub fn into_inner(mut self) -> Vec<JoinHandle<()>> {
+        std::mem::take(&mut self.0)
+    }
+}
+
+impl Drop for Tasks {
+    fn drop(&mut self) {
+        for t in &self.0 {
+            t.abort();
+        }
+    }
+}
+
 /// Declares everything for every brain and spawns the serving tasks.
-pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Vec<JoinHandle<()>>> {
-    let mut tasks = Vec::new();
+pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Tasks> {
+    let mut tasks = Tasks::default();
     // Every agent may have a step waiting (and a retry of it), up to a
     // bound: the ring grows on demand, and a flood must not grow it
     // without limit.
@@ -309,18 +338,19 @@ pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Vec<JoinHandle
         let (c, b, key) = (ctx.clone(), brain.clone(), keyexpr::maps(&id));
         tasks.push(tokio::spawn(async move {
             while let Some(query) = q.recv_async().await {
-                // On the blocking pool: a large brain's snapshot takes long
-                // enough to hold up the steps served on the async workers.
+                // Off the async workers (a large brain's snapshot takes long
+                // enough to hold up the steps served there), and in turn
+                // with HTTP's heavy work, whose memory bound it shares.
                 let b = b.clone();
-                let answer = tokio::task::spawn_blocking(move || {
-                    guarded("the maps snapshot", || b.snapshot()).and_then(|s| codec::encode(&s))
+                let answer = heavy::run(&c.heavy, move || {
+                    guarded("the maps snapshot", || b.snapshot())
+                        .and_then(|s| codec::encode(&s))
+                        .map_err(|e| e.to_string())
                 })
                 .await
-                .unwrap_or_else(|e| {
-                    Err(ProtoError::new(
-                        ErrorCode::Internal,
-                        format!("the maps snapshot did not finish: {e}"),
-                    ))
+                .map_err(|e| match e {
+                    HeavyError::Busy(m) => ProtoError::new(ErrorCode::Limit, m),
+                    HeavyError::Failed(m) => ProtoError::new(ErrorCode::Internal, m),
                 });
                 match answer {
                     Ok(body) => reply_ok(&query, &key, body).await,
@@ -338,7 +368,7 @@ pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Vec<JoinHandle
         let (c, b, key) = (ctx.clone(), brain.clone(), keyexpr::info(&id));
         tasks.push(tokio::spawn(async move {
             while let Some(query) = q.recv_async().await {
-                match codec::encode(&b.info()) {
+                match guarded("the info", || Ok(b.info())).and_then(|i| codec::encode(&i)) {
                     Ok(body) => reply_ok(&query, &key, body).await,
                     Err(e) => reply_error(&query, &c.metrics, e).await,
                 }
