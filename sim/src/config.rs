@@ -327,6 +327,29 @@ fn check(field: &'static str, ok: bool, reason: &str) -> Result<(), ConfigError>
     }
 }
 
+/// The black mask must tell the bay's back from everything else at every
+/// gain and noise the camera can give: a dark enough episode would
+/// otherwise see its whole view black, b_c high and no colour, and "dock"
+/// at its first step whatever it does.
+fn black_stays_apart(c: &CameraConfig, v: &VisionConfig) -> Result<(), ConfigError> {
+    use crate::camera::palette::*;
+    let bw = |p: [f32; 3]| f64::from(p[0] + p[1] + p[2]) / 3.0;
+    let darkest = [GREY, GREEN, RED, WHITE, FLOOR, BACKGROUND, BODY]
+        .map(bw)
+        .into_iter()
+        .fold(f64::INFINITY, f64::min);
+    let (j, n, t) = (c.brightness_jitter, c.pixel_noise, v.theta_black);
+    check(
+        "camera.brightness_jitter",
+        bw(BLACK) * (1.0 + j) + n < t && darkest * (1.0 - j) - n >= t,
+        &format!(
+            "with camera.pixel_noise {n} and vision.theta_black {t}, gains in 1 +- {j} \
+             let the black mask take other surfaces (the darkest has BW {darkest:.3}) or miss \
+             the black back: lower the jitter or the noise, or move theta_black"
+        ),
+    )
+}
+
 /// The longest arena side (cm): `train`'s top views, at 8 px per cm and
 /// six to a picture (2 x 3), must fit in one image (64 M pixels).
 pub const MAX_ARENA_SIDE: f64 = 400.0;
@@ -335,7 +358,8 @@ pub const MAX_ARENA_SIDE: f64 = 400.0;
 /// trajectory pictures.
 pub const MAX_EPISODE_STEPS: u32 = 100_000;
 
-/// The most pixels a camera may have (1024 x 1024; the paper's is 64 x 48).
+/// The most pixels a camera may have (1024 x 1024; ours is 64 x 48, the
+/// paper's was 500 x 582).
 pub const MAX_CAMERA_PIXELS: usize = 1 << 20;
 
 /// The most tries at a start position that keeps its clearance.
@@ -408,7 +432,7 @@ impl SimConfig {
             c.height_px >= 2 && c.height_px.is_multiple_of(2) && c.height_px <= 4096,
             "must be even and in [2, 4096] (2x2 reduction)",
         )?;
-        // Each robot keeps its image (three doubles a pixel) and the fits'
+        // Each robot keeps its image (three f32 a pixel) and the fits'
         // weights; at 4096 x 4096 that was about half a GB a robot, and
         // `share` runs many robots per team, several teams at once.
         check(
@@ -436,6 +460,7 @@ impl SimConfig {
         in_range("vision.colour_sigma_x", v.colour_sigma_x, 1e-3, 100.0)?;
         in_range("vision.colour_sigma_y", v.colour_sigma_y, 1e-3, 100.0)?;
         in_range("vision.fit_exponent", v.fit_exponent, 0.05, 4.0)?;
+        black_stays_apart(c, v)?;
 
         let w = &self.reward;
         in_range("reward.theta_b1", w.theta_b1, 0.0, 1.0)?;

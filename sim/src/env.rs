@@ -99,7 +99,8 @@ pub struct Info {
     pub energy: f64,
     /// Steps taken so far in this episode.
     pub steps: u32,
-    /// The motion was cut short by a wall.
+    /// The motion was cut short by a wall (any station's, in a shared
+    /// arena) or by another robot's body.
     pub collided: bool,
     /// (phi, distance) actually applied, after clamping and motor noise.
     pub applied: [f64; 2],

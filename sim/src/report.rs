@@ -20,6 +20,48 @@ pub fn write_file(path: &Path, contents: impl AsRef<[u8]>) -> anyhow::Result<()>
         .map_err(|e| anyhow::anyhow!("cannot write {}: {e}", path.display()))
 }
 
+/// How often the fit-based reward's verdict on a trial (docked or not)
+/// is the geometric truth's (SPEC.md section 3 asks for the figure): a
+/// learner could drift towards docks that only the fits see.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Agreement {
+    pub trials: usize,
+    pub agree: usize,
+    /// The fits said docked and the geometry did not.
+    pub fits_only: usize,
+    /// The geometry said docked and the fits did not.
+    pub geometry_only: usize,
+}
+
+impl Agreement {
+    pub fn of<'a>(trials: impl IntoIterator<Item = &'a Episode>) -> Agreement {
+        let mut a = Agreement::default();
+        for e in trials {
+            a.trials += 1;
+            match (e.docked, e.geometric_docked) {
+                (true, false) => a.fits_only += 1,
+                (false, true) => a.geometry_only += 1,
+                _ => a.agree += 1,
+            }
+        }
+        a
+    }
+}
+
+impl std::fmt::Display for Agreement {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "agree in {:.4} ({} of {}); the fits alone said docked in {}, the geometry alone in {}",
+            self.agree as f64 / self.trials.max(1) as f64,
+            self.agree,
+            self.trials,
+            self.fits_only,
+            self.geometry_only
+        )
+    }
+}
+
 /// Moving average over the last `window` values (shorter at the start).
 pub fn moving_average(values: &[f64], window: usize) -> Vec<f64> {
     let mut out = Vec::with_capacity(values.len());
@@ -34,6 +76,14 @@ pub fn moving_average(values: &[f64], window: usize) -> Vec<f64> {
     out
 }
 
+/// Whether a moving average of success reaches `level`. The averages are
+/// of fractions k / runs, and one whose exact value is the level (0.8 is
+/// 112 / 140 over 7 runs and 20 trials) can come out a rounding below it:
+/// the tolerance, far below one success in any window, counts it.
+fn reaches(average: f64, level: f64) -> bool {
+    average >= level - 1e-9
+}
+
 /// The first trial (1-based) after which the moving average of success
 /// over [`SUCCESS_WINDOW`] trials stays at or above 0.8; `None` if it never
 /// does. Averages over fewer than a full window do not count.
@@ -44,7 +94,7 @@ pub fn trials_to_80pct(success: &[f64]) -> Option<usize> {
     let ma = moving_average(success, SUCCESS_WINDOW);
     let mut first = None;
     for (i, v) in ma.iter().enumerate().skip(SUCCESS_WINDOW - 1) {
-        if *v >= 0.8 {
+        if reaches(*v, 0.8) {
             first.get_or_insert(i + 1);
         } else {
             first = None;
@@ -142,7 +192,7 @@ pub fn trials_to_reach(success: &[f64], level: f64) -> Option<usize> {
     ma.iter()
         .enumerate()
         .skip(SUCCESS_WINDOW - 1)
-        .find(|(_, v)| **v >= level)
+        .find(|(_, v)| reaches(**v, level))
         .map(|(i, _)| i + 1)
 }
 
@@ -430,6 +480,46 @@ mod tests {
             "{err}"
         );
         assert!(err.contains("No such file or directory"), "{err}");
+    }
+
+    /// Seven runs' mean successes over 50 trials whose mean is exactly 0.8
+    /// (280 of 350), summed in this order, come out at 0.7999999999999997.
+    #[test]
+    fn an_average_of_exactly_the_level_reaches_it() {
+        let k = [
+            6, 6, 5, 5, 6, 5, 6, 5, 4, 6, 6, 7, 7, 5, 4, 6, 6, 4, 7, 5, 6, 7, 7, 7, 6, 4, 7, 6, 6,
+            4, 5, 6, 6, 7, 5, 6, 7, 6, 4, 5, 4, 6, 4, 5, 4, 6, 7, 6, 4, 6,
+        ];
+        assert_eq!((k.len(), k.iter().sum::<i32>()), (SUCCESS_WINDOW, 280));
+        let success: Vec<f64> = k.iter().map(|k| *k as f64 / 7.0).collect();
+        assert!(moving_average(&success, SUCCESS_WINDOW)[49] < 0.8);
+        assert_eq!(trials_to_80pct(&success), Some(50));
+        assert_eq!(trials_to_reach(&success, 0.8), Some(50));
+    }
+
+    #[test]
+    fn agreement_counts_each_kind_of_verdict() {
+        let e = |docked, geometric_docked| Episode {
+            steps: 1,
+            ret: 0.0,
+            docked,
+            geometric_docked,
+            temperature: 0.0,
+            waited: 0,
+        };
+        let trials = [
+            e(true, true),
+            e(false, false),
+            e(true, false),
+            e(false, true),
+            e(true, false),
+        ];
+        let a = Agreement::of(&trials);
+        assert_eq!(
+            (a.trials, a.agree, a.fits_only, a.geometry_only),
+            (5, 2, 2, 1)
+        );
+        assert!(a.to_string().starts_with("agree in 0.4000 (2 of 5)"), "{a}");
     }
 
     #[test]

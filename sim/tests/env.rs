@@ -400,6 +400,17 @@ fn bad_config_is_rejected_naming_the_field() {
     let far: SimConfig =
         serde_json::from_str(r#"{"starts": {"random_distance_max": 1e6}}"#).unwrap();
     assert!(far.validate().is_ok());
+    // So dark an episode that every surface is black would dock at once.
+    for doc in [
+        r#"{"camera": {"brightness_jitter": 0.9}}"#,
+        r#"{"camera": {"pixel_noise": 0.5}}"#,
+        r#"{"vision": {"theta_black": 0.3}}"#,
+    ] {
+        let cfg: SimConfig = serde_json::from_str(doc).unwrap();
+        let e = cfg.validate().unwrap_err();
+        assert_eq!(e.field, "camera.brightness_jitter", "{doc}");
+        assert!(e.to_string().contains("the darkest has BW 0.333"), "{e}");
+    }
     let big = r#"{"camera": {"width_px": 4096, "height_px": 4096}}"#;
     let cfg: SimConfig = serde_json::from_str(big).unwrap();
     let e = cfg.validate().unwrap_err();

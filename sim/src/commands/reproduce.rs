@@ -264,6 +264,11 @@ fn print_report(s: &Summary, results: &[(String, Vec<RunResult>)], seconds: f64,
             v.mean_return_first_30
         );
     }
+    println!();
+    for (name, runs) in results {
+        let a = crate::report::Agreement::of(runs.iter().flat_map(|r| &r.trials));
+        println!("{name}: fit-based reward vs geometric truth, learning trials: {a}");
+    }
     let get = |m: &str| s.methods.get(m);
     // Each method's per-trial means, computed once for the claims below.
     let curves: BTreeMap<&str, Curves> = results

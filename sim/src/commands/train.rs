@@ -248,6 +248,10 @@ fn print_summary(method: Method, q: &QLearnConfig, r: &RunResult, out: &std::pat
     row("B", &r.b);
     row("C", &r.c);
     println!();
+    println!(
+        "fit-based reward vs geometric truth, learning trials: {}",
+        crate::report::Agreement::of(&r.trials)
+    );
     for f in ["trials.csv", "learning_curve.png", "trajectories.png"] {
         println!("wrote {}", out.join(f).display());
     }
