@@ -21,7 +21,7 @@ use std::time::{Duration, Instant};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
-use topoq_proto::{codec, keyexpr, AgentId, Done, ErrorReply, Mode, StepReply, StepRequest};
+use topoq_proto::{codec, keyexpr, AgentId, Done, Mode, StepReply, StepRequest};
 use zenoh::bytes::Encoding;
 use zenoh::key_expr::KeyExpr;
 use zenoh::query::QueryTarget;
@@ -183,16 +183,13 @@ async fn ask(
                 if crate::is_zenoh_timeout(&bytes) {
                     continue;
                 }
-                refused = Some(match serde_json::from_slice::<ErrorReply>(&bytes) {
-                    Ok(r) => topoq_proto::ProtoError::from(r).to_string(),
-                    Err(_) => String::from_utf8_lossy(&bytes).into_owned(),
-                });
+                crate::keep_refusal(&mut refused, crate::refusal(&bytes));
             }
         }
     }
     Ok(match (first, refused) {
         (Some((r, at)), _) => Answer::Reply(r, at),
-        (None, Some(e)) => Answer::Refused(e),
+        (None, Some(e)) => Answer::Refused(e.to_string()),
         (None, None) if any => Answer::Wrong,
         (None, None) => Answer::Lost(t0.elapsed()),
     })

@@ -372,24 +372,35 @@ async fn query_once(
                 if is_zenoh_timeout(&bytes) {
                     continue;
                 }
-                let pe = match serde_json::from_slice::<ErrorReply>(&bytes) {
-                    Ok(r) => ProtoError::from(r),
-                    Err(_) => ProtoError::new(
-                        ErrorCode::Internal,
-                        String::from_utf8_lossy(&bytes).into_owned(),
-                    ),
-                };
-                let replace = match &error {
-                    None => true,
-                    Some(old) => old.code == ErrorCode::UnknownBrain,
-                };
-                if replace {
-                    error = Some(pe);
-                }
+                keep_refusal(&mut error, refusal(&bytes));
             }
         }
     }
     Ok(error.map(|e| Err(e.into())))
+}
+
+/// An error reply's payload as the learner's refusal; one that is no
+/// `ErrorReply` (from something else on the key) counts as internal.
+pub(crate) fn refusal(bytes: &[u8]) -> ProtoError {
+    match serde_json::from_slice::<ErrorReply>(bytes) {
+        Ok(r) => ProtoError::from(r),
+        Err(_) => ProtoError::new(
+            ErrorCode::Internal,
+            String::from_utf8_lossy(bytes).into_owned(),
+        ),
+    }
+}
+
+/// Keeps the refusal that says most of several daemons' replies: the
+/// first, unless it is `unknown_brain` (another daemon's, beside the
+/// owner's real refusal).
+pub(crate) fn keep_refusal(kept: &mut Option<ProtoError>, new: ProtoError) {
+    if kept
+        .as_ref()
+        .is_none_or(|old| old.code == ErrorCode::UnknownBrain)
+    {
+        *kept = Some(new);
+    }
 }
 
 /// zenoh's own error reply when a query's time is up with a queryable that
@@ -800,6 +811,24 @@ pub(crate) async fn put_suggestion(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The owner's refusal wins over another daemon's `unknown_brain`,
+    /// whichever came first; otherwise the first refusal stays.
+    #[test]
+    fn a_real_refusal_beats_unknown_brain() {
+        let e = |code| ProtoError::new(code, "x");
+        for (first, second, kept) in [
+            (ErrorCode::UnknownBrain, ErrorCode::Limit, ErrorCode::Limit),
+            (ErrorCode::Limit, ErrorCode::UnknownBrain, ErrorCode::Limit),
+            (ErrorCode::StaleSeq, ErrorCode::Limit, ErrorCode::StaleSeq),
+        ] {
+            let mut k = None;
+            keep_refusal(&mut k, e(first));
+            keep_refusal(&mut k, e(second));
+            assert_eq!(k.map(|k| k.code), Some(kept), "{first:?} then {second:?}");
+        }
+        assert_eq!(refusal(b"no json").code, ErrorCode::Internal);
+    }
 
     fn suggestion() -> Suggestion {
         Suggestion {

@@ -156,7 +156,9 @@ pub struct StartConfig {
     pub random_distance_max: f64,
     /// Random starts: largest angle off the bay's axis (rad).
     pub random_angle_max: f64,
-    /// Fixed starts (A, B, C): uniform position perturbation, +- cm per axis.
+    /// Fixed starts (A, B, C): uniform position perturbation, +- cm along
+    /// each of the arena's (world) axes, not the station's (so, seen from
+    /// the station, the square of perturbed starts turns with its angle).
     pub perturb_position: f64,
     /// Fixed starts: uniform heading perturbation, +- rad.
     pub perturb_heading: f64,
