@@ -81,8 +81,11 @@ function flatten(q) { return Array.isArray(q) ? q.flat(Infinity) : [q]; }
 
 function axisLabel(a) { return a.unit ? `${a.name} (${a.unit})` : a.name; }
 
+// A one-cell axis acts at the middle of what it can give (its limit).
 function axisValue(a, coord) {
-  return a.cells > 1 ? a.min + coord * (a.max - a.min) / (a.cells - 1) : 0.5 * (a.min + a.max);
+  if (a.cells > 1) return a.min + coord * (a.max - a.min) / (a.cells - 1);
+  const [lo, hi] = a.limit || [a.min, a.max];
+  return 0.5 * (lo + hi);
 }
 
 // The inverse of axisValue: an action part's cell coordinate.

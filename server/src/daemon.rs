@@ -482,7 +482,11 @@ async fn start_with(
         .map_err(|e| anyhow!("cannot open the zenoh session: {}", zen(e)))?;
     let heavy = crate::heavy::HeavyWork::default();
     let presence = Arc::new(Presence::default());
-    let ctx = zenoh_io::Ctx::new(registry.clone(), metrics.clone(), heavy.clone());
+    let ctx = zenoh_io::Ctx::new(
+        registry.clone(),
+        metrics.clone(),
+        heavy.waiting(crate::heavy::ZENOH_HEAVY_WAIT),
+    );
     let tasks = match serve_zenoh(&o, &session, ctx, &presence).await {
         Ok(tasks) => tasks.into_inner(),
         Err(e) => {

@@ -36,7 +36,20 @@ impl HeavyWork {
             wait,
         }
     }
+
+    /// The same turns, waited for at most `wait`: zenoh's `maps` queries
+    /// wait [`ZENOH_HEAVY_WAIT`], since a client gives up after its own
+    /// timeout (2 s by default) and each brain answers them one by one.
+    pub fn waiting(&self, wait: Duration) -> Self {
+        HeavyWork {
+            wait,
+            ..self.clone()
+        }
+    }
 }
+
+/// How long a zenoh `maps` query waits for a turn before its `limit` reply.
+pub const ZENOH_HEAVY_WAIT: Duration = Duration::from_secs(1);
 
 impl Default for HeavyWork {
     fn default() -> Self {
@@ -46,21 +59,23 @@ impl Default for HeavyWork {
 
 /// Why heavy work gave no result.
 #[derive(Debug, PartialEq, Eq)]
-pub enum HeavyError {
+pub enum HeavyError<E> {
     /// No turn came within the wait: the request may be tried again.
     Busy(String),
-    /// The work itself failed (or panicked on the blocking pool).
-    Failed(String),
+    /// The work did not finish (it panicked on the blocking pool).
+    Lost(String),
+    /// The work's own error.
+    Failed(E),
 }
 
 /// Runs `work` on tokio's blocking pool, off the async workers that also
 /// serve the robots' steps, once it has a turn. `work` holds its permit
 /// until it ends, even if its client has gone: the blocking pool cannot
 /// stop it, and its memory is what the bound is for.
-pub async fn run<T: Send + 'static>(
+pub async fn run<T: Send + 'static, E: Send + 'static>(
     heavy: &HeavyWork,
-    work: impl FnOnce() -> Result<T, String> + Send + 'static,
-) -> Result<T, HeavyError> {
+    work: impl FnOnce() -> Result<T, E> + Send + 'static,
+) -> Result<T, HeavyError<E>> {
     let turn = tokio::time::timeout(heavy.wait, heavy.permits.clone().acquire_owned());
     let permit = turn
         .await
@@ -72,12 +87,12 @@ pub async fn run<T: Send + 'static>(
                 heavy.jobs
             ))
         })?
-        .map_err(|e| HeavyError::Failed(e.to_string()))?;
+        .map_err(|e| HeavyError::Lost(e.to_string()))?;
     tokio::task::spawn_blocking(move || {
         let _permit = permit;
         work()
     })
     .await
-    .map_err(|e| HeavyError::Failed(e.to_string()))?
+    .map_err(|e| HeavyError::Lost(e.to_string()))?
     .map_err(HeavyError::Failed)
 }

@@ -125,7 +125,9 @@ pub async fn off_the_workers<T: Send + 'static>(
 ) -> HttpResult<T> {
     heavy::run(heavy, work).await.map_err(|e| match e {
         HeavyError::Busy(m) => HttpError(StatusCode::SERVICE_UNAVAILABLE, m),
-        HeavyError::Failed(m) => HttpError(StatusCode::INTERNAL_SERVER_ERROR, m),
+        HeavyError::Lost(m) | HeavyError::Failed(m) => {
+            HttpError(StatusCode::INTERNAL_SERVER_ERROR, m)
+        }
     })
 }
 

@@ -40,8 +40,8 @@ pub struct Ctx {
     pub dropped: Arc<LogLimit>,
     /// The bytes every queue of the daemon holds together.
     pub budget: Arc<Budget>,
-    /// The turns for heavy work, shared with HTTP: one `*/maps` query
-    /// reaches every brain's snapshot at once.
+    /// The turns for heavy work, shared with HTTP (one `*/maps` query
+    /// reaches every brain's snapshot at once), with zenoh's shorter wait.
     pub heavy: HeavyWork,
 }
 
@@ -343,14 +343,16 @@ pub async fn serve(session: &Session, ctx: Ctx) -> anyhow::Result<Tasks> {
                 // with HTTP's heavy work, whose memory bound it shares.
                 let b = b.clone();
                 let answer = heavy::run(&c.heavy, move || {
-                    guarded("the maps snapshot", || b.snapshot())
-                        .and_then(|s| codec::encode(&s))
-                        .map_err(|e| e.to_string())
+                    guarded("the maps snapshot", || b.snapshot()).and_then(|s| codec::encode(&s))
                 })
                 .await
                 .map_err(|e| match e {
                     HeavyError::Busy(m) => ProtoError::new(ErrorCode::Limit, m),
-                    HeavyError::Failed(m) => ProtoError::new(ErrorCode::Internal, m),
+                    HeavyError::Lost(m) => ProtoError::new(
+                        ErrorCode::Internal,
+                        format!("the maps snapshot did not finish: {m}"),
+                    ),
+                    HeavyError::Failed(e) => e,
                 });
                 match answer {
                     Ok(body) => reply_ok(&query, &key, body).await,

@@ -435,13 +435,13 @@ impl SimConfig {
             "must be even and in [2, 4096] (2x2 reduction)",
         )?;
         // Each robot keeps its image (three f32 a pixel) and the fits'
-        // weights; at 4096 x 4096 that was about half a GB a robot, and
+        // weights; at 4096 x 4096 that was about a third of a GB a robot, and
         // `share` runs many robots per team, several teams at once.
         check(
             "camera.height_px",
             c.width_px * c.height_px <= MAX_CAMERA_PIXELS,
             &format!(
-                "width_px x height_px must be at most {MAX_CAMERA_PIXELS} pixels (about 30 MB \
+                "width_px x height_px must be at most {MAX_CAMERA_PIXELS} pixels (about 20 MB \
                  a robot at that size), got {} x {}",
                 c.width_px, c.height_px
             ),

@@ -195,8 +195,13 @@ pub fn run_taught_episode<P: Policy + ?Sized>(
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Evaluation {
     pub episodes: u32,
+    /// Docked by the fit-based reward (the paper's, and the learner's).
     pub success: f64,
     pub mean_steps: f64,
+    /// Docked by the geometric truth at the end: how many of the docks the
+    /// learner was rewarded for are real ones.
+    #[serde(default)]
+    pub geometric_success: f64,
 }
 
 /// Evaluates a learner greedily (T = 0, no learning) from `start`.
@@ -219,7 +224,7 @@ pub fn evaluate_policy<P: Policy + ?Sized>(
     episodes: u32,
 ) -> anyhow::Result<Evaluation> {
     let stream = 100 + start as u64;
-    let (mut docked, mut steps) = (0u32, 0u64);
+    let (mut docked, mut geometric, mut steps) = (0u32, 0u32, 0u64);
     for i in 0..episodes {
         let (e, _) = run_policy_episode(
             policy,
@@ -229,12 +234,15 @@ pub fn evaluate_policy<P: Policy + ?Sized>(
             Mode::Greedy,
         )?;
         docked += e.docked as u32;
+        geometric += e.geometric_docked as u32;
         steps += e.steps as u64;
     }
+    let share = |n: u32| n as f64 / episodes.max(1) as f64;
     Ok(Evaluation {
         episodes,
-        success: docked as f64 / episodes.max(1) as f64,
+        success: share(docked),
         mean_steps: steps as f64 / episodes.max(1) as f64,
+        geometric_success: share(geometric),
     })
 }
 

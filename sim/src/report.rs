@@ -78,9 +78,9 @@ pub fn moving_average(values: &[f64], window: usize) -> Vec<f64> {
 
 /// Whether a moving average of success reaches `level`. The averages are
 /// of fractions k / runs, and one whose exact value is the level (0.8 is
-/// 112 / 140 over 7 runs and 20 trials) can come out a rounding below it:
+/// 280 / 350 over 7 runs and 50 trials) can come out a rounding below it:
 /// the tolerance, far below one success in any window, counts it.
-fn reaches(average: f64, level: f64) -> bool {
+pub(crate) fn reaches(average: f64, level: f64) -> bool {
     average >= level - 1e-9
 }
 

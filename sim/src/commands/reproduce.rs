@@ -264,6 +264,22 @@ fn print_report(s: &Summary, results: &[(String, Vec<RunResult>)], seconds: f64,
             v.mean_return_first_30
         );
     }
+    // The table's success is the fit-based reward's, which is what the
+    // learners are rewarded for; the geometry says how many are real docks.
+    println!();
+    println!("| method | geometric success random | A | B | C |");
+    println!("|---|---|---|---|---|");
+    for (name, runs) in results {
+        let mean =
+            |f: fn(&RunResult) -> f64| runs.iter().map(f).sum::<f64>() / runs.len().max(1) as f64;
+        println!(
+            "| {name} | {:.2} | {:.2} | {:.2} | {:.2} |",
+            mean(|r| r.random.geometric_success),
+            mean(|r| r.a.geometric_success),
+            mean(|r| r.b.geometric_success),
+            mean(|r| r.c.geometric_success)
+        );
+    }
     println!();
     for (name, runs) in results {
         let a = crate::report::Agreement::of(runs.iter().flat_map(|r| &r.trials));
@@ -340,7 +356,7 @@ fn print_report(s: &Summary, results: &[(String, Vec<RunResult>)], seconds: f64,
             "| docking is learned within {} trials (greedy success from random starts >= 0.8) | {:.2} | {} |",
             s.trials,
             n.success_random,
-            yes(n.success_random >= 0.8)
+            yes(crate::report::reaches(n.success_random, 0.8))
         );
     }
     if let Some(r) = random {

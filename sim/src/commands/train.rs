@@ -224,11 +224,10 @@ fn print_summary(method: Method, q: &QLearnConfig, r: &RunResult, out: &std::pat
     let n = r.trials.len();
     let last = &r.trials[n.saturating_sub(50)..];
     let label = format!("last {} trials (learn)", last.len());
-    let rate = last.iter().filter(|e| e.docked).count() as f64 / last.len().max(1) as f64;
     let row = |name: &str, e: &Evaluation| {
         println!(
-            "| greedy from {name:<10} | {:>7.2} | {:>5.1} |",
-            e.success, e.mean_steps
+            "| greedy from {name:<10} | {:>7.2} | {:>9.2} | {:>5.1} |",
+            e.success, e.geometric_success, e.mean_steps
         )
     };
     println!();
@@ -236,11 +235,15 @@ fn print_summary(method: Method, q: &QLearnConfig, r: &RunResult, out: &std::pat
     if method != Method::Random {
         println!("{}", super::update_rule(q));
     }
-    println!("| what                   | success | steps |");
-    println!("|------------------------|---------|-------|");
+    let share = |f: fn(&crate::experiment::Episode) -> bool| {
+        last.iter().filter(|e| f(e)).count() as f64 / last.len().max(1) as f64
+    };
+    println!("| what                   | success | geometric | steps |");
+    println!("|------------------------|---------|-----------|-------|");
     println!(
-        "| {label:<22} | {:>7.2} | {:>5.1} |",
-        rate,
+        "| {label:<22} | {:>7.2} | {:>9.2} | {:>5.1} |",
+        share(|e| e.docked),
+        share(|e| e.geometric_docked),
         last.iter().map(|e| e.steps as f64).sum::<f64>() / last.len().max(1) as f64
     );
     row("random", &r.random);
